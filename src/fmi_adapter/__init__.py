@@ -1,0 +1,1 @@
+"""Thin helpers shared by the project's pythonfmu adapters (the physics lives elsewhere)."""

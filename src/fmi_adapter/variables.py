@@ -1,0 +1,147 @@
+"""Numpy-backed FMI variables for pythonfmu slaves, with units, frames and a complete ModelStructure.
+
+pythonfmu 0.7 writes no units, no ``<InitialUnknowns>`` and no output dependencies, so its FMUs
+fail ``fmpy validate``. :class:`VariableTable` registers structured-name variables (``r[2,1]`` is
+component 1 of satellite 2, FMI 2.0 "structured" convention, 1-based) that read and write numpy
+arrays in place, remembers each variable's unit, and completes the model description XML.
+"""
+from __future__ import annotations
+
+import itertools
+from typing import Callable
+from xml.etree.ElementTree import Element, SubElement
+
+import numpy as np
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Initial
+
+AXES = "xyz"
+
+# SI base-unit exponents of every unit the project uses (FMI 2.0 <BaseUnit>).
+UNITS: dict[str, dict[str, int]] = {
+    "1": {},
+    "s": {"s": 1},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "kg.m/s": {"kg": 1, "m": 1, "s": -1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.m.s": {"kg": 1, "m": 2, "s": -1},
+    "A.m2": {"A": 1, "m": 2},
+    "T": {"kg": 1, "s": -2, "A": -1},
+}
+
+CAUSALITY = {
+    "parameter": (Fmi2Causality.parameter, Fmi2Variability.fixed, Fmi2Initial.exact),
+    "tunable": (Fmi2Causality.parameter, Fmi2Variability.tunable, Fmi2Initial.exact),
+    "input": (Fmi2Causality.input, None, None),
+    "output": (Fmi2Causality.output, None, None),
+}
+
+
+def element_names(name: str, shape: tuple[int, ...]):
+    """Yield (index tuple, structured name) for every element, e.g. ``("r[2,1]", (1, 0))``."""
+    for index in itertools.product(*(range(s) for s in shape)):
+        yield index, f"{name}[{','.join(str(i + 1) for i in index)}]"
+
+
+class VariableTable:
+    """Registers variables on a slave and completes its model description.
+
+    ``description`` may use ``{j}`` (1-based satellite), ``{axis}`` (x, y, z of the last index) and
+    ``{k}``/``{l}`` (1-based second and third index).
+    """
+
+    def __init__(self, slave):
+        self.slave = slave
+        self.units: dict[str, str] = {}
+        self.output_dependencies: dict[str, list[str]] = {}
+
+    def _register(self, cls, name, kind, unit, description, getter, setter, variability=None):
+        causality, default_variability, initial = CAUSALITY[kind]
+        if cls is not Real and default_variability is None:
+            default_variability = Fmi2Variability.discrete  # FMI 2.0: no continuous Integer/Boolean
+        var = cls(name, causality=causality, description=description, initial=initial,
+                  variability=variability or default_variability, getter=getter,
+                  setter=setter if kind != "output" else None)
+        self.slave.register_variable(var)
+        if unit is not None:
+            if unit not in UNITS:
+                raise KeyError(f"unit {unit!r} of {name} is not in fmi_adapter.variables.UNITS")
+            self.units[name] = unit
+        if kind == "output":
+            self.output_dependencies[name] = []
+
+    def array(self, name: str, array: np.ndarray, kind: str, unit: str, description: str) -> None:
+        """Register every element of ``array`` (modified in place by the setters)."""
+        for index, full in element_names(name, array.shape):
+            labels = {"j": index[0] + 1, "axis": AXES[index[-1]] if array.ndim > 1 else ""}
+            labels.update({key: index[pos] + 1 for key, pos in (("k", 1), ("l", 2)) if array.ndim > pos})
+            self._register(Real, full, kind, unit, description.format(**labels),
+                           getter=_element_getter(array, index), setter=_element_setter(array, index))
+
+    def real(self, name: str, kind: str, unit: str, description: str) -> None:
+        """Register the float attribute ``name`` of the slave."""
+        self._register(Real, name, kind, unit, description, *_attribute_accessors(self.slave, name, float))
+
+    def integer(self, name: str, kind: str, description: str) -> None:
+        self._register(Integer, name, kind, None, description, *_attribute_accessors(self.slave, name, int))
+
+    def boolean(self, name: str, kind: str, description: str) -> None:
+        self._register(Boolean, name, kind, None, description, *_attribute_accessors(self.slave, name, bool))
+
+    def complete_model_description(self, root: Element) -> Element:
+        """Add units, ``<UnitDefinitions>`` and a full ``<ModelStructure>`` to pythonfmu's XML.
+
+        Outputs are computed in ``doStep`` from the state only (no direct feedthrough), so every
+        output has ``dependencies=""``; at initialisation they depend on the parameters.
+        """
+        variables = root.find("ModelVariables")
+        index_of = {}
+        for i, sv in enumerate(variables.findall("ScalarVariable"), start=1):
+            index_of[sv.get("name")] = i
+            unit = self.units.get(sv.get("name"))
+            if unit is not None:
+                sv.find("Real").set("unit", unit)
+        used = sorted(set(self.units.values()))
+        if used:
+            defs = Element("UnitDefinitions")
+            for unit in used:
+                u = SubElement(defs, "Unit", name=unit)
+                SubElement(u, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+            position = list(root).index(root.find("CoSimulation")) + 1
+            root.insert(position, defs)
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        if self.output_dependencies:
+            outputs = SubElement(structure, "Outputs")
+            initial = SubElement(structure, "InitialUnknowns")
+            for name, deps in self.output_dependencies.items():
+                SubElement(outputs, "Unknown", index=str(index_of[name]),
+                           dependencies=" ".join(str(index_of[d]) for d in deps))
+                SubElement(initial, "Unknown", index=str(index_of[name]))
+        return root
+
+
+def _element_getter(array: np.ndarray, index: tuple[int, ...]) -> Callable[[], float]:
+    return lambda: float(array[index])
+
+
+def _element_setter(array: np.ndarray, index: tuple[int, ...]) -> Callable[[float], None]:
+    def setter(value):
+        array[index] = value
+    return setter
+
+
+def _attribute_accessors(owner, name: str, cast):
+    def getter():
+        return cast(getattr(owner, name))
+
+    def setter(value):
+        setattr(owner, name, cast(value))
+    return getter, setter

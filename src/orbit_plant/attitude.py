@@ -1,0 +1,102 @@
+"""Attitude kinematics with modified Rodrigues parameters (MRP).
+
+All functions are vectorised over a leading satellite axis: ``sigma`` has shape (..., 3).
+Conventions follow Schaub & Junkins, *Analytical Mechanics of Space Systems*, ch. 3, and
+shared/spec/model.md ("Frames", "Attitude"): ``sigma_BI`` is the MRP of body frame B relative
+to frame I and ``dcm_BI = C^{B/I}`` maps I components to B components (``x_B = C^{B/I} x_I``).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def tilde(x: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``x~`` with ``x~ y = x × y``; shape (..., 3) → (..., 3, 3)."""
+    x = np.asarray(x, dtype=float)
+    out = np.zeros(x.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2] = -x[..., 2], x[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = x[..., 2], -x[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -x[..., 1], x[..., 0]
+    return out
+
+
+def dcm_from_mrp(sigma_BI: np.ndarray) -> np.ndarray:
+    """``C^{B/I} = E + (8 σ~² − 4 (1 − σᵀσ) σ~) / (1 + σᵀσ)²`` (Schaub & Junkins eq. 3.147)."""
+    s = np.asarray(sigma_BI, dtype=float)
+    s2 = np.einsum("...i,...i->...", s, s)[..., None, None]
+    st = tilde(s)
+    return np.eye(3) + (8.0 * st @ st - 4.0 * (1.0 - s2) * st) / (1.0 + s2) ** 2
+
+
+def mrp_from_dcm(dcm_BI: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`dcm_from_mrp`, returning the short-rotation set (|σ| ≤ 1).
+
+    Uses Sheppard's method for the quaternion, then ``σ = q_v / (1 + q_0)`` with q_0 ≥ 0.
+    """
+    C = np.asarray(dcm_BI, dtype=float)
+    flat = C.reshape(-1, 3, 3)
+    out = np.empty((flat.shape[0], 3))
+    for i, c in enumerate(flat):
+        tr = np.trace(c)
+        b2 = np.array([1.0 + tr, 1.0 + 2 * c[0, 0] - tr, 1.0 + 2 * c[1, 1] - tr, 1.0 + 2 * c[2, 2] - tr]) / 4.0
+        k = int(np.argmax(b2))
+        b = np.empty(4)
+        b[k] = np.sqrt(b2[k])
+        # C^{B/I} = (q0² − qᵀq) E + 2 q qᵀ − 2 q0 q~   (Schaub & Junkins eq. 3.97, passive)
+        if k == 0:
+            b[1] = (c[1, 2] - c[2, 1]) / (4 * b[0])
+            b[2] = (c[2, 0] - c[0, 2]) / (4 * b[0])
+            b[3] = (c[0, 1] - c[1, 0]) / (4 * b[0])
+        elif k == 1:
+            b[0] = (c[1, 2] - c[2, 1]) / (4 * b[1])
+            b[2] = (c[0, 1] + c[1, 0]) / (4 * b[1])
+            b[3] = (c[2, 0] + c[0, 2]) / (4 * b[1])
+        elif k == 2:
+            b[0] = (c[2, 0] - c[0, 2]) / (4 * b[2])
+            b[1] = (c[0, 1] + c[1, 0]) / (4 * b[2])
+            b[3] = (c[1, 2] + c[2, 1]) / (4 * b[2])
+        else:
+            b[0] = (c[0, 1] - c[1, 0]) / (4 * b[3])
+            b[1] = (c[2, 0] + c[0, 2]) / (4 * b[3])
+            b[2] = (c[1, 2] + c[2, 1]) / (4 * b[3])
+        if b[0] < 0.0:
+            b = -b
+        out[i] = b[1:] / (1.0 + b[0])
+    return out.reshape(C.shape[:-2] + (3,))
+
+
+def mrp_rate_matrix(sigma_BI: np.ndarray) -> np.ndarray:
+    """``Z(σ) = ¼ [(1 − σᵀσ) E + 2 σ~ + 2 σ σᵀ]`` so that ``σ̇ = Z(σ) ω_BI_B`` (paper eq. 3)."""
+    s = np.asarray(sigma_BI, dtype=float)
+    s2 = np.einsum("...i,...i->...", s, s)[..., None, None]
+    return 0.25 * ((1.0 - s2) * np.eye(3) + 2.0 * tilde(s) + 2.0 * s[..., :, None] * s[..., None, :])
+
+
+def mrp_shadow(sigma_BI: np.ndarray) -> np.ndarray:
+    """Switch every set with σᵀσ > 1 to its shadow ``−σ / σᵀσ`` (same attitude)."""
+    s = np.array(sigma_BI, dtype=float)
+    flat = s.reshape(-1, 3)
+    s2 = np.einsum("ij,ij->i", flat, flat)
+    mask = s2 > 1.0
+    flat[mask] = -flat[mask] / s2[mask, None]
+    return s
+
+
+def mrp_error(sigma_BI: np.ndarray, sigma_DI: np.ndarray) -> np.ndarray:
+    """MRP ``σ_{B/D}`` of body B relative to target D, both given relative to I (paper eq. 2).
+
+    ``σ_BD = [(1 − |σ_D|²) σ_B − (1 − |σ_B|²) σ_D + 2 σ_B × σ_D] / (1 + |σ_D|²|σ_B|² + 2 σ_D·σ_B)``
+    (Schaub & Junkins eq. 3.154), returned as the short set. Equals σ_B when σ_D = 0.
+    """
+    sb = np.asarray(sigma_BI, dtype=float)
+    sd = np.asarray(sigma_DI, dtype=float)
+    nb = np.einsum("...i,...i->...", sb, sb)[..., None]
+    nd = np.einsum("...i,...i->...", sd, sd)[..., None]
+    den = 1.0 + nd * nb + 2.0 * np.einsum("...i,...i->...", sd, sb)[..., None]
+    num = (1.0 - nd) * sb - (1.0 - nb) * sd + 2.0 * np.cross(sb, sd)
+    # The denominator vanishes only when B and D differ by exactly 360°, i.e. coincide on
+    # opposite shadow sets; switching D to its shadow then gives a regular expression.
+    bad = np.abs(den) < 1e-12
+    if np.any(bad):
+        return mrp_error(sb, np.where(bad, -sd / np.maximum(nd, 1e-300), sd))
+    return mrp_shadow(num / den)

@@ -1,0 +1,229 @@
+"""Equations of motion of n EMFF satellites with reaction wheels (paper eqs. 1, 3, 5).
+
+State ``X`` is one array of shape (5, n, 3): ``X[0] = r_j`` (m, frame I), ``X[1] = ṙ_j`` (m/s, I),
+``X[2] = σ_j`` (MRP of B_j relative to I), ``X[3] = ω_j`` (rad/s, body B_j, relative to I),
+``X[4] = h_j`` (N·m·s, body B_j). ``h_j`` is the wheels' absolute spin momentum and the inertia
+``J_j`` excludes the wheels' spin inertia (Schaub & Junkins convention); satellites
+``rw_count + 1 .. n`` carry no wheels and keep ``h_j ≡ 0``.
+
+    r̈_j = f_j / m_j + n² (3 ô ôᵀ − E) r_j
+    σ̇_j = Z(σ_j) ω_j
+    J_j ω̇_j = τ_j − ḣ_j − ω_j × (J_j ω_j + h_j) + τ_g,j + τ_m,j,    ḣ_j = u_h,j
+
+Inputs (held over a step): ``mu_sin``, ``mu_cos``, ``mu_dc`` (n, 3) A·m² frame I; ``hdot_cmd``
+(n, 3) N·m body frames.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .attitude import dcm_from_mrp, mrp_rate_matrix, mrp_shadow
+from .electromagnetics import (PairGeometry, averaged_force_torque, check_separation, dipole_at,
+                               instantaneous_force_torque)
+from .environment import Orbit, gravity_gradient_torque, tidal_acceleration
+
+AVERAGED, INSTANTANEOUS = 0, 1
+R, V, SIGMA, OMEGA, H = range(5)
+
+
+class ModelInputError(ValueError):
+    """A parameter, input or state is unusable; the message names the variable and satellite."""
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physical parameters of the formation (SI units)."""
+
+    mass: np.ndarray                       # (n,) kg
+    inertia: np.ndarray                    # (n, 3, 3) kg·m², body frames, wheels' spin inertia excluded
+    rw_count: int                          # wheels on satellites 1..rw_count
+    orbit: Orbit = field(default_factory=Orbit)
+    em_model: int = AVERAGED               # 0 averaged, 1 instantaneous
+    ac_frequency: float = 8.0 * np.pi      # ω_f, rad/s
+    gravity_gradient: bool = True          # tidal force and gravity-gradient torque
+    geomagnetic_field: bool = False        # μ_j × B_e torque
+    min_distance: float = 1.0              # m, far-field validity limit
+
+    @property
+    def n(self) -> int:
+        return int(self.mass.shape[0])
+
+    def validate(self) -> None:
+        """Raise :class:`ModelInputError` for unusable parameters (names follow interfaces.md)."""
+        n = self.n
+        if self.mass.shape != (n,) or self.inertia.shape != (n, 3, 3):
+            raise ModelInputError(f"inconsistent counts: mass has shape {self.mass.shape}, "
+                                  f"inertia {self.inertia.shape}, expected ({n},) and ({n}, 3, 3)")
+        if n < 2:
+            raise ModelInputError(f"an EMFF formation needs at least 2 satellites, got {n}")
+        if not 1 <= self.rw_count <= n:
+            raise ModelInputError(f"rw_count = {self.rw_count} must lie in 1..{n}")
+        for j in range(n):
+            m = self.mass[j]
+            if not np.isfinite(m) or m <= 0.0:
+                raise ModelInputError(f"mass[{j + 1}] = {m!r} of satellite {j + 1} must be finite and positive")
+            J = self.inertia[j]
+            if not np.all(np.isfinite(J)):
+                raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not finite")
+            if not np.allclose(J, J.T, rtol=1e-12, atol=1e-12 * np.abs(J).max()):
+                raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not symmetric")
+            if np.linalg.eigvalsh(J).min() <= 0.0:
+                raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not positive definite")
+        o = self.orbit
+        for name in ("altitude", "inclination", "raan", "arg_latitude0", "phase0", "greenwich0",
+                     "dipole_longitude"):
+            if not np.isfinite(getattr(o, name)):
+                raise ModelInputError(f"{name} = {getattr(o, name)!r} is not finite")
+        if o.altitude <= 0.0:
+            raise ModelInputError(f"altitude = {o.altitude!r} m must be positive")
+        if self.em_model not in (AVERAGED, INSTANTANEOUS):
+            raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged) or 1 (instantaneous)")
+        if not np.isfinite(self.ac_frequency) or self.ac_frequency <= 0.0:
+            raise ModelInputError(f"ac_frequency = {self.ac_frequency!r} rad/s must be finite and positive")
+        if not np.isfinite(self.min_distance) or self.min_distance <= 0.0:
+            raise ModelInputError(f"min_distance = {self.min_distance!r} m must be finite and positive")
+
+
+def check_finite(name: str, values: np.ndarray) -> None:
+    """Raise :class:`ModelInputError` naming the first non-finite element ``name[j,k]`` (1-based)."""
+    bad = np.argwhere(~np.isfinite(values))
+    if bad.size:
+        idx = ",".join(str(i + 1) for i in bad[0])
+        raise ModelInputError(f"{name}[{idx}] = {values[tuple(bad[0])]!r} is not finite"
+                              f" (satellite {bad[0][0] + 1})")
+
+
+@dataclass
+class PlantInputs:
+    """Actuator inputs held constant over one communication step."""
+
+    mu_sin: np.ndarray    # (n, 3) A·m², frame I
+    mu_cos: np.ndarray    # (n, 3) A·m², frame I
+    mu_dc: np.ndarray     # (n, 3) A·m², frame I
+    hdot_cmd: np.ndarray  # (n, 3) N·m, body frames
+
+    @classmethod
+    def zeros(cls, n: int) -> "PlantInputs":
+        return cls(*(np.zeros((n, 3)) for _ in range(4)))
+
+    def validate(self) -> None:
+        for name in ("mu_sin", "mu_cos", "mu_dc", "hdot_cmd"):
+            check_finite(name, getattr(self, name))
+
+
+def dipoles_now(t: float, u: PlantInputs, p: PlantParams) -> np.ndarray:
+    """Dipoles acting at time t for the µ×B_e torque: μdc (averaged) or μ_j(t) (instantaneous)."""
+    if p.em_model == INSTANTANEOUS:
+        return dipole_at(t, p.ac_frequency, u.mu_sin, u.mu_cos, u.mu_dc)
+    return u.mu_dc
+
+
+def em_force_torque(t: float, r_N: np.ndarray, u: PlantInputs, p: PlantParams):
+    """Electromagnetic force and torque on every satellite (n, 3) each, frame I."""
+    geometry = PairGeometry(r_N)
+    if p.em_model == INSTANTANEOUS:
+        return instantaneous_force_torque(geometry, dipole_at(t, p.ac_frequency, u.mu_sin, u.mu_cos, u.mu_dc))
+    return averaged_force_torque(geometry, u.mu_sin, u.mu_cos, u.mu_dc)
+
+
+def external_torques(t: float, dcm_BI: np.ndarray, u: PlantInputs, p: PlantParams) -> np.ndarray:
+    """Modelled external torques τ_g + τ_m per satellite (n, 3), body frames."""
+    tau = np.zeros((p.n, 3))
+    if p.gravity_gradient:
+        o_hat_B = dcm_BI @ p.orbit.radial_unit(t)
+        tau += gravity_gradient_torque(o_hat_B, p.inertia, p.orbit.mean_motion)
+    if p.geomagnetic_field:
+        tau += np.einsum("jkl,jl->jk", dcm_BI, np.cross(dipoles_now(t, u, p), p.orbit.earth_field(t)))
+    return tau
+
+
+def wheel_mask(p: PlantParams) -> np.ndarray:
+    """(n, 1) array, 1 for wheel-carrying satellites."""
+    return (np.arange(p.n) < p.rw_count).astype(float)[:, None]
+
+
+def derivative(t: float, X: np.ndarray, u: PlantInputs, p: PlantParams,
+               inertia_inv: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Time derivative of the state X (5, n, 3) at time t (paper eqs. 1, 3, 5)."""
+    r, v, sigma, omega, h = X
+    C = dcm_from_mrp(sigma)
+    f_N, tau_N = em_force_torque(t, r, u, p)
+    dX = np.empty_like(X)
+    dX[R] = v
+    dX[V] = f_N / p.mass[:, None]
+    if p.gravity_gradient:
+        dX[V] += tidal_acceleration(r, p.orbit.radial_unit(t), p.orbit.mean_motion)
+    dX[SIGMA] = np.einsum("jkl,jl->jk", mrp_rate_matrix(sigma), omega)
+    hdot = u.hdot_cmd * mask
+    Jw = np.einsum("jkl,jl->jk", p.inertia, omega)
+    torque = (np.einsum("jkl,jl->jk", C, tau_N) - hdot - np.cross(omega, Jw + h)
+              + external_torques(t, C, u, p))
+    dX[OMEGA] = np.einsum("jkl,jl->jk", inertia_inv, torque)
+    dX[H] = hdot
+    return dX
+
+
+def substeps(duration: float, p: PlantParams, max_step: float, steps_per_ac_period: int) -> int:
+    """Number of equal RK4 substeps for a communication step; instantaneous mode resolves 2π/ω_f."""
+    h_max = max_step
+    if p.em_model == INSTANTANEOUS:
+        h_max = min(h_max, 2.0 * np.pi / p.ac_frequency / steps_per_ac_period)
+    return max(1, int(np.ceil(duration / h_max - 1e-9)))
+
+
+def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration: float,
+              max_step: float = 0.1, steps_per_ac_period: int = 32) -> np.ndarray:
+    """Integrate from t0 over ``duration`` with classical RK4 in equal substeps ≤ ``max_step``.
+
+    Substep i starts at ``t0 + i·h`` (no accumulated time). MRPs switch to the shadow set after each
+    substep. Raises :class:`~orbit_plant.electromagnetics.SeparationError` if two satellites come
+    closer than ``p.min_distance``, and :class:`ModelInputError` if the state becomes non-finite.
+    """
+    inertia_inv = np.linalg.inv(p.inertia)
+    mask = wheel_mask(p)
+    N = substeps(duration, p, max_step, steps_per_ac_period)
+    h = duration / N
+    X = X.copy()
+    for i in range(N):
+        t = t0 + i * h
+        k1 = derivative(t, X, u, p, inertia_inv, mask)
+        k2 = derivative(t + 0.5 * h, X + 0.5 * h * k1, u, p, inertia_inv, mask)
+        k3 = derivative(t + 0.5 * h, X + 0.5 * h * k2, u, p, inertia_inv, mask)
+        k4 = derivative(t + h, X + h * k3, u, p, inertia_inv, mask)
+        X += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        X[SIGMA] = mrp_shadow(X[SIGMA])
+        check_separation(X[R], p.min_distance)
+    check_state(X)
+    return X
+
+
+def check_state(X: np.ndarray) -> None:
+    """Raise :class:`ModelInputError` naming the first non-finite state element."""
+    for index, name in enumerate(("r", "v", "sigma", "omega", "h")):
+        check_finite(name, X[index])
+
+
+def angular_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:
+    """``L = Σ_j [m_j r_j × ṙ_j + C^{I/B_j} (J_j ω_j + h_j)]`` (paper eq. 3-3), N·m·s, frame I."""
+    r, v, sigma, omega, h = X
+    C_IB = np.swapaxes(dcm_from_mrp(sigma), -1, -2)
+    body = np.einsum("jkl,jl->jk", p.inertia, omega) + h
+    return (p.mass[:, None] * np.cross(r, v)).sum(0) + np.einsum("jkl,jl->k", C_IB, body)
+
+
+def linear_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:
+    """``P = Σ_j m_j ṙ_j`` (kg·m/s, frame I)."""
+    return (p.mass[:, None] * X[V]).sum(0)
+
+
+def kinetic_energy(X: np.ndarray, p: PlantParams) -> float:
+    """Translational plus body rotational kinetic energy ``Σ ½ m v² + ½ ωᵀ J ω`` (J).
+
+    The wheels' spin energy is not modelled (J excludes the spin inertia); it is constant while
+    ḣ = 0, so this sum is conserved for a force- and torque-free formation with idle wheels.
+    """
+    v, omega = X[V], X[OMEGA]
+    Jw = np.einsum("jkl,jl->jk", p.inertia, omega)
+    return float(0.5 * (p.mass * np.einsum("ji,ji->j", v, v)).sum() + 0.5 * np.einsum("ji,ji->", omega, Jw))

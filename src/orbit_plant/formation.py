@@ -1,0 +1,29 @@
+"""The paper's satellites and formations (Sec. V of the seed; shared/spec/scenarios.md)."""
+from __future__ import annotations
+
+import numpy as np
+
+PAPER_MASS = 200.0                                   # kg: 30 wheels + 70 payload + 100 coils
+PAPER_INERTIA = np.diag([107.0, 107.0, 134.0])       # kg·m², body frame
+
+
+def paper_targets(case: str = "maintenance") -> np.ndarray:
+    """Target positions r_d (5, 3) in frame I, metres; ``case`` is "maintenance" or "unloading".
+
+    The unloading case swaps the z targets of satellites 2 and 3. The centre of mass is the origin.
+    """
+    a = np.radians([105.0, 165.0, 285.0, -15.0])
+    z = {"maintenance": [-2.0, 2.0, -2.0, 2.0], "unloading": [-2.0, -2.0, 2.0, 2.0]}[case]
+    r = np.zeros((5, 3))
+    r[:4] = np.column_stack((10.0 * np.cos(a), 10.0 * np.sin(a), z))
+    return r
+
+
+def default_positions(n: int) -> np.ndarray:
+    """Default formation (n, 3) in frame I: the paper's for n = 5, else a 10 m ring, centred."""
+    if n == 5:
+        return paper_targets()
+    r = np.zeros((n, 3))
+    a = 2.0 * np.pi * np.arange(n - 1) / (n - 1)
+    r[:-1] = np.column_stack((10.0 * np.cos(a), 10.0 * np.sin(a), 2.0 * (-1.0) ** np.arange(n - 1)))
+    return r - r.mean(axis=0)
