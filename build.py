@@ -10,8 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
+import subprocess
 import sys
+import sysconfig
 import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,9 +34,44 @@ class Component:
     packages: tuple[str, ...]
 
 
+INNER_SUFFIX = "_pythonfmu.so"  # pythonfmu's own binary, loaded by the shim
+
 COMPONENTS = (
     Component("OrbitPlant", "orbit_plant/orbit_plant_fmu.py", ("orbit_plant", "fmi_adapter")),
 )
+
+
+def compile_shim(model_identifier: str, out: Path) -> None:
+    """Compile src/fmi_adapter/fmi2_shim.c for this interpreter's libpython (see that file)."""
+    import fmpy
+
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+    if not libpython.is_file():
+        raise SystemExit(f"build.py: {libpython} not found: the FMUs need a Python built with "
+                         f"--enable-shared (libpython), as Debian's and pyenv's defaults are")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-Wall", f"-I{headers}",
+               f'-DSHIM_INNER="{model_identifier}{INNER_SUFFIX}"', f'-DSHIM_LIBPYTHON="{libpython}"',
+               str(SRC / "fmi_adapter" / "fmi2_shim.c"), "-o", str(out), "-ldl"]
+    subprocess.run(command, check=True)
+
+
+def install_shim(fmu: Path, model_identifier: str) -> None:
+    """Put the shim in front of pythonfmu's linux64 binary inside the FMU archive."""
+    binary = f"binaries/linux64/{model_identifier}.so"
+    with tempfile.TemporaryDirectory(prefix="emff_shim_") as tmp:
+        shim = Path(tmp) / "shim.so"
+        compile_shim(model_identifier, shim)
+        rebuilt = Path(tmp) / fmu.name
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as dst:
+            for item in src.infolist():
+                data = src.read(item)
+                if item.filename == binary:
+                    dst.writestr(binary.replace(".so", f"{INNER_SUFFIX}"), data)
+                    dst.write(shim, binary)
+                else:
+                    dst.writestr(item, data)
+        shutil.move(rebuilt, fmu)
 
 
 def build_component(component: Component, dest: Path, config: dict) -> Path:
@@ -43,8 +83,10 @@ def build_component(component: Component, dest: Path, config: dict) -> Path:
         config_file = Path(tmp) / FILE_NAME
         config_file.write_text(json.dumps(config, indent=2))
         files = [SRC / package for package in component.packages] + [config_file]
-        return FmuBuilder.build_FMU(SRC / component.script, dest=dest, project_files=files,
-                                    canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        fmu = Path(FmuBuilder.build_FMU(SRC / component.script, dest=dest, project_files=files,
+                                        canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+    install_shim(fmu, component.name)
+    return fmu
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -63,7 +63,7 @@ class PlantParams:
         for j in range(n):
             m = self.mass[j]
             if not np.isfinite(m) or m <= 0.0:
-                raise ModelInputError(f"mass[{j + 1}] = {m!r} of satellite {j + 1} must be finite and positive")
+                raise ModelInputError(f"mass[{j + 1}] = {float(m)!r} kg of satellite {j + 1} must be finite and positive")
             J = self.inertia[j]
             if not np.all(np.isfinite(J)):
                 raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not finite")
@@ -91,7 +91,7 @@ def check_finite(name: str, values: np.ndarray) -> None:
     bad = np.argwhere(~np.isfinite(values))
     if bad.size:
         idx = ",".join(str(i + 1) for i in bad[0])
-        raise ModelInputError(f"{name}[{idx}] = {values[tuple(bad[0])]!r} is not finite"
+        raise ModelInputError(f"{name}[{idx}] = {float(values[tuple(bad[0])])!r} is not finite"
                               f" (satellite {bad[0][0] + 1})")
 
 

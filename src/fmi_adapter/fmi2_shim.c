@@ -1,0 +1,178 @@
+/* FMI 2.0 shim in front of pythonfmu's binary (compiled by build.py, one per FMU).
+ *
+ * 1. Python slaves report model errors (bad parameter, collision, ...) by logging a message with
+ *    status fmi2Error; pythonfmu itself can only return fmi2Discard for them, which FMPy and other
+ *    masters treat as a quiet early stop. The shim returns fmi2Error from any call during which
+ *    the instance logged an error, so hosts see a real error together with the message.
+ * 2. pythonfmu's binary takes Python's symbols from the host process. Unless the host already
+ *    provides them, the shim loads the build environment's libpython with RTLD_GLOBAL first, so
+ *    C and C++ hosts can load the FMU too.
+ *
+ * 3. Warnings and errors always reach the host's logger; OK-status messages only while the host
+ *    has logging on (pythonfmu itself drops all messages, errors included, while it is off).
+ *
+ * Every other call is forwarded unchanged to <modelIdentifier>_pythonfmu.so next to this file.
+ * Build-time defines: SHIM_INNER (file name of the inner library), SHIM_LIBPYTHON (path).
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions callbacks;      /* handed to the inner FMU: our logger */
+    fmi2CallbackLogger host_logger;
+    fmi2ComponentEnvironment host_env;
+    int error_logged;
+    int host_logging_on;                  /* the host's wish for OK-status (debug) messages */
+} Shim;
+
+static void *inner_lib = NULL;
+
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                        fmi2String category, fmi2String message, ...) {
+    Shim *s = (Shim *)env;
+    if (status == fmi2Error) s->error_logged = 1;
+    if (!s->host_logger || (status == fmi2OK && !s->host_logging_on)) return;
+    char text[8192];
+    va_list args;
+    va_start(args, message);
+    vsnprintf(text, sizeof text, message, args);
+    va_end(args);
+    s->host_logger(s->host_env, name, status, category, "%s", text);
+}
+
+static int load_inner(void) {
+    if (inner_lib) return 1;
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
+        /* A host without Python: make libpython's symbols global for pythonfmu and numpy. */
+        if (dlopen(SHIM_LIBPYTHON, RTLD_NOW | RTLD_GLOBAL) == NULL) {
+            fprintf(stderr, "FMU shim: cannot load %s: %s\n", SHIM_LIBPYTHON, dlerror());
+            return 0;
+        }
+    }
+    Dl_info info;
+    if (!dladdr((void *)&load_inner, &info) || !info.dli_fname) return 0;
+    char path[4096];
+    const char *slash = strrchr(info.dli_fname, '/');
+    size_t dir = slash ? (size_t)(slash - info.dli_fname + 1) : 0;
+    if (dir + strlen(SHIM_INNER) + 1 > sizeof path) return 0;
+    memcpy(path, info.dli_fname, dir);
+    strcpy(path + dir, SHIM_INNER);
+    inner_lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!inner_lib) fprintf(stderr, "FMU shim: cannot load %s: %s\n", path, dlerror());
+    return inner_lib != NULL;
+}
+
+#define INNER(name) ((name##TYPE *)dlsym(inner_lib, #name))
+
+/* Forward a call on an instance; promote a logged error to fmi2Error. */
+#define FORWARD(name, ...)                                                    \
+    {                                                                         \
+        Shim *s = (Shim *)c;                                                  \
+        if (!s) return fmi2Error;                                             \
+        s->error_logged = 0;                                                  \
+        fmi2Status status = INNER(name)(s->inner, ##__VA_ARGS__);             \
+        if (s->error_logged && status < fmi2Error) status = fmi2Error;        \
+        return status;                                                        \
+    }
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String guid,
+                              fmi2String resourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    if (!load_inner()) return NULL;
+    Shim *s = (Shim *)calloc(1, sizeof(Shim));
+    if (!s) return NULL;
+    s->callbacks = *functions;
+    s->host_logger = functions->logger;
+    s->host_env = functions->componentEnvironment;
+    s->callbacks.logger = shim_logger;
+    s->callbacks.componentEnvironment = s;
+    s->host_logging_on = loggingOn;
+    /* pythonfmu drops every message while logging is off, errors included: keep it on and filter
+     * OK-status messages here instead. */
+    s->inner = INNER(fmi2Instantiate)(instanceName, fmuType, guid, resourceLocation, &s->callbacks,
+                                      visible, fmi2True);
+    if (!s->inner) {
+        free(s);
+        return NULL;
+    }
+    return s;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    if (!s) return;
+    INNER(fmi2FreeInstance)(s->inner);
+    free(s);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
+    Shim *s = (Shim *)c;
+    if (!s) return fmi2Error;
+    (void)n;
+    (void)cats;
+    s->host_logging_on = on;
+    return INNER(fmi2SetDebugLogging)(s->inner, fmi2True, 0, NULL);
+}
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+    FORWARD(fmi2SetupExperiment, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) FORWARD(fmi2EnterInitializationMode)
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) FORWARD(fmi2ExitInitializationMode)
+fmi2Status fmi2Terminate(fmi2Component c) FORWARD(fmi2Terminate)
+fmi2Status fmi2Reset(fmi2Component c) FORWARD(fmi2Reset)
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+    FORWARD(fmi2GetReal, vr, nvr, value)
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+    FORWARD(fmi2GetInteger, vr, nvr, value)
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+    FORWARD(fmi2GetBoolean, vr, nvr, value)
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+    FORWARD(fmi2GetString, vr, nvr, value)
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+    FORWARD(fmi2SetReal, vr, nvr, value)
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
+    FORWARD(fmi2SetInteger, vr, nvr, value)
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+    FORWARD(fmi2SetBoolean, vr, nvr, value)
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+    FORWARD(fmi2SetString, vr, nvr, value)
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) FORWARD(fmi2GetFMUstate, state)
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) FORWARD(fmi2SetFMUstate, state)
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) FORWARD(fmi2FreeFMUstate, state)
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
+    FORWARD(fmi2SerializedFMUstateSize, state, size)
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
+    FORWARD(fmi2SerializeFMUstate, state, bytes, size)
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
+    FORWARD(fmi2DeSerializeFMUstate, bytes, size, state)
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+    FORWARD(fmi2GetDirectionalDerivative, vUnknown, nUnknown, vKnown, nKnown, dvKnown, dvUnknown)
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+    FORWARD(fmi2SetRealInputDerivatives, vr, nvr, order, value)
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+    FORWARD(fmi2GetRealOutputDerivatives, vr, nvr, order, value)
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior)
+    FORWARD(fmi2DoStep, t, h, noSetPrior)
+fmi2Status fmi2CancelStep(fmi2Component c) FORWARD(fmi2CancelStep)
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) FORWARD(fmi2GetStatus, k, v)
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) FORWARD(fmi2GetRealStatus, k, v)
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
+    FORWARD(fmi2GetIntegerStatus, k, v)
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
+    FORWARD(fmi2GetBooleanStatus, k, v)
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
+    FORWARD(fmi2GetStringStatus, k, v)
