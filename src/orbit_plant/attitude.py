@@ -10,6 +10,13 @@ from __future__ import annotations
 import numpy as np
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` over the last axis (length 3), broadcasting; a faster ``np.cross`` for small arrays."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def tilde(x: np.ndarray) -> np.ndarray:
     """Cross-product matrix ``x~`` with ``x~ y = x × y``; shape (..., 3) → (..., 3, 3)."""
     x = np.asarray(x, dtype=float)
@@ -72,6 +79,13 @@ def mrp_rate_matrix(sigma_BI: np.ndarray) -> np.ndarray:
     return 0.25 * ((1.0 - s2) * np.eye(3) + 2.0 * tilde(s) + 2.0 * s[..., :, None] * s[..., None, :])
 
 
+def mrp_rate(sigma_BI: np.ndarray, omega_BI_B: np.ndarray) -> np.ndarray:
+    """``σ̇ = Z(σ) ω = ¼ [(1 − σᵀσ) ω + 2 σ × ω + 2 σ (σᵀω)]`` without forming Z (paper eq. 3)."""
+    s2 = np.einsum("...i,...i->...", sigma_BI, sigma_BI)[..., None]
+    sw = np.einsum("...i,...i->...", sigma_BI, omega_BI_B)[..., None]
+    return 0.25 * ((1.0 - s2) * omega_BI_B + 2.0 * cross(sigma_BI, omega_BI_B) + 2.0 * sw * sigma_BI)
+
+
 def mrp_shadow(sigma_BI: np.ndarray) -> np.ndarray:
     """Switch every set with σᵀσ > 1 to its shadow ``−σ / σᵀσ`` (same attitude)."""
     s = np.array(sigma_BI, dtype=float)
@@ -93,7 +107,7 @@ def mrp_error(sigma_BI: np.ndarray, sigma_DI: np.ndarray) -> np.ndarray:
     nb = np.einsum("...i,...i->...", sb, sb)[..., None]
     nd = np.einsum("...i,...i->...", sd, sd)[..., None]
     den = 1.0 + nd * nb + 2.0 * np.einsum("...i,...i->...", sd, sb)[..., None]
-    num = (1.0 - nd) * sb - (1.0 - nb) * sd + 2.0 * np.cross(sb, sd)
+    num = (1.0 - nd) * sb - (1.0 - nb) * sd + 2.0 * cross(sb, sd)
     # The denominator vanishes only when B and D differ by exactly 360°, i.e. coincide on
     # opposite shadow sets; switching D to its shadow then gives a regular expression.
     bad = np.abs(den) < 1e-12

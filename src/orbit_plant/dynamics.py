@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .attitude import dcm_from_mrp, mrp_rate_matrix, mrp_shadow
+from .attitude import cross, dcm_from_mrp, mrp_rate, mrp_shadow
 from .electromagnetics import (PairGeometry, averaged_force_torque, check_separation, dipole_at,
                                instantaneous_force_torque)
 from .environment import Orbit, gravity_gradient_torque, tidal_acceleration
@@ -135,7 +135,7 @@ def external_torques(t: float, dcm_BI: np.ndarray, u: PlantInputs, p: PlantParam
         o_hat_B = dcm_BI @ p.orbit.radial_unit(t)
         tau += gravity_gradient_torque(o_hat_B, p.inertia, p.orbit.mean_motion)
     if p.geomagnetic_field:
-        tau += np.einsum("jkl,jl->jk", dcm_BI, np.cross(dipoles_now(t, u, p), p.orbit.earth_field(t)))
+        tau += np.einsum("jkl,jl->jk", dcm_BI, cross(dipoles_now(t, u, p), p.orbit.earth_field(t)))
     return tau
 
 
@@ -145,20 +145,24 @@ def wheel_mask(p: PlantParams) -> np.ndarray:
 
 
 def derivative(t: float, X: np.ndarray, u: PlantInputs, p: PlantParams,
-               inertia_inv: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Time derivative of the state X (5, n, 3) at time t (paper eqs. 1, 3, 5)."""
+               inertia_inv: np.ndarray, mask: np.ndarray, em=em_force_torque) -> np.ndarray:
+    """Time derivative of the state X (5, n, 3) at time t (paper eqs. 1, 3, 5).
+
+    ``em(t, r_N, u, p) -> (f_N, tau_N)`` gives the EM force and torque (frame I); the default is
+    the dipole model, a replacement models ideal actuation.
+    """
     r, v, sigma, omega, h = X
     C = dcm_from_mrp(sigma)
-    f_N, tau_N = em_force_torque(t, r, u, p)
+    f_N, tau_N = em(t, r, u, p)
     dX = np.empty_like(X)
     dX[R] = v
     dX[V] = f_N / p.mass[:, None]
     if p.gravity_gradient:
         dX[V] += tidal_acceleration(r, p.orbit.radial_unit(t), p.orbit.mean_motion)
-    dX[SIGMA] = np.einsum("jkl,jl->jk", mrp_rate_matrix(sigma), omega)
+    dX[SIGMA] = mrp_rate(sigma, omega)
     hdot = u.hdot_cmd * mask
     Jw = np.einsum("jkl,jl->jk", p.inertia, omega)
-    torque = (np.einsum("jkl,jl->jk", C, tau_N) - hdot - np.cross(omega, Jw + h)
+    torque = (np.einsum("jkl,jl->jk", C, tau_N) - hdot - cross(omega, Jw + h)
               + external_torques(t, C, u, p))
     dX[OMEGA] = np.einsum("jkl,jl->jk", inertia_inv, torque)
     dX[H] = hdot
@@ -174,10 +178,10 @@ def substeps(duration: float, p: PlantParams, max_step: float, steps_per_ac_peri
 
 
 def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration: float,
-              max_step: float = 0.1, steps_per_ac_period: int = 32) -> np.ndarray:
+              max_step: float = 0.1, steps_per_ac_period: int = 16, em=em_force_torque) -> np.ndarray:
     """Integrate from t0 over ``duration`` with classical RK4 in equal substeps ≤ ``max_step``.
 
-    Substep i starts at ``t0 + i·h`` (no accumulated time). MRPs switch to the shadow set after each
+    ``em`` is passed to :func:`derivative`. Substep i starts at ``t0 + i·h`` (no accumulated time). MRPs switch to the shadow set after each
     substep. Raises :class:`~orbit_plant.electromagnetics.SeparationError` if two satellites come
     closer than ``p.min_distance``, and :class:`ModelInputError` if the state becomes non-finite.
     """
@@ -188,10 +192,10 @@ def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration
     X = X.copy()
     for i in range(N):
         t = t0 + i * h
-        k1 = derivative(t, X, u, p, inertia_inv, mask)
-        k2 = derivative(t + 0.5 * h, X + 0.5 * h * k1, u, p, inertia_inv, mask)
-        k3 = derivative(t + 0.5 * h, X + 0.5 * h * k2, u, p, inertia_inv, mask)
-        k4 = derivative(t + h, X + h * k3, u, p, inertia_inv, mask)
+        k1 = derivative(t, X, u, p, inertia_inv, mask, em)
+        k2 = derivative(t + 0.5 * h, X + 0.5 * h * k1, u, p, inertia_inv, mask, em)
+        k3 = derivative(t + 0.5 * h, X + 0.5 * h * k2, u, p, inertia_inv, mask, em)
+        k4 = derivative(t + h, X + h * k3, u, p, inertia_inv, mask, em)
         X += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         X[SIGMA] = mrp_shadow(X[SIGMA])
         check_separation(X[R], p.min_distance)
@@ -210,7 +214,7 @@ def angular_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:
     r, v, sigma, omega, h = X
     C_IB = np.swapaxes(dcm_from_mrp(sigma), -1, -2)
     body = np.einsum("jkl,jl->jk", p.inertia, omega) + h
-    return (p.mass[:, None] * np.cross(r, v)).sum(0) + np.einsum("jkl,jl->k", C_IB, body)
+    return (p.mass[:, None] * cross(r, v)).sum(0) + np.einsum("jkl,jl->k", C_IB, body)
 
 
 def linear_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:

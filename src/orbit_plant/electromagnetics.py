@@ -2,9 +2,12 @@
 
 For a dipole ``a`` at satellite k and ``b`` at satellite j, with ``r = r_j − r_k`` and ``d = |r|``:
 
-    B(a, r) = Φ(r) a,          Φ(r) = (μ0/4π) (3 r rᵀ / d⁵ − E / d³)
-    F(a, b, r) = Γ(r)[a, b],   Γ_ipq = (3μ0/4π) / d⁵ (r_i δ_pq + r_p δ_iq + r_q δ_ip − 5 r_i r_p r_q / d²)
+    B(a, r) = (μ0/4π) (3 r (a·r) / d⁵ − a / d³)                          = Φ(r) a
+    F(a, b, r) = (3μ0/4π) [(a·b) r + (a·r) b + (b·r) a − 5 (a·r)(b·r) r / d²] / d⁵ = Γ(r)[a, b]
     T(a, b, r) = b × B(a, r)
+
+with Φ(r) = (μ0/4π)(3 r rᵀ/d⁵ − E/d³) and Γ_ipq = (3μ0/4π)/d⁵ (r_i δ_pq + r_p δ_iq + r_q δ_ip
+− 5 r_i r_p r_q/d²), the same equations written as linear and bilinear forms.
 
 F is the force and T the torque on b. Γ is fully symmetric, so F(a, b, r) = F(b, a, r) and, being
 odd in r, Newton's third law holds pairwise: Σ_j f_j = 0. The torques do not cancel pairwise;
@@ -16,6 +19,8 @@ pair "field of k acting on j"; the diagonal (j = k) is zero.
 from __future__ import annotations
 
 import numpy as np
+
+from .attitude import cross
 
 MU0_OVER_4PI = 1e-7  # T·m/A
 
@@ -46,45 +51,66 @@ def check_separation(r_N: np.ndarray, min_distance: float) -> None:
 
 
 class PairGeometry:
-    """Field matrices Φ (n, n, 3, 3) and force tensors Γ (n, n, 3, 3, 3) for one configuration.
+    """Pair geometry of one configuration: ``R[j, k] = r_j − r_k`` and inverse powers of d.
 
-    Both are zero on the diagonal. Built once per configuration and reused for every dipole
-    set (sine, cosine and DC parts; the allocator's Jacobians).
+    :meth:`force_torque` evaluates F and T directly from dot products (the plant's hot path).
+    :attr:`phi` (n, n, 3, 3) and :attr:`gamma` (n, n, 3, 3, 3), zero on the diagonal, are the same
+    equations as linear and bilinear forms, built on first use for the allocator's Jacobians.
     """
-
-    __slots__ = ("phi", "gamma")
 
     def __init__(self, r_N: np.ndarray):
         n = r_N.shape[0]
-        R = separations(r_N)
-        d2 = np.einsum("jki,jki->jk", R, R)
+        self.R = separations(r_N)
+        d2 = np.einsum("jki,jki->jk", self.R, self.R)
         d2[np.arange(n), np.arange(n)] = np.inf  # zero self-interaction
-        inv_d2 = 1.0 / d2
-        inv_d3 = np.sqrt(inv_d2) * inv_d2
-        inv_d5 = inv_d3 * inv_d2
-        eye = np.eye(3)
-        rr = R[..., :, None] * R[..., None, :]
-        self.phi = MU0_OVER_4PI * (3.0 * rr * inv_d5[..., None, None] - eye * inv_d3[..., None, None])
-        c = 3.0 * MU0_OVER_4PI * inv_d5[..., None, None, None]
-        g = (R[..., :, None, None] * eye[None, None, None, :, :]
-             + R[..., None, :, None] * eye[None, None, :, None, :]
-             + R[..., None, None, :] * eye[None, None, :, :, None]
-             - 5.0 * inv_d2[..., None, None, None] * R[..., :, None, None] * rr[..., None, :, :])
-        self.gamma = c * g
+        self.inv_d2 = 1.0 / d2
+        self.inv_d3 = np.sqrt(self.inv_d2) * self.inv_d2
+        self.inv_d5 = self.inv_d3 * self.inv_d2
+        self._phi = self._gamma = None
+
+    @property
+    def phi(self) -> np.ndarray:
+        """Φ(r_jk) with ``B[j, k] = Φ(r_jk) μ_k``."""
+        if self._phi is None:
+            rr = self.R[..., :, None] * self.R[..., None, :]
+            self._phi = MU0_OVER_4PI * (3.0 * rr * self.inv_d5[..., None, None]
+                                        - np.eye(3) * self.inv_d3[..., None, None])
+        return self._phi
+
+    @property
+    def gamma(self) -> np.ndarray:
+        """Γ(r_jk), fully symmetric, with ``F(μ_k, μ_j, r_jk) = Γ(r_jk)[μ_k, μ_j]``."""
+        if self._gamma is None:
+            R, eye = self.R, np.eye(3)
+            g = (R[..., :, None, None] * eye[None, None, None, :, :]
+                 + R[..., None, :, None] * eye[None, None, :, None, :]
+                 + R[..., None, None, :] * eye[None, None, :, :, None]
+                 - 5.0 * self.inv_d2[..., None, None, None]
+                 * R[..., :, None, None] * R[..., None, :, None] * R[..., None, None, :])
+            self._gamma = 3.0 * MU0_OVER_4PI * self.inv_d5[..., None, None, None] * g
+        return self._gamma
 
     def field(self, mu_N: np.ndarray) -> np.ndarray:
         """Field at satellite j from satellite k's dipole, ``B[j, k] = Φ(r_jk) μ_k`` (n, n, 3)."""
-        return np.einsum("jkpq,kq->jkp", self.phi, mu_N)
+        ar = np.einsum("kp,jkp->jk", mu_N, self.R)
+        return MU0_OVER_4PI * (3.0 * (ar * self.inv_d5)[..., None] * self.R
+                               - self.inv_d3[..., None] * mu_N[None, :, :])
 
     def force_torque(self, mu_k: np.ndarray, mu_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force and torque on each satellite j, ``Σ_k F(μ_k, μ'_j)`` and ``Σ_k μ'_j × B(μ_k)``.
 
-        ``mu_k`` supplies the source dipoles and ``mu_j`` the dipoles acted on (both (n, 3)); for a
-        physical dipole set they are the same array. Returns (f_N, tau_N), each (n, 3).
+        ``mu_k`` supplies the source dipoles and ``mu_j`` the dipoles acted on, shape (..., n, 3)
+        (a leading axis evaluates several dipole sets in one call); for a physical dipole set they
+        are the same array. Returns (f_N, tau_N) of the same shape, frame I.
         """
-        f = np.einsum("jkipq,kp,jq->ji", self.gamma, mu_k, mu_j)
-        b = np.einsum("jkpq,kq->jp", self.phi, mu_k)
-        return f, np.cross(mu_j, b)
+        R, i5 = self.R, self.inv_d5
+        ar = np.einsum("...kp,jkp->...jk", mu_k, R) * i5   # (a·r)/d⁵
+        br = np.einsum("...jp,jkp->...jk", mu_j, R)         # b·r
+        ab = mu_j @ np.swapaxes(mu_k, -1, -2)                # a·b
+        f = 3.0 * MU0_OVER_4PI * (np.einsum("...jk,jkp->...jp", ab * i5 - 5.0 * ar * br * self.inv_d2, R)
+                                  + ar.sum(axis=-1)[..., None] * mu_j + (br * i5) @ mu_k)
+        b = MU0_OVER_4PI * (3.0 * np.einsum("...jk,jkp->...jp", ar, R) - self.inv_d3 @ mu_k)
+        return f, cross(mu_j, b)
 
 
 def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np.ndarray,
@@ -94,10 +120,9 @@ def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np
     ``f_j = Σ_k [½ F(μs_k, μs_j) + ½ F(μc_k, μc_j) + F(μdc_k, μdc_j)]``; AC×DC and sin×cos
     products average to zero over a multiple of π/ω_f. Torque likewise.
     """
-    fs, ts = geometry.force_torque(mu_sin, mu_sin)
-    fc, tc = geometry.force_torque(mu_cos, mu_cos)
-    fd, td = geometry.force_torque(mu_dc, mu_dc)
-    return 0.5 * (fs + fc) + fd, 0.5 * (ts + tc) + td
+    mu = np.stack((mu_sin, mu_cos, mu_dc))
+    f, tau = geometry.force_torque(mu, mu)
+    return (0.5 * (f[0] + f[1]) + f[2]), (0.5 * (tau[0] + tau[1]) + tau[2])
 
 
 def dipole_at(t: float, ac_frequency: float, mu_sin: np.ndarray, mu_cos: np.ndarray,

@@ -12,9 +12,11 @@ centre at t = 0. The Earth rotates at ``OMEGA_EARTH`` from Greenwich angle ``gre
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+from .attitude import cross
 from .electromagnetics import MU0_OVER_4PI
 
 MU_EARTH = 3.986004418e14       # m³/s²
@@ -56,6 +58,7 @@ class Orbit:
         a = self.mean_motion * t + self.phase0
         return np.array([np.cos(a), np.sin(a), 0.0])
 
+    @cached_property
     def dcm_eci_from_I(self) -> np.ndarray:
         """C^{ECI/I}: columns are I's axes in ECI."""
         ci, si = np.cos(self.inclination), np.sin(self.inclination)
@@ -64,7 +67,7 @@ class Orbit:
         cu, su = np.cos(u), np.sin(u)
         x = np.array([cu * cO - su * ci * sO, cu * sO + su * ci * cO, su * si])
         z = np.array([si * sO, -si * cO, ci])
-        return np.column_stack((x, np.cross(z, x), z))
+        return np.column_stack((x, cross(z, x), z))
 
     def earth_field(self, t: float) -> np.ndarray:
         """Geomagnetic field at the formation centre, frame I (T), tilted rotating dipole.
@@ -72,7 +75,7 @@ class Orbit:
         ``B_e(R) = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)`` (paper eq. 6-2), m_e pointing to the
         southern hemisphere, 11° from the rotation axis, fixed in the Earth.
         """
-        C = self.dcm_eci_from_I()
+        C = self.dcm_eci_from_I
         R = self.radius * (C @ self.radial_unit(t))
         lon = self.greenwich0 + OMEGA_EARTH * t + self.dipole_longitude
         st, ct = np.sin(EARTH_DIPOLE_TILT), np.cos(EARTH_DIPOLE_TILT)
@@ -89,4 +92,4 @@ def tidal_acceleration(r_N: np.ndarray, o_hat: np.ndarray, mean_motion: float) -
 
 def gravity_gradient_torque(o_hat_B: np.ndarray, inertia: np.ndarray, mean_motion: float) -> np.ndarray:
     """``τ_g = 3 n² ô_b × (J ô_b)`` per satellite, body frames; ``o_hat_B`` (n, 3), inertia (n, 3, 3)."""
-    return 3.0 * mean_motion ** 2 * np.cross(o_hat_B, np.einsum("jkl,jl->jk", inertia, o_hat_B))
+    return 3.0 * mean_motion ** 2 * cross(o_hat_B, np.einsum("jkl,jl->jk", inertia, o_hat_B))

@@ -50,7 +50,7 @@ class OrbitPlant(Fmi2Slave):
         self.geomagnetic_field = False
         self.min_distance = 1.0
         self.max_step = 0.1
-        self.steps_per_ac_period = 32
+        self.steps_per_ac_period = 16
         self.r0 = default_positions(n)
         self.v0, self.sigma0, self.omega0, self.h0 = (np.zeros((n, 3)) for _ in range(4))
         # inputs and state

@@ -1,0 +1,177 @@
+"""The null-space kinematics controller (paper Sec. IV, Theorems 1–2; shared/spec/model.md).
+
+Sizes: n satellites, m wheel-carrying satellites (1..m), N = 6n + 3m − 3, K = N − 3.
+
+    ζ   = [ṙ_2 … ṙ_n, ω_1 … ω_n, ξ_1 … ξ_m],   ξ_j = h_j − (1/m) C^{B_j/I} L
+    A   = [m_2 r̃_21 … m_n r̃_n1, C^{I/B_1} J_1 … C^{I/B_n} J_n, C^{I/B_1} … C^{I/B_m}]   (A ζ = 0)
+    S   = [E_K ; −C^{B_m/I} A_s]                  (null space of A, A_s = first K columns)
+    u_c = [B]⁻¹ [M] S (Sᵀ[M]S)⁻¹ (−K1 δq_s − K2 δv − Sᵀ u_d)   (targets fixed in I)
+
+``u_c = [f_c,2 … f_c,n (frame I), τ_c,1 … τ_c,n (body), ḣ_1 … ḣ_m (body)]`` and
+``f_c,1 = −Σ_{j≥2} f_c,j``. The commanded EM forces and torques conserve L (Theorem 1):
+``Σ_j (r_j × f_c,j + C^{I/B_j} τ_c,j) = 0``, so the dipole allocator can realise them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error, tilde
+from orbit_plant.dynamics import ModelInputError, check_finite
+from orbit_plant.environment import Orbit, gravity_gradient_torque, tidal_acceleration
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Diagonal gains of K1 = blkdiag(k1_position E, k1_attitude E, 0) and
+    K2 = blkdiag(k2_velocity E, k2_rate E, k2_wheel E) (paper values by default)."""
+
+    k1_position: float = 150.0
+    k1_attitude: float = 620.0
+    k2_velocity: float = 130.0
+    k2_rate: float = 530.0
+    k2_wheel: float = 0.01
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """What the controller knows of the formation (SI units; targets fixed in frame I)."""
+
+    mass: np.ndarray                      # (n,) kg
+    inertia: np.ndarray                   # (n, 3, 3) kg·m², body frames
+    rw_count: int                         # m
+    r_d: np.ndarray                       # (n, 3) m, target positions in I (centre of mass at 0)
+    sigma_d: np.ndarray                   # (n, 3) target MRPs of B_j relative to I
+    L_d: np.ndarray = field(default_factory=lambda: np.zeros(3))   # N·m·s, frame I
+    gains: Gains = field(default_factory=Gains)
+    orbit: Orbit = field(default_factory=Orbit)
+    gravity_gradient: bool = True         # model f_g and τ_g in u_d and L̇
+
+    @property
+    def n(self) -> int:
+        return int(self.mass.shape[0])
+
+    def validate(self) -> None:
+        n = self.n
+        if self.inertia.shape != (n, 3, 3) or self.r_d.shape != (n, 3) or self.sigma_d.shape != (n, 3):
+            raise ModelInputError(f"inconsistent counts: mass {self.mass.shape}, inertia {self.inertia.shape}, "
+                                  f"r_d {self.r_d.shape}, sigma_d {self.sigma_d.shape} for n = {n}")
+        if n < 2:
+            raise ModelInputError(f"the controller needs at least 2 satellites, got {n}")
+        if not 1 <= self.rw_count <= n:
+            raise ModelInputError(f"rw_count = {self.rw_count} must lie in 1..{n}")
+        for j in range(n):
+            if not (np.isfinite(self.mass[j]) and self.mass[j] > 0.0):
+                raise ModelInputError(f"mass[{j + 1}] = {float(self.mass[j])!r} kg of satellite {j + 1} "
+                                      f"must be finite and positive")
+            J = self.inertia[j]
+            if not (np.all(np.isfinite(J)) and np.allclose(J, J.T) and np.linalg.eigvalsh(J).min() > 0.0):
+                raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not symmetric positive definite")
+        for name in ("r_d", "sigma_d", "L_d"):
+            check_finite(name, getattr(self, name))
+        com = self.mass @ self.r_d / self.mass.sum()
+        if np.linalg.norm(com) > 1e-6 * max(1.0, np.abs(self.r_d).max()):
+            raise ModelInputError(f"the targets r_d have their centre of mass at {com} m; it must be the "
+                                  f"origin of frame I (EM forces are internal)")
+        for name, value in vars(self.gains).items():
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ModelInputError(f"{name} = {value!r} must be finite and non-negative")
+
+
+def sizes(n: int, m: int) -> tuple[int, int]:
+    """(N, K) = (6n + 3m − 3, N − 3)."""
+    N = 6 * n + 3 * m - 3
+    return N, N - 3
+
+
+def constraint_matrix(r: np.ndarray, dcm_BI: np.ndarray, p: ControllerParams) -> np.ndarray:
+    """A (3 × N) with A ζ = 0 ⇔ conservation of L (paper eq. 3-3)."""
+    n, m = p.n, p.rw_count
+    C_IB = np.swapaxes(dcm_BI, 1, 2)
+    blocks = [p.mass[j] * tilde(r[j] - r[0]) for j in range(1, n)]
+    blocks += [C_IB[j] @ p.inertia[j] for j in range(n)]
+    blocks += [C_IB[j] for j in range(m)]
+    return np.hstack(blocks)
+
+
+def null_space_basis(A: np.ndarray, dcm_BI: np.ndarray, m: int) -> np.ndarray:
+    """S = [E_K ; −C^{B_m/I} A_s] (N × K), so that A S = 0."""
+    K = A.shape[1] - 3
+    return np.vstack((np.eye(K), -dcm_BI[m - 1] @ A[:, :K]))
+
+
+def mass_matrix(p: ControllerParams) -> np.ndarray:
+    """[M] = blkdiag(m_2 E … m_n E, J_1 … J_n, E_3m)."""
+    n, m = p.n, p.rw_count
+    N, _ = sizes(n, m)
+    M = np.zeros((N, N))
+    for j in range(1, n):
+        i = 3 * (j - 1)
+        M[i:i + 3, i:i + 3] = p.mass[j] * np.eye(3)
+    for j in range(n):
+        i = 3 * (n - 1) + 3 * j
+        M[i:i + 3, i:i + 3] = p.inertia[j]
+    i = 6 * n - 3
+    M[i:, i:] = np.eye(3 * m)
+    return M
+
+
+def apply_B_inverse(y: np.ndarray, n: int, m: int) -> np.ndarray:
+    """u = [B]⁻¹ y, where [B] = E_N except the block (attitude rows j, wheel columns j) = −E, j ≤ m."""
+    u = y.copy()
+    a, w = 3 * (n - 1), 6 * n - 3
+    u[a:a + 3 * m] += y[w:w + 3 * m]
+    return u
+
+
+@dataclass
+class ControlOutput:
+    f_cmd: np.ndarray       # (n, 3) N, frame I, all n satellites
+    tau_cmd: np.ndarray     # (n, 3) N·m, frame I
+    hdot_cmd: np.ndarray    # (n, 3) N·m, body frames (zero for j > m)
+
+
+def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np.ndarray, h: np.ndarray,
+            p: ControllerParams) -> ControlOutput:
+    """The null-space law at time t for the state (frames as in :mod:`orbit_plant.dynamics`)."""
+    n, m, g = p.n, p.rw_count, p.gains
+    N, K = sizes(n, m)
+    C = dcm_from_mrp(sigma)                        # C^{B_j/I}
+    C_IB = np.swapaxes(C, 1, 2)
+    body = np.einsum("jkl,jl->jk", p.inertia, omega) + h
+    L = (p.mass[:, None] * cross(r, v)).sum(0) + np.einsum("jkl,jl->k", C_IB, body)
+
+    # known external inputs u_d and L̇ (gravity gradient, paper eq. 1 and τ_g)
+    f_g = np.zeros((n, 3))
+    tau_g = np.zeros((n, 3))
+    if p.gravity_gradient:
+        o_hat = p.orbit.radial_unit(t)
+        f_g = p.mass[:, None] * tidal_acceleration(r, o_hat, p.orbit.mean_motion)
+        tau_g = gravity_gradient_torque(C @ o_hat, p.inertia, p.orbit.mean_motion)
+    L_dot = cross(r, f_g).sum(0) + np.einsum("jkl,jl->k", C_IB, tau_g)
+    CL = C[:m] @ L
+    L_dot_b = C[:m] @ L_dot - cross(omega[:m], CL)
+    u_d = np.concatenate((f_g[1:].ravel(), tau_g.ravel(), (-L_dot_b / m).ravel()))
+
+    # errors
+    xi = h[:m] - CL / m
+    xi_d = -(C[:m] @ p.L_d) / m
+    dq = np.concatenate(((r[1:] - p.r_d[1:]).ravel(), mrp_error(sigma, p.sigma_d).ravel(), np.zeros(3 * m - 3)))
+    dv = np.concatenate((v[1:].ravel(), omega.ravel(), (xi[:m - 1] - xi_d[:m - 1]).ravel()))
+    k1 = np.concatenate((np.full(3 * n - 3, g.k1_position), np.full(3 * n, g.k1_attitude), np.zeros(3 * m - 3)))
+    k2 = np.concatenate((np.full(3 * n - 3, g.k2_velocity), np.full(3 * n, g.k2_rate), np.full(3 * m - 3, g.k2_wheel)))
+
+    A = constraint_matrix(r, C, p)
+    S = null_space_basis(A, C, m)
+    MS = mass_matrix(p) @ S
+    w = -k1 * dq - k2 * dv - S.T @ u_d
+    u = apply_B_inverse(MS @ np.linalg.solve(S.T @ MS, w), n, m)
+
+    f_cmd = np.zeros((n, 3))
+    f_cmd[1:] = u[:3 * n - 3].reshape(n - 1, 3)
+    f_cmd[0] = -f_cmd[1:].sum(0)
+    tau_B = u[3 * n - 3:6 * n - 3].reshape(n, 3)
+    hdot = np.zeros((n, 3))
+    hdot[:m] = u[6 * n - 3:].reshape(m, 3)
+    return ControlOutput(f_cmd=f_cmd, tau_cmd=np.einsum("jkl,jl->jk", C_IB, tau_B), hdot_cmd=hdot)

@@ -1,0 +1,27 @@
+"""Shared fixtures: FMUs built once per session into a temporary folder, and FMPy drivers."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT))
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory) -> Path:
+    """All FMUs of build.py for the paper's five satellites, built and validated once."""
+    import build
+
+    dest = tmp_path_factory.mktemp("fmus")
+    assert build.main(["--dest", str(dest)]) == 0
+    return dest
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261214)

@@ -1,0 +1,16 @@
+"""The physics core is plain numpy: importing it loads no FMI package (style.md, hapsira split)."""
+import subprocess
+import sys
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+CORE = ["orbit_plant.attitude", "orbit_plant.electromagnetics", "orbit_plant.environment",
+        "orbit_plant.dynamics", "orbit_plant.formation"]
+
+
+def test_core_imports_no_fmi_package():
+    code = (f"import sys; sys.path.insert(0, {str(SRC)!r}); import " + ", ".join(CORE) + "; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('pythonfmu', 'fmpy', 'fmi_adapter')]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr

@@ -1,0 +1,76 @@
+"""Adapter tier: the OrbitPlant slave class driven directly (no FMU binary), against the core."""
+import numpy as np
+import pytest
+
+from orbit_plant.dynamics import PlantInputs, PlantParams, angular_momentum, propagate
+from orbit_plant.environment import Orbit
+from orbit_plant.formation import PAPER_INERTIA, default_positions
+from orbit_plant.orbit_plant_fmu import OrbitPlant
+
+
+def make_slave():
+    slave = OrbitPlant(instance_name="plant", resources=None)
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    return slave
+
+
+def test_slave_matches_core_propagation(rng):
+    slave = make_slave()
+    slave.em_model = 0
+    slave.geomagnetic_field = True
+    slave.exit_initialization_mode()
+    assert slave.guard.error is None
+    u = PlantInputs(*rng.normal(scale=2e3, size=(3, 5, 3)), rng.normal(scale=1e-3, size=(5, 3)))
+    for name in ("mu_sin", "mu_cos", "mu_dc", "hdot_cmd"):
+        getattr(slave.inputs, name)[...] = getattr(u, name)
+    for k in range(5):
+        assert slave.do_step(k * 0.5, 0.5)
+    p = PlantParams(mass=np.full(5, 200.0), inertia=np.tile(PAPER_INERTIA, (5, 1, 1)), rw_count=5,
+                    orbit=Orbit(), geomagnetic_field=True)
+    X = np.zeros((5, 5, 3))
+    X[0] = default_positions(5)
+    for k in range(5):
+        X = propagate(k * 0.5, X, u, p, 0.5)
+    np.testing.assert_array_equal(slave.X, X)
+    np.testing.assert_array_equal(slave.L, angular_momentum(X, p))
+    assert slave.clock.time == 2.5
+
+
+def test_bad_input_logs_error_and_holds_outputs():
+    slave = make_slave()
+    slave.exit_initialization_mode()
+    assert slave.do_step(0.0, 1.0)
+    r_before = slave.X[0].copy()
+    slave.inputs.mu_cos[3, 1] = np.inf
+    assert slave.do_step(1.0, 1.0) is False
+    message = slave.log_queue[-1]
+    assert message.status == 3 and "mu_cos[4,2]" in message.msg and "satellite 4" in message.msg
+    np.testing.assert_array_equal(slave.X[0], r_before)
+    assert slave.do_step(1.0, 1.0) is False  # stays failed, says why
+    assert "failed earlier" in slave.log_queue[-1].msg
+
+
+def test_non_contiguous_step_is_rejected():
+    slave = make_slave()
+    slave.exit_initialization_mode()
+    assert slave.do_step(0.0, 1.0)
+    assert slave.do_step(5.0, 1.0) is False
+    assert "currentCommunicationPoint = 5.0" in slave.log_queue[-1].msg
+
+
+def test_time_comes_from_step_count():
+    slave = make_slave()
+    slave.exit_initialization_mode()
+    h = 0.1
+    for k in range(1000):
+        assert slave.do_step(k * h, h)  # the host's k·h, not an accumulated sum
+    assert slave.clock.time == 1000 * h
+
+
+def test_wheels_must_be_absent_beyond_rw_count():
+    slave = make_slave()
+    slave.rw_count = 3
+    slave.h0[4, 2] = 1.0
+    slave.exit_initialization_mode()
+    assert "h0[5,*] must be 0: satellite 5 carries no wheels" in slave.guard.error
