@@ -36,8 +36,14 @@ class Component:
 
 INNER_SUFFIX = "_pythonfmu.so"  # pythonfmu's own binary, loaded by the shim
 
+CONTROL_PACKAGES = ("emff_controller", "orbit_plant", "fmi_adapter")
 COMPONENTS = (
     Component("OrbitPlant", "orbit_plant/orbit_plant_fmu.py", ("orbit_plant", "fmi_adapter")),
+    Component("EmffController", "emff_controller/emff_controller_fmu.py", CONTROL_PACKAGES),
+    Component("ConventionalController", "emff_controller/conventional_controller_fmu.py", CONTROL_PACKAGES),
+    Component("MomentumUnloader", "emff_controller/momentum_unloader_fmu.py", CONTROL_PACKAGES),
+    Component("DipoleAllocator", "dipole_allocator/dipole_allocator_fmu.py",
+              ("dipole_allocator", "orbit_plant", "fmi_adapter")),
 )
 
 

@@ -66,7 +66,15 @@ class PairGeometry:
         self.inv_d2 = 1.0 / d2
         self.inv_d3 = np.sqrt(self.inv_d2) * self.inv_d2
         self.inv_d5 = self.inv_d3 * self.inv_d2
-        self._phi = self._gamma = None
+        self._phi = self._gamma = self._mean_separation = None
+
+    @property
+    def mean_separation(self) -> float:
+        """Mean distance between distinct satellites (m)."""
+        if self._mean_separation is None:
+            n = self.R.shape[0]
+            self._mean_separation = float((1.0 / np.sqrt(self.inv_d2[~np.eye(n, dtype=bool)])).mean())
+        return self._mean_separation
 
     @property
     def phi(self) -> np.ndarray:

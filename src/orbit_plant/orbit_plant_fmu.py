@@ -9,41 +9,26 @@ electromagnetic force and torque of the current dipole inputs at the current con
 from __future__ import annotations
 
 import numpy as np
-from pythonfmu import Fmi2Slave
 
-from fmi_adapter.build_config import read_build_config
-from fmi_adapter.lifecycle import Guard, StepClock
-from fmi_adapter.variables import VariableTable
-from orbit_plant.dynamics import (R, SIGMA, ModelInputError, PlantInputs, PlantParams,
-                                  angular_momentum, check_finite, linear_momentum, propagate)
-from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque, check_separation
+from fmi_adapter.formation import add_formation_parameters, add_state, orbit_of
+from fmi_adapter.slave import EmffSlave
 from orbit_plant.attitude import mrp_shadow
-from orbit_plant.environment import Orbit
-from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS, default_positions
+from orbit_plant.dynamics import (R, SIGMA, ModelInputError, PlantInputs, PlantParams, angular_momentum,
+                                  check_finite, linear_momentum, propagate)
+from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque, check_separation
+from orbit_plant.formation import default_positions
 
 STATE_NAMES = ("r0", "v0", "sigma0", "omega0", "h0")
 
 
-class OrbitPlant(Fmi2Slave):
-    author = "EMFF-FMI developers"
+class OrbitPlant(EmffSlave):
     description = ("Relative orbit, attitude and reaction-wheel dynamics of n EMFF satellites "
                    "under far-field dipole forces and torques (Takahashi, Sakamoto, Sakai, JGCD)")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        config = read_build_config(self.resources)
-        n = int(config["satellites"])
-        self.n = n
-        # parameters
-        self.mass = np.full(n, PAPER_MASS)
-        self.inertia = np.tile(PAPER_INERTIA, (n, 1, 1))
-        self.rw_count = int(config["rw_count"])
-        self.altitude = 700e3
-        self.inclination = float(np.radians(98.0))
-        self.raan = 0.0
-        self.arg_latitude0 = 0.0
-        self.phase0 = 0.0
-        self.greenwich0 = 0.0
+        n = self.n
+        add_formation_parameters(self, self.table, n, self.config["rw_count"])
         self.ac_frequency = 8.0 * np.pi
         self.em_model = 0
         self.gravity_gradient = True
@@ -59,22 +44,10 @@ class OrbitPlant(Fmi2Slave):
         self.L, self.P, self.B_earth = np.zeros(3), np.zeros(3), np.zeros(3)
         self.f_em, self.tau_em = np.zeros((n, 3)), np.zeros((n, 3))
         self.params: PlantParams | None = None
-        self.clock = StepClock()
-        self.guard = Guard(self)
         self._register()
 
     def _register(self):
-        t = self.table = VariableTable(self)
-        t.array("mass", self.mass, "parameter", "kg", "mass of satellite {j}")
-        t.array("inertia", self.inertia, "parameter", "kg.m2",
-                "inertia of satellite {j} without the wheels' spin inertia, element ({k},{l}), body frame B_{j}")
-        t.integer("rw_count", "parameter", "number of wheel-carrying satellites: 1..rw_count carry 3-axis wheels")
-        t.real("altitude", "parameter", "m", "altitude of the circular reference orbit above R_E = 6378.137 km")
-        t.real("inclination", "parameter", "rad", "orbit inclination (ECI), for the geomagnetic field")
-        t.real("raan", "parameter", "rad", "right ascension of the ascending node (ECI)")
-        t.real("arg_latitude0", "parameter", "rad", "argument of latitude of the formation centre at t = 0")
-        t.real("phase0", "parameter", "rad", "angle of the radial direction from frame I's x axis at t = 0")
-        t.real("greenwich0", "parameter", "rad", "Greenwich sidereal angle at t = 0")
+        t = self.table
         t.real("ac_frequency", "parameter", "rad/s", "AC angular frequency omega_f of the coil dipoles")
         t.integer("em_model", "parameter", "electromagnetic model: 0 averaged over the AC period, 1 instantaneous")
         t.boolean("gravity_gradient", "parameter", "include the gravity-gradient (tidal) force and torque")
@@ -95,37 +68,17 @@ class OrbitPlant(Fmi2Slave):
         t.array("mu_dc", u.mu_dc, "input", "A.m2", "DC dipole of satellite {j}, {axis}, frame I")
         t.array("hdot_cmd", u.hdot_cmd, "input", "N.m",
                 "commanded wheel torque dh/dt of satellite {j}, {axis}, body frame B_{j} (ignored without wheels)")
-        for i, (name, unit, what) in enumerate((
-                ("r", "m", "position of satellite {j}, {axis}, frame I"),
-                ("v", "m/s", "velocity of satellite {j}, {axis}, frame I"),
-                ("sigma", "1", "MRP of B_{j} relative to I, {axis}, short set |sigma| <= 1"),
-                ("omega", "rad/s", "angular velocity of B_{j} relative to I, {axis}, body frame B_{j}"),
-                ("h", "N.m.s", "wheel angular momentum of satellite {j}, {axis}, body frame B_{j}"))):
-            t.array(name, self.X[i], "output", unit, what)
+        add_state(t, "output", dict(zip(("r", "v", "sigma", "omega", "h"), self.X)))
         t.array("L", self.L, "output", "N.m.s", "system angular momentum, {axis}, frame I (paper eq. 3-3)")
         t.array("P", self.P, "output", "kg.m/s", "system linear momentum, {axis}, frame I")
         t.array("f_em", self.f_em, "output", "N", "cycle-averaged EM force on satellite {j}, {axis}, frame I")
         t.array("tau_em", self.tau_em, "output", "N.m", "cycle-averaged EM torque on satellite {j}, {axis}, frame I")
         t.array("B_earth", self.B_earth, "output", "T", "geomagnetic field at the formation centre, {axis}, frame I")
 
-    def to_xml(self, model_options=dict()):
-        return self.table.complete_model_description(super().to_xml(model_options))
-
     # -- lifecycle ---------------------------------------------------------------------------
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.clock = StepClock(start_time)
-
-    def exit_initialization_mode(self):
-        self.guard.run("exitInitializationMode", self._initialise)
-
-    def do_step(self, current_time, step_size):
-        return self.guard.run("doStep", lambda: self._step(current_time, step_size))
-
     def _build_params(self) -> PlantParams:
-        orbit = Orbit(altitude=self.altitude, inclination=self.inclination, raan=self.raan,
-                      arg_latitude0=self.arg_latitude0, phase0=self.phase0, greenwich0=self.greenwich0)
         params = PlantParams(mass=self.mass.copy(), inertia=self.inertia.copy(), rw_count=self.rw_count,
-                             orbit=orbit, em_model=self.em_model, ac_frequency=self.ac_frequency,
+                             orbit=orbit_of(self), em_model=self.em_model, ac_frequency=self.ac_frequency,
                              gravity_gradient=self.gravity_gradient, geomagnetic_field=self.geomagnetic_field,
                              min_distance=self.min_distance)
         params.validate()
@@ -148,41 +101,28 @@ class OrbitPlant(Fmi2Slave):
         check_separation(self.X[R], params.min_distance)
         self.X[SIGMA] = mrp_shadow(self.X[SIGMA])
         self.params = params
-        self._publish()
+        self._publish(self.clock.time)
 
-    def _step(self, current_time, step_size):
-        if self.params is None:
-            raise ModelInputError("doStep before exitInitializationMode")
-        t = self.clock.begin(current_time, step_size)
+    def _step(self, t, h):
         self.inputs.validate()
-        X = propagate(t, self.X, self.inputs, self.params, step_size, max_step=self.max_step,
-                      steps_per_ac_period=self.steps_per_ac_period)
-        self.X[...] = X
-        self.clock.end()
-        self._publish()
+        self.X[...] = propagate(t, self.X, self.inputs, self.params, h, max_step=self.max_step,
+                                steps_per_ac_period=self.steps_per_ac_period)
+        self._publish(t + h)
 
-    def _publish(self):
+    def _publish(self, t):
         p, X, u = self.params, self.X, self.inputs
         self.L[:] = angular_momentum(X, p)
         self.P[:] = linear_momentum(X, p)
         f, tau = averaged_force_torque(PairGeometry(X[R]), u.mu_sin, u.mu_cos, u.mu_dc)
         self.f_em[...], self.tau_em[...] = f, tau
-        self.B_earth[:] = p.orbit.earth_field(self.clock.time)
+        self.B_earth[:] = p.orbit.earth_field(t)
 
     # -- FMU state (rollback) ----------------------------------------------------------------
-    def _get_fmu_state(self):
-        state = super()._get_fmu_state()
-        state["_internal"] = {"X": self.X.tolist(), "clock": self.clock.state(), "error": self.guard.error,
-                              "initialised": self.params is not None}
-        return state
+    def _internal_state(self):
+        return {"X": self.X.tolist()}
 
-    def _set_fmu_state(self, state):
-        state = dict(state)
-        internal = state.pop("_internal")
-        super()._set_fmu_state(state)
-        self.X[...] = np.asarray(internal["X"])
-        self.clock.restore(internal["clock"])
-        self.guard.error = internal["error"]
-        self.params = self._build_params() if internal["initialised"] else None
+    def _restore_internal(self, state):
+        self.X[...] = np.asarray(state["X"])
+        self.params = self._build_params() if self.initialised else None
         if self.params is not None:
-            self._publish()
+            self._publish(self.clock.time)

@@ -1,0 +1,391 @@
+"""AC dipole allocation ("dipole inversion", paper eqs. 3-2-1-2, 4-1; shared/spec/model.md).
+
+Unknowns ``x = [μs_1 … μs_n, μc_1 … μc_n]`` (6n, A·m², frame I). With the averaged model of
+:mod:`orbit_plant.electromagnetics` (μdc does not interact with the AC parts on average):
+
+    f_j(x) = ½ Σ_k [F(μs_k, μs_j) + F(μc_k, μc_j)],   τ_j(x) = ½ Σ_k [μs_j × B(μs_k) + μc_j × B(μc_k)]
+
+* objective 0 (proposed law): minimise |x|² subject to f_j = f_cmd,j and τ_j = τ_cmd,j, j = 2..n;
+* objective 1 (conventional law): minimise Σ_j |τ_j|² subject to f_j = f_cmd,j, j = 2..n.
+
+Satellite 1 then follows from Σ f = 0 and Σ (r × f + τ) = 0, so a command must satisfy them; the
+residual is checked on all n satellites. The constraints are bilinear: Jacobians and the exact
+Lagrangian Hessian come from the bilinear forms Φ, Γ of :class:`PairGeometry`. The sine and cosine
+sets decouple and each is invariant under a common rotation of the (μs, μc) phase, so the
+minimum-norm solutions form a one-parameter family; a small Levenberg term keeps the Newton-KKT
+matrix regular and makes warm-started solutions follow the family continuously.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from orbit_plant.attitude import cross, tilde
+from orbit_plant.electromagnetics import MU0_OVER_4PI, PairGeometry
+
+MIN_NORM, MIN_TORQUE = 0, 1
+SOLVED, HELD, NO_SOLUTION = 0, 1, 2
+
+
+def set_force_torque(g: PairGeometry, s: np.ndarray):
+    """Force and torque of dipole sets ``s`` (..., n, 3) on every satellite: ``Σ_k F(s_k, s_j)`` and
+    ``s_j × B_j``, each (..., n, 3)."""
+    return g.force_torque(s, s)
+
+
+def set_jacobians(g: PairGeometry, s: np.ndarray):
+    """Jacobians of the sets' force and torque, each (..., n, 3, n, 3): ``[j, i, k, p] = ∂(·)_j,i / ∂s_k,p``.
+
+    ``∂f_j/∂s_k = Γ_jk[·, ·, s_j]`` (k ≠ j), ``∂f_j/∂s_j = Σ_k Γ_jk[·, s_k, ·]``;
+    ``∂τ_j/∂s_k = s~_j Φ_jk`` (k ≠ j), ``∂τ_j/∂s_j = −B~_j`` with ``B_j = Σ_k Φ_jk s_k``.
+    """
+    n = s.shape[-2]
+    batch = s.shape[:-2]
+    sb = s.reshape((-1, n, 3))
+    gamma = g.gamma                                                    # [j, k, i, p, q]
+    off = (gamma.reshape(n, 9 * n, 3) @ sb[:, :, :, None]).reshape(-1, n, n, 3, 3)   # [b, j, k, i, p]
+    Jf = off.transpose(0, 1, 3, 2, 4).copy()                           # [b, j, i, k, p]
+    diag = gamma.transpose(0, 2, 4, 1, 3).reshape(9 * n, 3 * n) @ sb.reshape(-1, 3 * n).T   # [(j,i,q), b]
+    idx = np.arange(n)
+    Jf[:, idx, :, idx, :] += diag.reshape(n, 3, 3, -1).transpose(0, 3, 1, 2)
+    ts = tilde(sb)                                                     # [b, j, a, c]
+    Jt = (ts[:, :, None] @ g.phi[None]).transpose(0, 1, 3, 2, 4).copy()   # [b, j, a, k, p]
+    B = (g.phi.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) @ sb.reshape(-1, 3 * n).T).T.reshape(-1, n, 3)
+    Jt[:, idx, :, idx, :] -= tilde(B).transpose(1, 0, 2, 3)
+    return Jf.reshape(batch + (n, 3, n, 3)), Jt.reshape(batch + (n, 3, n, 3))
+
+
+def set_hessian(g: PairGeometry, alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """Hessian (3n × 3n) of ``Σ_j α_j·f_j(s) + β_j·τ_j(s)`` for one set (constant: bilinear).
+
+    ``Σ_j α_j·f_j + β_j·τ_j = Σ_{j,k} s_kᵀ W_jk s_j`` with ``W_jk = Γ_jk[α_j, ·, ·] + Φ_jk β~_j``.
+    """
+    n = alpha.shape[0]
+    W = np.einsum("jkipq,ji->jkpq", g.gamma, alpha) + g.phi @ tilde(beta)[:, None, :, :]
+    H = np.swapaxes(W, 0, 1) + np.swapaxes(W, 2, 3)
+    return H.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n)
+
+
+def is_local_minimum(H: np.ndarray, J: np.ndarray, tol: float = 1e-8) -> bool:
+    """Second-order condition: the Lagrangian Hessian is positive semi-definite on null(J)."""
+    Q, _ = np.linalg.qr(J.T, mode="complete")
+    Z = Q[:, J.shape[0]:]
+    try:
+        np.linalg.cholesky(Z.T @ H @ Z + tol * max(1.0, np.abs(H).max()) * np.eye(Z.shape[1]))
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+@dataclass
+class Allocation:
+    """Result of one allocation (frame I)."""
+
+    mu_sin: np.ndarray          # (n, 3) A·m²
+    mu_cos: np.ndarray          # (n, 3) A·m²
+    residual: float             # max relative constraint error over all n satellites
+    iterations: int
+    status: int                 # SOLVED, HELD, NO_SOLUTION
+    message: str = ""
+    multipliers: np.ndarray | None = None   # KKT multipliers of the physical constraints (objective 0)
+
+
+class DipoleAllocator:
+    """Stateful allocator: warm starts from the previous solution, re-initialises on failure.
+
+    ``mu_max`` bounds the peak dipole of every coil axis, ``sqrt(μs_j,k² + μc_j,k²)`` (A·m²);
+    ``tolerance`` is the largest accepted relative residual (see :meth:`residual`).
+    """
+
+    def __init__(self, n: int, objective: int = MIN_NORM, mu_max: float = 1e5, tolerance: float = 1e-9,
+                 max_iterations: int = 30, restarts: int = 8, seed: int = 0):
+        if objective not in (MIN_NORM, MIN_TORQUE):
+            raise ValueError(f"objective = {objective} must be 0 (minimum dipole norm) or 1 (minimum torque)")
+        if not (np.isfinite(mu_max) and mu_max > 0.0):
+            raise ValueError(f"mu_max = {mu_max!r} A.m2 must be finite and positive")
+        if not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
+            raise ValueError(f"tolerance = {tolerance!r} must lie in (0, 1)")
+        self.n, self.objective, self.mu_max, self.tolerance = n, objective, mu_max, tolerance
+        self.max_iterations, self.restarts, self.seed = max_iterations, restarts, seed
+        self.last: Allocation | None = None
+        self._multipliers: np.ndarray | None = None
+        self._residual: float | None = None      # all-satellite residual of the last Newton solve
+        self._previous = None                     # (x, multipliers) before self.last, for the predictor
+        self._warm_multipliers = None
+
+    # -- warm-start state (JSON-friendly, for FMU rollback) ----------------------------------
+    def state(self) -> dict:
+        """The warm-start memory: last solution and the predictor's previous point."""
+        def pack(x):
+            return None if x is None else np.asarray(x).tolist()
+        last = self.last
+        return {"last": None if last is None else [pack(last.mu_sin), pack(last.mu_cos), last.residual,
+                                                   last.iterations, last.status, last.message,
+                                                   pack(last.multipliers)],
+                "previous": None if self._previous is None else [pack(self._previous[0]), pack(self._previous[1])]}
+
+    def restore(self, state: dict) -> None:
+        def unpack(x):
+            return None if x is None else np.asarray(x, dtype=float)
+        last = state.get("last")
+        self.last = None if last is None else Allocation(unpack(last[0]), unpack(last[1]), last[2], last[3],
+                                                         last[4], last[5], unpack(last[6]))
+        previous = state.get("previous")
+        self._previous = None if previous is None else (unpack(previous[0]), unpack(previous[1]))
+
+    # -- evaluation --------------------------------------------------------------------------
+    def residual(self, g: PairGeometry, s, c, f_cmd, tau_cmd) -> float:
+        """``max(|Δf|∞ d̄, |Δτ|∞) / max(|f_cmd|∞ d̄, |τ_cmd|∞)`` over all satellites, d̄ the mean
+        separation (objective 1: forces only)."""
+        f, t = set_force_torque(g, np.stack((s, c)))
+        return self._metric(g, 0.5 * (f[0] + f[1]), 0.5 * (t[0] + t[1]), f_cmd, tau_cmd)
+
+    def _metric(self, g, f, t, f_cmd, tau_cmd) -> float:
+        d_ref = self._d_ref(g)
+        df = np.abs(f - f_cmd).max() * d_ref
+        scale = np.abs(f_cmd).max() * d_ref
+        if self.objective == MIN_NORM:
+            df = max(df, np.abs(t - tau_cmd).max())
+            scale = max(scale, np.abs(tau_cmd).max())
+        return float(df / scale) if scale > 0.0 else float(df)
+
+    @staticmethod
+    def _d_ref(g: PairGeometry) -> float:
+        return g.mean_separation
+
+    def _peak(self, s, c) -> float:
+        return float(np.sqrt(s ** 2 + c ** 2).max())
+
+    # -- public ------------------------------------------------------------------------------
+    def solve(self, r: np.ndarray, f_cmd: np.ndarray, tau_cmd: np.ndarray) -> Allocation:
+        """Dipoles realising the commands at positions ``r`` (all (n, 3), frame I)."""
+        n = self.n
+        g = PairGeometry(r)
+        problem = self._check_command(g, r, f_cmd, tau_cmd)
+        if problem is None and self._command_scale(f_cmd, tau_cmd, g) == 0.0:
+            self._multipliers = None
+            return self._accept(np.zeros((n, 3)), np.zeros((n, 3)), 0.0, 0)
+        starts = () if problem else self._starts(g, f_cmd, tau_cmd)
+        total, best, tried = 0, None, 0
+        warm = self.last is not None and self.last.status == SOLVED
+        for index, x0 in enumerate(starts):
+            self._residual = None
+            s, c, iterations, ok = self._solve_from(g, x0, f_cmd, tau_cmd, warm=warm and index == 0)
+            total, tried = total + iterations, tried + 1
+            if not ok:
+                continue
+            res = self._residual if self._residual is not None else self.residual(g, s, c, f_cmd, tau_cmd)
+            if res <= self.tolerance and self._peak(s, c) <= self.mu_max:
+                continued = warm and index == 0
+                self._previous = ((np.concatenate((self.last.mu_sin.ravel(), self.last.mu_cos.ravel())),
+                                   self.last.multipliers) if continued else None)
+                return self._accept(s, c, res, total)
+            best = best or f"residual {res:.3g}, peak dipole {self._peak(s, c):.4g} A.m2"
+        if problem is None:
+            problem = (f"no solution within mu_max = {self.mu_max:.4g} A.m2 and tolerance {self.tolerance:.3g} "
+                       f"after {tried} start(s)" + (f" (best: {best})" if best else ""))
+        return self._hold(g, f_cmd, tau_cmd, total, problem)
+
+    def _check_command(self, g, r, f_cmd, tau_cmd) -> str | None:
+        """Why the command cannot be allocated (non-finite, or not conserving momentum), or None."""
+        if not (np.isfinite(r).all() and np.isfinite(f_cmd).all() and np.isfinite(tau_cmd).all()):
+            for name, value in (("r", r), ("f_cmd", f_cmd), ("tau_cmd", tau_cmd)):
+                bad = np.argwhere(~np.isfinite(value))
+                if bad.size:
+                    j, k = bad[0]
+                    return f"{name}[{j + 1},{k + 1}] = {float(value[j, k])!r} is not finite (satellite {j + 1})"
+        f_max = np.abs(f_cmd).max()
+        if np.abs(f_cmd.sum(0)).max() > 1e-9 * f_max:
+            return f"command violates linear momentum conservation: sum of f_cmd = {f_cmd.sum(0)} N"
+        if self.objective == MIN_NORM:
+            lsum = cross(r, f_cmd).sum(0) + tau_cmd.sum(0)
+            scale = max(f_max * g.mean_separation, np.abs(tau_cmd).max())
+            if np.abs(lsum).max() > 1e-9 * scale:
+                return (f"command violates angular momentum conservation: sum of r x f_cmd + tau_cmd = "
+                        f"{lsum} N.m")
+        return None
+
+    def _command_scale(self, f_cmd, tau_cmd, g) -> float:
+        scale = np.abs(f_cmd).max() * self._d_ref(g)
+        return float(max(scale, np.abs(tau_cmd).max()) if self.objective == MIN_NORM else scale)
+
+    def _starts(self, g, f_cmd, tau_cmd):
+        """Warm start first (linearly extrapolated from the last two continued solutions: commands
+        change smoothly, so this predictor leaves a second-order residual), then seeded random
+        starts scaled to the commanded force (lazily)."""
+        n = self.n
+        if self.last is not None and self.last.status == SOLVED:
+            x = np.concatenate((self.last.mu_sin.ravel(), self.last.mu_cos.ravel()))
+            self._warm_multipliers = self.last.multipliers
+            if self._previous is not None:
+                x_prev, nu_prev = self._previous
+                x = 2.0 * x - x_prev
+                if nu_prev is not None and self.last.multipliers is not None:
+                    self._warm_multipliers = 2.0 * self.last.multipliers - nu_prev
+            yield x
+        rng = np.random.default_rng(self.seed)
+        target = np.abs(f_cmd).max()
+        for _ in range(self.restarts):
+            sets = rng.normal(size=(2, n, 3))
+            f, _ = set_force_torque(g, sets)
+            achieved = np.abs(0.5 * (f[0] + f[1])).max()
+            scale = (np.sqrt(target / achieved) if target > 0.0 and achieved > 0.0
+                     else self._scales(g, f_cmd, tau_cmd)[2])
+            yield scale * sets.ravel()
+
+    def _accept(self, s, c, res, iterations) -> Allocation:
+        multipliers = self._multipliers if self.objective == MIN_NORM else None
+        self.last = Allocation(s.copy(), c.copy(), res, iterations, SOLVED, multipliers=multipliers)
+        return self.last
+
+    def _hold(self, g, f_cmd, tau_cmd, iterations, message) -> Allocation:
+        if self.last is not None:
+            s, c = self.last.mu_sin, self.last.mu_cos
+            res = self.residual(g, s, c, f_cmd, tau_cmd) if np.all(np.isfinite(f_cmd)) else float("inf")
+            return Allocation(s.copy(), c.copy(), min(res, 1e300), iterations, HELD, message)
+        zeros = np.zeros((self.n, 3))
+        return Allocation(zeros, zeros.copy(), 1.0, iterations, NO_SOLUTION, message)
+
+    # -- solvers -----------------------------------------------------------------------------
+    def _solve_from(self, g, x0, f_cmd, tau_cmd, warm: bool):
+        if self.objective == MIN_TORQUE:
+            return self._slsqp_min_torque(g, x0, f_cmd)
+        if warm:  # fast path: Newton on the KKT conditions from the previous minimum
+            s, c, iterations, ok = self._newton_kkt(g, x0, f_cmd, tau_cmd, nu0=self._warm_multipliers)
+            if ok:
+                return s, c, iterations, True
+        s, c, it1, ok = self._slsqp_min_norm(g, x0, f_cmd, tau_cmd)
+        if not ok:
+            return s, c, it1, False
+        s, c, it2, ok = self._newton_kkt(g, np.concatenate((s.ravel(), c.ravel())), f_cmd, tau_cmd)
+        return s, c, it1 + it2, ok
+
+    def _scales(self, g, f_cmd, tau_cmd):
+        """(d̄, F_s, μ_s, row scale of the 6(n−1) constraints) making scaled quantities O(1)."""
+        m3 = 3 * self.n - 3
+        d_ref = self._d_ref(g)
+        F_s = max(self._command_scale(f_cmd, tau_cmd, g) / d_ref, 1e-300)
+        mu_s = np.sqrt(F_s * d_ref ** 4 / (3.0 * MU0_OVER_4PI))
+        row_scale = np.concatenate((np.full(m3, 1.0 / F_s), np.full(m3, 1.0 / (F_s * d_ref))))
+        return d_ref, F_s, mu_s, row_scale
+
+    def _slsqp_min_norm(self, g, x0, f_cmd, tau_cmd):
+        """Globalised cold start: SLSQP on min |x̂|² s.t. ĉ(x̂) = 0, scaled, analytic Jacobian."""
+        n = self.n
+        _, _, mu_s, row_scale = self._scales(g, f_cmd, tau_cmd)
+
+        def unpack(xh):
+            return (xh[:3 * n] * mu_s).reshape(n, 3), (xh[3 * n:] * mu_s).reshape(n, 3)
+
+        def fun(xh):
+            return self._constraints(g, *unpack(xh), f_cmd, tau_cmd)[0] * row_scale
+
+        def jac(xh):
+            return self._constraints(g, *unpack(xh), f_cmd, tau_cmd)[1] * row_scale[:, None] * mu_s
+
+        result = minimize(lambda xh: (xh @ xh, 2.0 * xh), x0 / mu_s, jac=True, method="SLSQP",
+                          constraints=[{"type": "eq", "fun": fun, "jac": jac}],
+                          options={"maxiter": 100, "ftol": 1e-12})
+        s, c = unpack(result.x)
+        return s, c, int(result.nit), bool(np.all(np.isfinite(result.x)))
+
+    def _constraints(self, g, s, c, f_cmd, tau_cmd):
+        """Residuals (6(n−1),) and Jacobian (6(n−1) × 6n) for satellites 2..n, physical units, and the
+        averaged force and torque on all n satellites.
+
+        Force and torque are homogeneous quadratics of each set, so ``f_set = ½ J_f s`` (Euler).
+        """
+        n = self.n
+        sets = np.stack((s, c))
+        Jf, Jt = set_jacobians(g, sets)                                   # (2, n, 3, n, 3)
+        flat = sets.reshape(2, 3 * n, 1)
+        f = 0.25 * (Jf.reshape(2, 3 * n, 3 * n) @ flat).sum(0).reshape(n, 3)
+        t = 0.25 * (Jt.reshape(2, 3 * n, 3 * n) @ flat).sum(0).reshape(n, 3)
+        res = np.concatenate(((f - f_cmd)[1:].ravel(), (t - tau_cmd)[1:].ravel()))
+        J = np.concatenate((Jf[:, 1:], Jt[:, 1:]), axis=1).reshape(2, 6 * n - 6, 3 * n)
+        return res, 0.5 * np.hstack((J[0], J[1])), f, t
+
+    def _newton_kkt(self, g, x0, f_cmd, tau_cmd, nu0=None, damping: float = 1e-6):
+        """Newton's method on the KKT conditions of min ½|x̂|² s.t. ĉ(x̂) = 0, in scaled units.
+
+        x̂ = x / μ_s and ĉ = c / F_s with μ_s, F_s from the command, so that all entries are O(1).
+        ``nu0`` are warm-start multipliers of the physical constraints; on convergence to a local
+        minimum the multipliers are kept in ``self._multipliers``.
+        """
+        n = self.n
+        m3 = 3 * n - 3
+        _, _, mu_s, row_scale = self._scales(g, f_cmd, tau_cmd)
+        x = x0 / mu_s
+        nu = None if nu0 is None else nu0 / row_scale
+        for iteration in range(1, self.max_iterations + 1):
+            s, c = (x[:3 * n] * mu_s).reshape(n, 3), (x[3 * n:] * mu_s).reshape(n, 3)
+            res, J, f, t = self._constraints(g, s, c, f_cmd, tau_cmd)
+            res_hat, J_hat = res * row_scale, J * row_scale[:, None] * mu_s
+            if nu is None:
+                nu = -np.linalg.lstsq(J_hat.T, x, rcond=None)[0]
+            grad = x + J_hat.T @ nu
+            converged = (np.abs(res_hat).max() <= 0.01 * self.tolerance
+                         and np.abs(grad).max() <= 1e-9 * max(1.0, np.abs(x).max()))
+            alpha = np.zeros((n, 3))
+            beta = np.zeros((n, 3))
+            phys = nu * row_scale       # multipliers of the physical constraints
+            alpha[1:], beta[1:] = phys[:m3].reshape(n - 1, 3), phys[m3:].reshape(n - 1, 3)
+            Hq = 0.5 * set_hessian(g, alpha, beta) * mu_s ** 2
+            H = np.eye(6 * n) * (1.0 + damping)
+            H[:3 * n, :3 * n] += Hq
+            H[3 * n:, 3 * n:] += Hq
+            if converged:
+                self._multipliers = phys
+                self._residual = self._metric(g, f, t, f_cmd, tau_cmd)
+                return s, c, iteration, is_local_minimum(H - damping * np.eye(6 * n), J_hat)
+            K = np.block([[H, J_hat.T], [J_hat, np.zeros((J_hat.shape[0], J_hat.shape[0]))]])
+            try:
+                step = np.linalg.solve(K, -np.concatenate((grad, res_hat)))
+            except np.linalg.LinAlgError:
+                return s, c, iteration, False
+            if not np.all(np.isfinite(step)):
+                return s, c, iteration, False
+            dx, dnu = step[:6 * n], step[6 * n:]
+            limit = 2.0 * max(1.0, np.abs(x).max())
+            shrink = min(1.0, limit / max(np.abs(dx).max(), 1e-300))   # guard against wild steps
+            x, nu = x + shrink * dx, nu + shrink * dnu
+            if np.abs(x).max() * mu_s > 1e3 * self.mu_max:
+                return s, c, iteration, False
+        return s, c, self.max_iterations, False
+
+    def _slsqp_min_torque(self, g, x0, f_cmd, regularisation: float = 1e-6):
+        """SLSQP on min Σ_j |τ̂_j|² + ε |x̂|² s.t. f̂_j = f̂_cmd,j (j ≥ 2), scaled, analytic gradients."""
+        n = self.n
+        d_ref = self._d_ref(g)
+        F_s = max(np.abs(f_cmd).max(), 1e-300)
+        mu_s = np.sqrt(F_s * d_ref ** 4 / (3.0 * MU0_OVER_4PI))
+        T_s = F_s * d_ref
+
+        def unpack(xh):
+            return (xh[:3 * n] * mu_s).reshape(n, 3), (xh[3 * n:] * mu_s).reshape(n, 3)
+
+        def objective(xh):
+            s, c = unpack(xh)
+            _, t = set_force_torque(g, np.stack((s, c)))
+            tau = 0.5 * (t[0] + t[1]).ravel() / T_s
+            _, Jt = set_jacobians(g, np.stack((s, c)))
+            Jt = 0.5 * np.hstack((Jt[0].reshape(3 * n, 3 * n), Jt[1].reshape(3 * n, 3 * n))) * mu_s / T_s
+            return tau @ tau + regularisation * xh @ xh, 2.0 * Jt.T @ tau + 2.0 * regularisation * xh
+
+        def force(xh):
+            s, c = unpack(xh)
+            f, _ = set_force_torque(g, np.stack((s, c)))
+            return ((0.5 * (f[0] + f[1]) - f_cmd)[1:] / F_s).ravel()
+
+        def force_jac(xh):
+            s, c = unpack(xh)
+            Jf, _ = set_jacobians(g, np.stack((s, c)))
+            return 0.5 * np.hstack((Jf[0, 1:].reshape(3 * n - 3, 3 * n), Jf[1, 1:].reshape(3 * n - 3, 3 * n))) * mu_s / F_s
+
+        result = minimize(objective, x0 / mu_s, jac=True, method="SLSQP",
+                          constraints=[{"type": "eq", "fun": force, "jac": force_jac}],
+                          options={"maxiter": 200, "ftol": 1e-14})
+        s, c = unpack(result.x)
+        return s, c, int(result.nit), bool(np.all(np.isfinite(result.x)))

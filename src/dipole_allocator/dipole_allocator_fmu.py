@@ -1,0 +1,91 @@
+"""DipoleAllocator: FMI 2.0 adapter of the AC dipole allocation (:mod:`dipole_allocator.allocation`).
+
+At each ``doStep(t, h)`` the commanded forces and torques sampled at t are turned into the sine
+and cosine dipole amplitudes (frame I) for [t, t + h], warm-started from the previous solution.
+A failed allocation holds the last good dipoles, sets ``status`` and logs a warning (or, with
+``stop_on_failure``, returns fmi2Error).
+"""
+from __future__ import annotations
+
+import numpy as np
+from pythonfmu.enums import Fmi2Status
+
+from dipole_allocator.allocation import NO_SOLUTION, SOLVED, DipoleAllocator as Allocator
+from fmi_adapter.slave import EmffSlave
+from orbit_plant.dynamics import ModelInputError, check_finite
+from orbit_plant.electromagnetics import check_separation
+
+
+class DipoleAllocator(EmffSlave):
+    description = ("AC dipole allocation for EMFF: sine/cosine dipole amplitudes realising commanded "
+                   "forces and torques (objective 0 minimum dipole norm, 1 minimum generated torque)")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        n, t = self.n, self.table
+        self.objective, self.mu_max, self.tolerance = 0, 1e5, 1e-9
+        self.restarts, self.seed, self.stop_on_failure = 8, 0, False
+        t.integer("objective", "parameter", "0: minimum dipole norm subject to forces and torques (proposed law); "
+                                            "1: minimum generated torque subject to forces (conventional law)")
+        t.real("mu_max", "parameter", "A.m2", "largest peak dipole of any coil axis, sqrt(mu_sin^2 + mu_cos^2)")
+        t.real("tolerance", "parameter", "1", "largest accepted relative constraint error")
+        t.integer("restarts", "parameter", "seeded random restarts tried after the warm start fails")
+        t.integer("seed", "parameter", "seed of the restarts' random number generator")
+        t.boolean("stop_on_failure", "parameter", "return fmi2Error instead of holding the last solution")
+        self.r = np.zeros((n, 3))
+        self.f_cmd, self.tau_cmd = np.zeros((n, 3)), np.zeros((n, 3))
+        t.array("r", self.r, "input", "m", "position of satellite {j}, {axis}, frame I")
+        t.array("f_cmd", self.f_cmd, "input", "N", "commanded EM force on satellite {j}, {axis}, frame I")
+        t.array("tau_cmd", self.tau_cmd, "input", "N.m", "commanded EM torque on satellite {j}, {axis}, frame I")
+        self.mu_sin, self.mu_cos = np.zeros((n, 3)), np.zeros((n, 3))
+        t.array("mu_sin", self.mu_sin, "output", "A.m2", "sine amplitude of the dipole of satellite {j}, {axis}, frame I")
+        t.array("mu_cos", self.mu_cos, "output", "A.m2", "cosine amplitude of the dipole of satellite {j}, {axis}, frame I")
+        self.residual, self.status, self.iterations = 1.0, NO_SOLUTION, 0
+        t.real("residual", "output", "1", "max relative error of the generated forces and torques, all satellites")
+        t.integer("status", "output", "0 solved, 1 held the last solution, 2 no solution yet")
+        t.integer("iterations", "output", "solver iterations of the last allocation")
+        self.allocator = None
+
+    def _make_allocator(self):
+        try:
+            return Allocator(self.n, objective=self.objective, mu_max=self.mu_max, tolerance=self.tolerance,
+                             restarts=self.restarts, seed=self.seed)
+        except ValueError as exc:
+            raise ModelInputError(str(exc)) from None
+
+    def _initialise(self):
+        self.allocator = self._make_allocator()
+        if np.any(self.r):  # inputs already connected: consistent initial outputs
+            self._allocate()
+
+    def _step(self, t, h):
+        if not np.any(self.r):  # a master that starts connections at 0 has not delivered positions yet
+            self.log(f"t = {t:g} s: positions are all zero (not yet connected?); no allocation", Fmi2Status.warning)
+            return
+        self._allocate()
+
+    def _allocate(self):
+        for name in ("r", "f_cmd", "tau_cmd"):
+            check_finite(name, getattr(self, name))
+        check_separation(self.r, 1e-6)
+        result = self.allocator.solve(self.r, self.f_cmd, self.tau_cmd)
+        self.mu_sin[...], self.mu_cos[...] = result.mu_sin, result.mu_cos
+        self.residual, self.status, self.iterations = result.residual, result.status, result.iterations
+        if result.status != SOLVED:
+            message = f"t = {self.clock.time:g} s: allocation failed, {result.message}; " + (
+                "holding the last solution" if result.status != NO_SOLUTION else "dipoles set to zero")
+            if self.stop_on_failure:
+                raise ModelInputError(message)
+            self.log(message, Fmi2Status.warning)
+
+    def _internal_state(self):
+        return {"allocator": None if self.allocator is None else self.allocator.state(),
+                "outputs": [self.mu_sin.tolist(), self.mu_cos.tolist(), self.residual, self.status, self.iterations]}
+
+    def _restore_internal(self, state):
+        mu_sin, mu_cos, self.residual, self.status, self.iterations = state["outputs"]
+        self.mu_sin[...], self.mu_cos[...] = mu_sin, mu_cos
+        self.allocator = None
+        if state["allocator"] is not None:
+            self.allocator = self._make_allocator()
+            self.allocator.restore(state["allocator"])
