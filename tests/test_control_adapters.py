@@ -1,0 +1,128 @@
+"""Adapter tier: the controller, allocator and unloader slaves driven directly, against their cores."""
+import numpy as np
+
+from dipole_allocator.allocation import DipoleAllocator as CoreAllocator
+from dipole_allocator.dipole_allocator_fmu import DipoleAllocator
+from emff_controller.conventional import ConventionalGains, conventional_control
+from emff_controller.conventional_controller_fmu import ConventionalController
+from emff_controller.emff_controller_fmu import EmffController
+from emff_controller.kinematics import ControllerParams, control
+from emff_controller.momentum_unloader_fmu import MomentumUnloader
+from emff_controller.unloading import unloading_dipole
+from orbit_plant.formation import PAPER_INERTIA, paper_targets
+
+
+def start(slave):
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    return slave
+
+
+def random_state(rng):
+    r = paper_targets() + rng.normal(scale=0.05, size=(5, 3))
+    r -= r.mean(0)
+    return {"r": r, "v": np.zeros((5, 3)), "sigma": rng.uniform(-0.1, 0.1, size=(5, 3)),
+            "omega": rng.normal(scale=1e-3, size=(5, 3)), "h": rng.normal(scale=0.1, size=(5, 3))}
+
+
+def core_params():
+    return ControllerParams(mass=np.full(5, 200.0), inertia=np.tile(PAPER_INERTIA, (5, 1, 1)), rw_count=5,
+                            r_d=paper_targets(), sigma_d=np.zeros((5, 3)))
+
+
+def test_emff_controller_slave_equals_core(rng):
+    slave = start(EmffController(instance_name="c", resources=None))
+    slave.exit_initialization_mode()
+    assert slave.guard.error is None
+    x = random_state(rng)
+    for name, value in x.items():
+        slave.state[name][...] = value
+    assert slave.do_step(0.0, 0.1) and slave.do_step(0.1, 0.1)
+    out = control(0.1, *x.values(), core_params())  # second step samples at t = 0.1 s
+    np.testing.assert_array_equal(slave.f_cmd, out.f_cmd)
+    np.testing.assert_array_equal(slave.tau_cmd, out.tau_cmd)
+    np.testing.assert_array_equal(slave.hdot_cmd, out.hdot_cmd)
+
+
+def test_controller_rejects_uncentred_targets():
+    slave = start(EmffController(instance_name="c", resources=None))
+    slave.r_d[0, 0] += 1.0
+    slave.exit_initialization_mode()
+    assert "centre of mass" in slave.guard.error
+    assert slave.do_step(0.0, 0.1) is False
+
+
+def test_conventional_slave_equals_core(rng):
+    slave = start(ConventionalController(instance_name="c", resources=None))
+    slave.exit_initialization_mode()
+    x = random_state(rng)
+    for name, value in x.items():
+        slave.state[name][...] = value
+    slave.tau_em[...] = rng.normal(scale=1e-3, size=(5, 3))
+    assert slave.do_step(0.0, 0.1)
+    out = conventional_control(0.0, *x.values(), slave.tau_em, core_params(), ConventionalGains())
+    np.testing.assert_array_equal(slave.f_cmd, out.f_cmd)
+    np.testing.assert_array_equal(slave.hdot_cmd, out.hdot_cmd)
+
+
+def test_unloader_slave_equals_core(rng):
+    slave = start(MomentumUnloader(instance_name="u", resources=None))
+    slave.exit_initialization_mode()
+    slave.state["h"][...] = rng.normal(size=(5, 3))
+    slave.state["sigma"][...] = rng.uniform(-0.3, 0.3, size=(5, 3))
+    slave.B_earth[...] = [1e-5, 2e-5, -3e-5]
+    assert slave.do_step(0.0, 0.1)
+    np.testing.assert_array_equal(slave.mu_dc, unloading_dipole(slave.state["h"], slave.state["sigma"],
+                                                                slave.B_earth, 4, 0.02))
+
+
+def allocator_inputs():
+    p = core_params()
+    z = np.zeros((5, 3))
+    out = control(100.0, paper_targets(), z, z, z, z, p)
+    return paper_targets(), out.f_cmd, out.tau_cmd
+
+
+def test_allocator_slave_equals_core_and_reports_status():
+    slave = start(DipoleAllocator(instance_name="a", resources=None))
+    r, f, tau = allocator_inputs()
+    slave.r[...], slave.f_cmd[...], slave.tau_cmd[...] = r, f, tau
+    slave.exit_initialization_mode()  # inputs already set: consistent initial outputs
+    assert slave.status == 0 and slave.residual <= 1e-9
+    expected = CoreAllocator(5).solve(r, f, tau)
+    np.testing.assert_array_equal(slave.mu_sin, expected.mu_sin)
+    assert slave.do_step(0.0, 0.1) and slave.status == 0
+
+
+def test_allocator_failure_is_held_and_logged_as_warning():
+    slave = start(DipoleAllocator(instance_name="a", resources=None))
+    slave.exit_initialization_mode()
+    assert slave.status == 2  # no positions yet
+    r, f, tau = allocator_inputs()
+    slave.r[...], slave.f_cmd[...], slave.tau_cmd[...] = r, f, tau
+    assert slave.do_step(0.0, 0.1) and slave.status == 0
+    good = slave.mu_sin.copy()
+    slave.f_cmd[1, 0] += 1e-3  # not momentum conserving
+    assert slave.do_step(0.1, 0.1) is True
+    assert slave.status == 1
+    np.testing.assert_array_equal(slave.mu_sin, good)
+    assert slave.log_queue[-1].status == 1 and "linear momentum" in slave.log_queue[-1].msg
+
+
+def test_allocator_stop_on_failure_is_an_error():
+    slave = start(DipoleAllocator(instance_name="a", resources=None))
+    slave.stop_on_failure = True
+    slave.mu_max = 10.0
+    slave.restarts = 1
+    slave.exit_initialization_mode()
+    r, f, tau = allocator_inputs()
+    slave.r[...], slave.f_cmd[...], slave.tau_cmd[...] = r, f, tau
+    assert slave.do_step(0.0, 0.1) is False
+    assert "mu_max = 10" in slave.guard.error
+
+
+def test_allocator_rejects_bad_parameters():
+    slave = start(DipoleAllocator(instance_name="a", resources=None))
+    slave.objective = 3
+    slave.exit_initialization_mode()
+    assert "objective = 3" in slave.guard.error

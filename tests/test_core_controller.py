@@ -1,0 +1,115 @@
+"""Core tier: the null-space kinematics controller (paper Sec. IV, Theorems 1–2; model.md)."""
+import numpy as np
+import pytest
+
+from emff_controller.kinematics import (ControllerParams, constraint_matrix, control, null_space_basis, sizes)
+from orbit_plant.attitude import cross, dcm_from_mrp
+from orbit_plant.dynamics import ModelInputError, PlantInputs, PlantParams, angular_momentum, propagate
+from orbit_plant.formation import PAPER_INERTIA, default_positions, paper_targets
+
+
+def params(n, m, **kw):
+    kw.setdefault("r_d", default_positions(n))
+    kw.setdefault("sigma_d", np.zeros((n, 3)))
+    return ControllerParams(mass=np.full(n, 200.0), inertia=np.tile(PAPER_INERTIA, (n, 1, 1)), rw_count=m, **kw)
+
+
+def random_state(rng, n, m):
+    r = default_positions(n) + rng.normal(scale=0.5, size=(n, 3))
+    r -= r.mean(0)
+    v = rng.normal(scale=1e-2, size=(n, 3))
+    v -= v.mean(0)
+    h = np.zeros((n, 3))
+    h[:m] = rng.normal(scale=1.0, size=(m, 3))
+    return r, v, rng.uniform(-1.2, 1.2, size=(n, 3)), rng.normal(scale=0.05, size=(n, 3)), h
+
+
+@pytest.mark.parametrize("n, m", [(2, 1), (3, 1), (3, 3), (5, 3), (5, 5), (10, 4)])
+def test_null_space_and_theorem_1_on_random_states(rng, n, m):
+    """A S = 0; Σ f_c = 0 and Σ (r_j × f_c,j + C^{I/B_j} τ_c,j) = 0 to rounding (Theorem 1)."""
+    p = params(n, m)
+    N, K = sizes(n, m)
+    for _ in range(10):
+        r, v, sigma, omega, h = random_state(rng, n, m)
+        C = dcm_from_mrp(sigma)
+        A = constraint_matrix(r, C, p)
+        S = null_space_basis(A, C, m)
+        assert A.shape == (3, N) and S.shape == (N, K)
+        np.testing.assert_allclose(A @ S, 0.0, atol=1e-12 * np.abs(A).max())
+        out = control(123.0, r, v, sigma, omega, h, p)
+        scale = np.abs(out.f_cmd).max() * np.abs(r).max() + np.abs(out.tau_cmd).max()
+        np.testing.assert_allclose(out.f_cmd.sum(0), 0.0, atol=1e-13 * np.abs(out.f_cmd).max())
+        np.testing.assert_allclose((cross(r, out.f_cmd) + out.tau_cmd).sum(0), 0.0, atol=1e-12 * scale)
+        np.testing.assert_array_equal(out.hdot_cmd[m:], 0.0)
+
+
+def test_constraint_restates_conservation_of_L(rng):
+    """A ζ = 0 for ξ_j = h_j − (1/m) C^{B_j/I} L, whatever the state (paper eq. 3-3)."""
+    n, m = 5, 3
+    p = params(n, m)
+    r, v, sigma, omega, h = random_state(rng, n, m)
+    pp = PlantParams(mass=p.mass, inertia=p.inertia, rw_count=m)
+    L = angular_momentum(np.array([r, v, sigma, omega, h]), pp)
+    C = dcm_from_mrp(sigma)
+    xi = h[:m] - (C[:m] @ L) / m
+    zeta = np.concatenate((v[1:].ravel(), omega.ravel(), xi.ravel()))
+    np.testing.assert_allclose(constraint_matrix(r, C, p) @ zeta, 0.0, atol=1e-12 * np.abs(L).max())
+
+
+def closed_loop(p, X, duration, dt=0.1):
+    """Ideal actuation: the commanded forces and torques act on the plant core directly.
+
+    Returns the final state, the worst and the final relative wheel-share error
+    max_j |h_j − (1/m) C^{B_j/I} L| / |L|, and the number of MRP shadow-set switches seen.
+    """
+    pp = PlantParams(mass=p.mass, inertia=p.inertia, rw_count=p.rw_count, orbit=p.orbit)
+    worst, switches = 0.0, 0
+    for k in range(int(round(duration / dt))):
+        t = k * dt
+        out = control(t, *X, p)
+        u = PlantInputs.zeros(p.n)
+        u.hdot_cmd[:] = out.hdot_cmd
+        sigma_before = X[2].copy()
+        X = propagate(t, X, u, pp, dt, em=lambda *_, out=out: (out.f_cmd, out.tau_cmd))
+        switches += int(np.sum(np.linalg.norm(X[2] - sigma_before, axis=1) > 0.5))
+        L = angular_momentum(X, pp)
+        share = dcm_from_mrp(X[2, :p.rw_count]) @ L / p.rw_count
+        final = np.abs(X[4, :p.rw_count] - share).max() / max(np.linalg.norm(L), 1e-30)
+        worst = max(worst, final)
+    return X, worst, final, switches, np.linalg.norm(L)
+
+
+@pytest.mark.parametrize("m", [5, 3])
+def test_maintenance_held_with_uniform_wheels(m):
+    """Paper Sec. V-A with ideal actuation, gravity gradient on, 600 s at 0.1 s: positions within
+    1 mm, |σ| ≤ 1e-4, and every h_j equal to (1/m) C^{B_j/I} L within 1e-3 of |L|."""
+    p = params(5, m, r_d=paper_targets())
+    X = np.zeros((5, 5, 3))
+    X[0] = paper_targets()
+    X, worst, _, _, L = closed_loop(p, X, 600.0)
+    assert L > 1.0  # the gravity gradient really loaded the formation
+    assert np.abs(X[0] - paper_targets()).max() < 1e-3
+    assert np.abs(X[2]).max() < 1e-4
+    assert worst < 1e-3
+
+
+def test_targets_across_the_shadow_set_boundary():
+    """Targets 180° from I (|σ_d| = 1) with starts on the other shadow set: the attitude crosses the
+    shadow-set switch, reaches the targets (paper eq. 2 error MRP) and the wheels return to their
+    shares of L (ideal actuation, 200 s)."""
+    n, m = 3, 3
+    sigma_d = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    p = params(n, m, sigma_d=sigma_d)
+    X = np.zeros((5, n, 3))
+    X[0] = default_positions(n)
+    X[2] = [[0.0, 0.0, -1.0 / 1.02], [-1.0 / 1.01, 0.02, 0.0], [0.0, 0.0, 0.05]]  # shadow side, near targets
+    X, _, final, switches, _ = closed_loop(p, X, 200.0)
+    assert switches >= 1
+    assert np.abs(dcm_from_mrp(X[2]) - dcm_from_mrp(sigma_d)).max() < 1e-3
+    assert final < 1e-2
+
+
+def test_targets_must_be_centred():
+    p = params(3, 3, r_d=default_positions(3) + 1.0)
+    with pytest.raises(ModelInputError, match="centre of mass"):
+        p.validate()
