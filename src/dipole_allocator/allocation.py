@@ -44,17 +44,28 @@ def set_jacobians(g: PairGeometry, s: np.ndarray):
     n = s.shape[-2]
     batch = s.shape[:-2]
     sb = s.reshape((-1, n, 3))
-    gamma = g.gamma                                                    # [j, k, i, p, q]
-    off = (gamma.reshape(n, 9 * n, 3) @ sb[:, :, :, None]).reshape(-1, n, n, 3, 3)   # [b, j, k, i, p]
+    G_off, G_diag, P_sum = _reshaped_forms(g)
+    off = (G_off @ sb[:, :, :, None]).reshape(-1, n, n, 3, 3)         # [b, j, k, i, p]
     Jf = off.transpose(0, 1, 3, 2, 4).copy()                           # [b, j, i, k, p]
-    diag = gamma.transpose(0, 2, 4, 1, 3).reshape(9 * n, 3 * n) @ sb.reshape(-1, 3 * n).T   # [(j,i,q), b]
+    diag = G_diag @ sb.reshape(-1, 3 * n).T                            # [(j, i, q), b]
     idx = np.arange(n)
     Jf[:, idx, :, idx, :] += diag.reshape(n, 3, 3, -1).transpose(0, 3, 1, 2)
     ts = tilde(sb)                                                     # [b, j, a, c]
     Jt = (ts[:, :, None] @ g.phi[None]).transpose(0, 1, 3, 2, 4).copy()   # [b, j, a, k, p]
-    B = (g.phi.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) @ sb.reshape(-1, 3 * n).T).T.reshape(-1, n, 3)
+    B = (P_sum @ sb.reshape(-1, 3 * n).T).T.reshape(-1, n, 3)
     Jt[:, idx, :, idx, :] -= tilde(B).transpose(1, 0, 2, 3)
     return Jf.reshape(batch + (n, 3, n, 3)), Jt.reshape(batch + (n, 3, n, 3))
+
+
+def _reshaped_forms(g: PairGeometry):
+    """Γ and Φ laid out for the Jacobians' matrix products, built once per geometry."""
+    if "jacobian_forms" not in g.cache:
+        n = g.R.shape[0]
+        gamma = g.gamma                                                # [j, k, i, p, q]
+        g.cache["jacobian_forms"] = (gamma.reshape(n, 9 * n, 3),
+                                     gamma.transpose(0, 2, 4, 1, 3).reshape(9 * n, 3 * n),
+                                     g.phi.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n))
+    return g.cache["jacobian_forms"]
 
 
 def set_hessian(g: PairGeometry, alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
@@ -319,6 +330,9 @@ class DipoleAllocator:
         _, _, mu_s, row_scale = self._scales(g, f_cmd, tau_cmd)
         x = x0 / mu_s
         nu = None if nu0 is None else nu0 / row_scale
+        n_x, n_c = 6 * n, 6 * n - 6
+        K = np.zeros((n_x + n_c, n_x + n_c))
+        eye = np.eye(n_x)
         for iteration in range(1, self.max_iterations + 1):
             s, c = (x[:3 * n] * mu_s).reshape(n, 3), (x[3 * n:] * mu_s).reshape(n, 3)
             res, J, f, t = self._constraints(g, s, c, f_cmd, tau_cmd)
@@ -333,14 +347,16 @@ class DipoleAllocator:
             phys = nu * row_scale       # multipliers of the physical constraints
             alpha[1:], beta[1:] = phys[:m3].reshape(n - 1, 3), phys[m3:].reshape(n - 1, 3)
             Hq = 0.5 * set_hessian(g, alpha, beta) * mu_s ** 2
-            H = np.eye(6 * n) * (1.0 + damping)
+            H = eye.copy()
             H[:3 * n, :3 * n] += Hq
             H[3 * n:, 3 * n:] += Hq
             if converged:
                 self._multipliers = phys
                 self._residual = self._metric(g, f, t, f_cmd, tau_cmd)
-                return s, c, iteration, is_local_minimum(H - damping * np.eye(6 * n), J_hat)
-            K = np.block([[H, J_hat.T], [J_hat, np.zeros((J_hat.shape[0], J_hat.shape[0]))]])
+                return s, c, iteration, is_local_minimum(H, J_hat)
+            K[:n_x, :n_x] = H + damping * eye
+            K[:n_x, n_x:] = J_hat.T
+            K[n_x:, :n_x] = J_hat
             try:
                 step = np.linalg.solve(K, -np.concatenate((grad, res_hat)))
             except np.linalg.LinAlgError:

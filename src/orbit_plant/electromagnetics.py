@@ -67,6 +67,7 @@ class PairGeometry:
         self.inv_d3 = np.sqrt(self.inv_d2) * self.inv_d2
         self.inv_d5 = self.inv_d3 * self.inv_d2
         self._phi = self._gamma = self._mean_separation = None
+        self.cache: dict = {}  # derived forms for users of Φ and Γ (the allocator's Jacobians)
 
     @property
     def mean_separation(self) -> float:

@@ -1,0 +1,124 @@
+#!/usr/bin/env python3
+"""Dipole-allocator benchmark on the command stream of the maintenance scenario.
+
+1. Records the controller's commands along the closed loop controller → allocator → averaged plant
+   (paper Sec. V-A, gravity gradient, 0.1 s steps) for ``--orbits`` orbits.
+2. Replays the stream through the allocator (objective 0, warm-started) and times every solve.
+3. Times scipy SLSQP with finite-difference Jacobians (same scaling, warm-started from its own previous
+   solution) on the first ``--baseline`` commands of the same stream, side by side in this run.
+4. Repeats 1–2 for n = 3, 5 and 10 satellites over ``--scaling-time`` seconds.
+
+    python benchmarks/allocator.py [--orbits 1] [--baseline 600] [--scaling-time 60]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from dipole_allocator.allocation import SOLVED, DipoleAllocator, set_force_torque  # noqa: E402
+from emff_controller.kinematics import ControllerParams, control  # noqa: E402
+from orbit_plant.dynamics import PlantInputs, PlantParams, propagate  # noqa: E402
+from orbit_plant.electromagnetics import MU0_OVER_4PI, PairGeometry  # noqa: E402
+from orbit_plant.formation import PAPER_INERTIA, default_positions  # noqa: E402
+
+
+def record(n: int, duration: float, dt: float = 0.1):
+    """(r, f_cmd, tau_cmd) of every step of the closed maintenance loop."""
+    r_d = default_positions(n)
+    plant = PlantParams(mass=np.full(n, 200.0), inertia=np.tile(PAPER_INERTIA, (n, 1, 1)), rw_count=n)
+    ctl = ControllerParams(mass=plant.mass, inertia=plant.inertia, rw_count=n, r_d=r_d, sigma_d=np.zeros((n, 3)))
+    alloc = DipoleAllocator(n)
+    X = np.zeros((5, n, 3))
+    X[0] = r_d
+    stream = []
+    for k in range(int(round(duration / dt))):
+        t = k * dt
+        out = control(t, *X, ctl)
+        stream.append((X[0].copy(), out.f_cmd, out.tau_cmd))
+        a = alloc.solve(X[0], out.f_cmd, out.tau_cmd)
+        X = propagate(t, X, PlantInputs(a.mu_sin, a.mu_cos, np.zeros((n, 3)), out.hdot_cmd), plant, dt)
+    return stream
+
+
+def replay(n, stream):
+    alloc = DipoleAllocator(n)
+    times, ok = [], 0
+    for r, f, tau in stream:
+        start = time.perf_counter()
+        a = alloc.solve(r, f, tau)
+        times.append(time.perf_counter() - start)
+        ok += a.status == SOLVED and a.residual <= alloc.tolerance
+    return np.array(times), ok
+
+
+def slsqp_finite_difference(n, stream):
+    """Baseline: SLSQP, finite-difference Jacobians, the same scaled variables, warm starts."""
+    times, ok, x = [], 0, None
+    reference = DipoleAllocator(n)
+    for r, f_cmd, tau_cmd in stream:
+        g = PairGeometry(r)
+        d = g.mean_separation
+        F = max(np.abs(f_cmd).max(), np.abs(tau_cmd).max() / d)
+        mu_s = np.sqrt(F * d ** 4 / (3.0 * MU0_OVER_4PI))
+
+        def constraints(xh):
+            sets = (xh * mu_s).reshape(2, n, 3)
+            force, torque = set_force_torque(g, sets)
+            return np.concatenate(((0.5 * (force[0] + force[1]) - f_cmd)[1:].ravel() / F,
+                                   (0.5 * (torque[0] + torque[1]) - tau_cmd)[1:].ravel() / (F * d)))
+
+        if x is None:
+            x = reference.solve(r, f_cmd, tau_cmd)  # the same starting solution for both
+            x = np.concatenate((x.mu_sin.ravel(), x.mu_cos.ravel()))
+        start = time.perf_counter()
+        result = minimize(lambda xh: xh @ xh, x / mu_s, method="SLSQP",
+                          constraints=[{"type": "eq", "fun": constraints}], options={"maxiter": 200, "ftol": 1e-12})
+        times.append(time.perf_counter() - start)
+        x = result.x * mu_s
+        ok += reference.residual(g, x[:3 * n].reshape(n, 3), x[3 * n:].reshape(n, 3), f_cmd, tau_cmd) <= 1e-9
+    return np.array(times), ok
+
+
+def summary(label, times, ok):
+    ms = times * 1e3
+    return (f"{label:<34}{len(ms):>7}{np.median(ms):>10.3f}{np.percentile(ms, 99):>10.3f}{ms.max():>10.2f}"
+            f"{100.0 * ok / len(ms):>10.2f}")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--orbits", type=float, default=1.0)
+    parser.add_argument("--baseline", type=int, default=600, help="commands given to the SLSQP baseline")
+    parser.add_argument("--scaling-time", type=float, default=60.0)
+    args = parser.parse_args()
+    period = 2 * np.pi / PlantParams(mass=np.ones(2), inertia=np.tile(np.eye(3), (2, 1, 1)), rw_count=1).orbit.mean_motion
+    header = f"{'':<34}{'solves':>7}{'median ms':>10}{'p99 ms':>10}{'max ms':>10}{'ok %':>10}"
+    start = time.perf_counter()
+    stream = record(5, args.orbits * period)
+    print(f"n = 5: recorded {len(stream)} commands ({args.orbits:g} orbit, 0.1 s) in {time.perf_counter() - start:.0f} s")
+    print(header)
+    ours, ok = replay(5, stream)
+    print(summary("allocator (Newton-KKT, warm)", ours, ok))
+    head = stream[:args.baseline]
+    ours_head, ok_head = replay(5, head)
+    base, ok_base = slsqp_finite_difference(5, head)
+    print(summary(f"allocator, first {len(head)}", ours_head, ok_head))
+    print(summary(f"SLSQP finite differences, first {len(head)}", base, ok_base))
+    print(f"speed-up on the same commands: median {np.median(base) / np.median(ours_head):.1f}x, "
+          f"mean {base.mean() / ours_head.mean():.1f}x")
+    print(f"\ncost against n ({args.scaling_time:g} s of maintenance each):")
+    print(header)
+    for n in (3, 5, 10):
+        t, ok = replay(n, record(n, args.scaling_time))
+        print(summary(f"n = {n}", t, ok))
+
+
+if __name__ == "__main__":
+    main()
