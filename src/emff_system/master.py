@@ -1,0 +1,342 @@
+"""A fixed-step co-simulation master for SSP 1.0 systems, built on FMPy's ``FMU2Slave``.
+
+* reads the ``.ssp`` (FMPy's ``read_ssd``, schema-validated), extracts the FMUs, applies each
+  component's parameter binding (``resources/<scenario>/<component>.ssv``);
+* initialises consistently: the components leave initialisation mode in the order last, first,
+  second, … of the stepping order (the plant, holding the state, first), each after its inputs were
+  set from the outputs of components already initialised, so the controller's first step sees the
+  real initial state and not zeros;
+* steps Gauss-Seidel in the SSP's order (controller → allocator → plant: each component reads the
+  outputs its sources have just produced) or, optionally, Jacobi (every input from the outputs at
+  the start of the step, a one-step delay per link);
+* records chosen variables at every output interval, and reports an FMU error with the
+  component's name, the call, the time and the FMU's own log message.
+
+Time is ``start_time + k·h`` from a step count.
+"""
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference)
+from fmpy.fmi1 import calloc, free
+from fmpy.logging import addLoggerProxy
+from fmpy.ssp.ssd import read_ssd, read_ssv
+
+from .ssp import MASTER_ANNOTATION, NS
+
+STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+class MasterError(RuntimeError):
+    """A component failed, or the SSP or its parameters are unusable."""
+
+
+class Instance:
+    """One component: an FMU2Slave with its variables, log and fast Real access."""
+
+    def __init__(self, name: str, fmu_path: Path, unzip_dir: Path, log_level: int):
+        self.name = name
+        self.md = read_model_description(str(fmu_path))
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.messages: list[tuple[int, str]] = []
+        self.log_level = log_level
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(self.callbacks))
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip_dir),
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.instantiated = False
+
+    def _log(self, env, instance, status, category, message):
+        text = message.decode("utf-8", "replace")
+        self.messages.append((status, text))
+        if status >= self.log_level:
+            print(f"[{STATUS[status]}] {self.name}: {text}", file=sys.stderr)
+
+    def last_error(self) -> str:
+        errors = [text for status, text in self.messages if status >= 3]
+        return errors[-1] if errors else "(the FMU logged no message)"
+
+    def names(self, base: str) -> list[str]:
+        """Structured names ``base[...]`` (or ``base`` itself) in model-description order."""
+        if base in self.variables:
+            return [base]
+        pattern = re.compile(rf"{re.escape(base)}\[[\d,]+\]$")
+        found = [name for name in self.variables if pattern.match(name)]
+        if not found:
+            raise MasterError(f"component {self.name} ({self.md.modelName}) has no variable {base!r}")
+        return found
+
+    def set_values(self, values: dict) -> None:
+        for name, value in values.items():
+            var = self.variables.get(name)
+            if var is None:
+                raise MasterError(f"component {self.name} ({self.md.modelName}) has no variable {name!r}")
+            vr = [var.valueReference]
+            if var.type == "Real":
+                self.slave.setReal(vr, [float(value)])
+            elif var.type == "Integer":
+                self.slave.setInteger(vr, [int(value)])
+            elif var.type == "Boolean":
+                self.slave.setBoolean(vr, [bool(value) if not isinstance(value, str) else value == "true"])
+            else:
+                raise MasterError(f"{self.name}.{name}: type {var.type} is not supported")
+
+
+@dataclass
+class Link:
+    """All Real connections from one source component to one target component."""
+
+    source: Instance
+    target: Instance
+    source_vrs: ctypes.Array
+    target_vrs: ctypes.Array
+    buffer: ctypes.Array = field(init=False)
+
+    def __post_init__(self):
+        self.buffer = (fmi2Real * len(self.source_vrs))()
+
+    def pull(self):
+        s = self.source.slave
+        s.fmi2GetReal(s.component, self.source_vrs, len(self.source_vrs), self.buffer)
+
+    def push(self):
+        t = self.target.slave
+        t.fmi2SetReal(t.component, self.target_vrs, len(self.target_vrs), self.buffer)
+
+
+@dataclass
+class Recording:
+    names: list[str]
+    rows: list[np.ndarray] = field(default_factory=list)
+
+    def array(self) -> np.ndarray:
+        """(samples, variables) array in the order of ``names``."""
+        return np.array(self.rows) if self.rows else np.zeros((0, len(self.names)))
+
+    def column(self, name: str) -> np.ndarray:
+        return self.array()[:, self.names.index(name)]
+
+    def write_csv(self, path: Path) -> None:
+        data = np.array(self.rows)
+        header = ",".join(f'"{name}"' for name in self.names)
+        np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.17g")
+
+
+class Master:
+    """Runs one SSP system; see the module docstring."""
+
+    def __init__(self, ssp: str | Path, scenario: str | None = None, jacobi: bool = False,
+                 log_level: int = 1, order: list[str] | None = None):
+        self.ssp = Path(ssp)
+        if not self.ssp.is_file():
+            raise MasterError(f"{self.ssp}: no such SSP file")
+        try:
+            self.ssd = read_ssd(str(self.ssp))
+            with zipfile.ZipFile(self.ssp) as archive:
+                root = ET.fromstring(archive.read("SystemStructure.ssd"))
+        except (zipfile.BadZipFile, KeyError, ET.ParseError) as exc:
+            raise MasterError(f"{self.ssp}: not a readable SSP archive ({exc})") from None
+        except Exception as exc:  # fmpy's schema validation raises a plain Exception
+            raise MasterError(f"{self.ssp}: {exc}") from None
+        settings = self._annotation(root)
+        self.step_size = float(settings.get("stepSize", 0.1))
+        self.default_scenario = settings.get("defaultScenario")
+        self.scenario = scenario or self.default_scenario
+        experiment = root.find("ssd:DefaultExperiment", NS)
+        self.stop_time = float(experiment.get("stopTime")) if experiment is not None else None
+        self.jacobi = jacobi
+        self.tmp = Path(tempfile.mkdtemp(prefix="emff_master_"))
+        with zipfile.ZipFile(self.ssp) as archive:
+            archive.extractall(self.tmp)
+        self.components: dict[str, Instance] = {}
+        self.parameters: dict[str, dict] = {}
+        for element in self.ssd.system.elements:
+            fmu = self.tmp / element.source
+            if not fmu.is_file():
+                raise MasterError(f"{self.ssp}: component {element.name} refers to missing {element.source}")
+            try:
+                unzip = extract(str(fmu), unzipdir=str(self.tmp / "fmus" / element.name))
+                self.components[element.name] = Instance(element.name, fmu, Path(unzip), log_level)
+            except Exception as exc:
+                raise MasterError(f"{self.ssp}: component {element.name}: cannot load {element.source}: {exc}") from None
+            self.parameters[element.name] = self._bound_parameters(element)
+        self.order = order or settings.get("order", "").split() or list(self.components)
+        unknown = set(self.order) ^ set(self.components)
+        if unknown:
+            raise MasterError(f"stepping order {self.order} does not match the components {list(self.components)}")
+        self.links = self._links()
+        self.time = 0.0
+
+    # -- set-up ------------------------------------------------------------------------------
+    @staticmethod
+    def _annotation(root) -> dict:
+        for note in root.findall("ssd:Annotations/ssc:Annotation", NS):
+            if note.get("type") == MASTER_ANNOTATION and len(note):
+                return dict(note[0].attrib)
+        return {}
+
+    def _bound_parameters(self, element) -> dict:
+        values = {}
+        for binding in element.parameterBindings:
+            source = binding.source
+            if source and self.scenario and self.default_scenario:
+                source = source.replace(f"resources/{self.default_scenario}/", f"resources/{self.scenario}/")
+            if source:
+                if not (self.tmp / source).is_file():
+                    raise MasterError(f"{self.ssp}: scenario {self.scenario!r} has no parameter set {source}")
+                sets = [read_ssv(str(self.tmp / source))]
+            else:
+                sets = binding.parameterValues
+            for parameter_set in sets:
+                for p in parameter_set.parameters:
+                    values[p.name] = p.value
+        return values
+
+    def _links(self) -> dict[str, list[Link]]:
+        grouped: dict[tuple[str, str], list[tuple[int, int]]] = {}
+        for c in self.ssd.system.connections:
+            src, dst = self.components[c.startElement], self.components[c.endElement]
+            a, b = src.variables[c.startConnector], dst.variables[c.endConnector]
+            if a.type != "Real" or b.type != "Real":
+                raise MasterError(f"connection {c.startElement}.{c.startConnector} -> {c.endElement}."
+                                  f"{c.endConnector}: only Real connections are supported")
+            grouped.setdefault((c.startElement, c.endElement), []).append((a.valueReference, b.valueReference))
+        links: dict[str, list[Link]] = {name: [] for name in self.components}
+        for (src, dst), pairs in grouped.items():
+            svr = (fmi2ValueReference * len(pairs))(*[p[0] for p in pairs])
+            tvr = (fmi2ValueReference * len(pairs))(*[p[1] for p in pairs])
+            links[dst].append(Link(self.components[src], self.components[dst], svr, tvr))
+        return links
+
+    def _call(self, instance: Instance, what: str, function, *args):
+        try:
+            return function(*args)
+        except FMICallException as exc:
+            raise MasterError(f"component {instance.name} ({instance.md.modelName}) failed in {what} at "
+                              f"t = {self.time:g} s with status {STATUS[exc.status]}: {instance.last_error()}") from None
+
+    # -- run ---------------------------------------------------------------------------------
+    def initialise(self, start_time: float = 0.0, overrides: dict[str, dict] | None = None) -> None:
+        self.start_time, self.time, self.k = float(start_time), float(start_time), 0
+        overrides = overrides or {}
+        for name in overrides:
+            if name not in self.components:
+                raise MasterError(f"parameter override for unknown component {name!r}")
+        for name, inst in self.components.items():
+            self._call(inst, "instantiate", inst.slave.instantiate, False, inst.callbacks, False)
+            inst.instantiated = True
+            self._call(inst, "setupExperiment", inst.slave.setupExperiment, None, start_time)
+            self._call(inst, "enterInitializationMode", inst.slave.enterInitializationMode)
+            values = {**self.parameters[name], **overrides.get(name, {})}
+            self._call(inst, "set parameters", inst.set_values, values)
+        done = set()
+        for name in [self.order[-1]] + self.order[:-1]:
+            for link in self.links[name]:
+                if link.source.name in done:
+                    link.pull()
+                    link.push()
+            inst = self.components[name]
+            self._call(inst, "exitInitializationMode", inst.slave.exitInitializationMode)
+            done.add(name)
+
+    def step(self, h: float) -> None:
+        t = self.time
+        if self.jacobi:
+            for links in self.links.values():
+                for link in links:
+                    link.pull()
+        for name in self.order:
+            inst = self.components[name]
+            for link in self.links[name]:
+                if not self.jacobi:
+                    link.pull()
+                link.push()
+            self._call(inst, "doStep", inst.slave.doStep, t, h)
+        self.k += 1
+        self.time = self.start_time + self.k * h
+
+    def recorder(self, variables: list[str]) -> tuple[Recording, list]:
+        """Recording of ``"component.base"`` names (arrays expand to their elements)."""
+        names, readers = ["time"], []
+        for spec in variables:
+            element, _, base = spec.partition(".")
+            if element not in self.components:
+                raise MasterError(f"cannot record {spec!r}: no component {element!r}")
+            inst = self.components[element]
+            full = inst.names(base)
+            reals = [inst.variables[n] for n in full]
+            names += [f"{element}.{n}" for n in full]
+            readers.append((inst, reals))
+        return Recording(names), readers
+
+    def sample(self, recording: Recording, readers) -> None:
+        row = [self.time]
+        for inst, variables in readers:
+            by_type: dict[str, list] = {}
+            for v in variables:
+                by_type.setdefault(v.type, []).append(v.valueReference)
+            values = {}
+            for kind, vrs in by_type.items():
+                getter = {"Real": inst.slave.getReal, "Integer": inst.slave.getInteger,
+                          "Boolean": inst.slave.getBoolean}[kind]
+                values.update(zip(vrs, self._call(inst, f"get{kind}", getter, vrs)))
+            row += [float(values[v.valueReference]) for v in variables]
+        recording.rows.append(np.array(row))
+
+    def run(self, stop_time: float | None = None, step_size: float | None = None,
+            record: list[str] | None = None, output_interval: float | None = None,
+            start_time: float = 0.0, overrides: dict | None = None, progress: bool = False) -> Recording:
+        """Initialise, step to ``stop_time`` and return the recording."""
+        h = float(step_size or self.step_size)
+        stop = float(stop_time if stop_time is not None else self.stop_time)
+        if not (h > 0.0 and np.isfinite(stop) and stop > start_time):
+            raise MasterError(f"need a positive step size and stop time > start time, got h = {h}, stop = {stop}")
+        steps = int(round((stop - start_time) / h))
+        every = max(1, int(round((output_interval or h) / h)))
+        self.initialise(start_time, overrides)
+        recording, readers = self.recorder(record or [])
+        self.sample(recording, readers)
+        for k in range(steps):
+            self.step(h)
+            if (k + 1) % every == 0 or k + 1 == steps:
+                self.sample(recording, readers)
+            if progress and (k + 1) % max(1, steps // 200) == 0:
+                done = (k + 1) / steps
+                bar = "#" * int(40 * done)
+                print(f"\r[{bar:<40}] {100 * done:5.1f}%  t = {self.time:9.1f} s", end="", file=sys.stderr)
+        if progress:
+            print(file=sys.stderr)
+        return recording
+
+    def close(self) -> None:
+        for inst in self.components.values():
+            if inst.instantiated:
+                try:
+                    inst.slave.terminate()
+                except FMICallException:
+                    pass
+                inst.slave.freeInstance()
+                inst.instantiated = False
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
