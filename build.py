@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
-"""Build the project's FMUs into fmus/, complete their model descriptions and validate them.
+"""Build the project's FMUs into fmus/, complete their model descriptions and validate them;
+then write the SSP systems into ssp/ and, for the paper's five satellites, the whole-system
+scenario FMUs (fmus/Maintenance.fmu, …) that run them.
 
 Examples:
-    python build.py                          # all FMUs for the paper's five satellites
+    python build.py                          # everything, for the paper's five satellites
     python build.py --satellites 3 --rw-count 1 --dest /tmp/fmus
     python build.py --only OrbitPlant
 """
@@ -27,15 +29,18 @@ sys.path.insert(0, str(SRC))
 
 @dataclass(frozen=True)
 class Component:
-    """One FMU: its pythonfmu script and the project packages it ships in resources/."""
+    """One FMU: its pythonfmu script, the project packages it ships in resources/, extra build
+    configuration and files (the system FMUs' SSP), and whether it supports FMU state."""
 
     name: str
     script: str
     packages: tuple[str, ...]
+    config: tuple = ()
+    files: tuple[str, ...] = ()
+    state: bool = True
 
 
 INNER_SUFFIX = "_pythonfmu.so"  # pythonfmu's own binary, loaded by the shim
-
 CONTROL_PACKAGES = ("emff_controller", "orbit_plant", "fmi_adapter")
 COMPONENTS = (
     Component("OrbitPlant", "orbit_plant/orbit_plant_fmu.py", ("orbit_plant", "fmi_adapter")),
@@ -45,6 +50,30 @@ COMPONENTS = (
     Component("DipoleAllocator", "dipole_allocator/dipole_allocator_fmu.py",
               ("dipole_allocator", "orbit_plant", "fmi_adapter")),
 )
+# (FMU name, SSP system, scenario): the whole-system FMUs, built from the SSPs
+SCENARIO_FMUS = (
+    ("Maintenance", "EmffProposed", "maintenance"),
+    ("MaintenanceConventional", "EmffConventional", "maintenance"),
+    ("Reconfiguration", "EmffProposed", "reconfiguration"),
+    ("Unloading", "EmffUnloading", "unloading"),
+    ("UnloadingOff", "EmffProposed", "unloading"),
+)
+
+
+def scenario_components(ssp_dir: Path) -> list[Component]:
+    from emff_system.scenarios import SYSTEMS, scenarios
+    from orbit_plant.environment import Orbit
+
+    systems, cases = {s.name: s for s in SYSTEMS}, scenarios()
+    result = []
+    for name, system, scenario in SCENARIO_FMUS:
+        case = cases[scenario]
+        config = {"model_name": name, "ssp": f"{system}.ssp", "scenario": scenario, "step_size": case.step_size,
+                  "stop_time": case.orbits * Orbit().period, "unloader": systems[system].unloader,
+                  "title": f"{case.title}; {systems[system].title}"}
+        result.append(Component(name, "emff_system/system_fmu.py", ("emff_system", "fmi_adapter", "orbit_plant"),
+                                config=tuple(config.items()), files=(str(ssp_dir / f"{system}.ssp"),), state=False))
+    return result
 
 
 def compile_shim(model_identifier: str, out: Path) -> None:
@@ -87,12 +116,25 @@ def build_component(component: Component, dest: Path, config: dict) -> Path:
 
     with tempfile.TemporaryDirectory(prefix="emff_build_") as tmp:
         config_file = Path(tmp) / FILE_NAME
-        config_file.write_text(json.dumps(config, indent=2))
+        config_file.write_text(json.dumps({**config, **dict(component.config)}, indent=2))
         files = [SRC / package for package in component.packages] + [config_file]
-        fmu = Path(FmuBuilder.build_FMU(SRC / component.script, dest=dest, project_files=files,
-                                        canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+        files += [Path(f) for f in component.files]
+        # pythonfmu names the FMU after the slave's modelName, which the system FMUs take from the config
+        fmu = Path(FmuBuilder.build_FMU(SRC / component.script, dest=dest / f"{component.name}.fmu",
+                                        project_files=files, canGetAndSetFMUstate=component.state,
+                                        canSerializeFMUstate=component.state))
     install_shim(fmu, component.name)
     return fmu
+
+
+def validate(fmu: Path) -> bool:
+    from fmpy.validation import validate_fmu
+
+    problems = validate_fmu(str(fmu))
+    print(f"{fmu}: {'ok' if not problems else f'{len(problems)} problem(s)'}")
+    for problem in problems:
+        print(f"  {problem}")
+    return not problems
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -103,7 +145,9 @@ def main(argv: list[str] | None = None) -> int:
                              "a parameter of the FMUs, so it can also be changed at run time")
     parser.add_argument("--dest", type=Path, default=ROOT / "fmus", help="output folder (default fmus/)")
     parser.add_argument("--only", action="append", choices=[c.name for c in COMPONENTS],
-                        help="build only this FMU (repeatable)")
+                        help="build only this component FMU (repeatable; no SSPs, no scenario FMUs)")
+    parser.add_argument("--ssp-dest", type=Path, default=ROOT / "ssp", help="SSP output folder (default ssp/)")
+    parser.add_argument("--no-scenarios", action="store_true", help="skip the whole-system scenario FMUs")
     args = parser.parse_args(argv)
     n = args.satellites
     rw_count = n if args.rw_count is None else args.rw_count
@@ -113,21 +157,23 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--rw-count must lie in 1..{n}, got {rw_count}")
     config = {"satellites": n, "rw_count": rw_count}
 
-    from fmpy.validation import validate_fmu
-
     args.dest.mkdir(parents=True, exist_ok=True)
-    failed = False
+    ok = True
     for component in COMPONENTS:
-        if args.only and component.name not in args.only:
-            continue
-        fmu = build_component(component, args.dest, config)
-        problems = validate_fmu(str(fmu))
-        status = "ok" if not problems else f"{len(problems)} problem(s)"
-        print(f"{fmu}: {status}")
-        for problem in problems:
-            print(f"  {problem}")
-        failed |= bool(problems)
-    return 1 if failed else 0
+        if not args.only or component.name in args.only:
+            ok &= validate(build_component(component, args.dest, config))
+    if args.only:
+        return 0 if ok else 1
+    from emff_system.ssp import validate_ssp, write_all
+
+    for path in write_all(args.dest, args.ssp_dest):
+        problems = validate_ssp(path)
+        print(f"{path}: {'ok' if not problems else problems}")
+        ok &= not problems
+    if n == 5 and not args.no_scenarios:
+        for component in scenario_components(args.ssp_dest):
+            ok &= validate(build_component(component, args.dest, config))
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

@@ -1,0 +1,104 @@
+"""Whole-system FMU of one scenario: the project's Gauss-Seidel master (:mod:`emff_system.master`)
+running the component FMUs of an SSP shipped in ``resources/``.
+
+``build.py`` builds one per scenario (``fmus/Maintenance.fmu``, …), so that
+``fmpy simulate fmus/Maintenance.fmu --stop-time … --output-interval …`` runs the closed loop.
+A communication step of the host is split into inner steps of ``inner_step_size`` (the SSP's
+step, 0.1 s by default); it must be a whole multiple of it. The component FMUs step Gauss-Seidel
+(controller → allocator → plant), so there is no extra delay per link. Needs FMPy in the host's
+Python environment.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from pythonfmu.default_experiment import DefaultExperiment
+
+from emff_system.master import Master, MasterError
+from fmi_adapter.slave import EmffSlave
+from orbit_plant.dynamics import ModelInputError
+
+OUTPUTS = (  # (component, base name, unit, description)
+    ("plant", "r", "m", "position of satellite {j}, {axis}, frame I"),
+    ("plant", "v", "m/s", "velocity of satellite {j}, {axis}, frame I"),
+    ("plant", "sigma", "1", "MRP of B_{j} relative to I, {axis}"),
+    ("plant", "omega", "rad/s", "angular velocity of B_{j} relative to I, {axis}, body frame B_{j}"),
+    ("plant", "h", "N.m.s", "wheel angular momentum of satellite {j}, {axis}, body frame B_{j}"),
+    ("plant", "L", "N.m.s", "system angular momentum, {axis}, frame I"),
+    ("plant", "P", "kg.m/s", "system linear momentum, {axis}, frame I"),
+    ("allocator", "mu_sin", "A.m2", "sine amplitude of the dipole of satellite {j}, {axis}, frame I"),
+    ("allocator", "mu_cos", "A.m2", "cosine amplitude of the dipole of satellite {j}, {axis}, frame I"),
+    ("controller", "f_cmd", "N", "commanded EM force on satellite {j}, {axis}, frame I"),
+    ("controller", "hdot_cmd", "N.m", "commanded wheel torque of satellite {j}, {axis}, body frame B_{j}"),
+)
+
+
+class EmffSystemFmu(EmffSlave):
+    description = "Closed-loop EMFF system (plant, controller, dipole allocator) of one of the paper's scenarios"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = self.config.get("model_name", "EmffSystem")
+        self.description = self.config.get("title", self.description)
+        n, t = self.n, self.table
+        self.ssp_file = self.config.get("ssp", "")
+        self.scenario = self.config.get("scenario", "")
+        self.inner_step_size = float(self.config.get("step_size", 0.1))
+        if "stop_time" in self.config:
+            self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=float(self.config["stop_time"]),
+                                                        step_size=1.0)
+        self.em_model = 0
+        t.real("inner_step_size", "parameter", "s", "step of the inner Gauss-Seidel master (communication step "
+                                                    "of the component FMUs)")
+        t.integer("em_model", "parameter", "plant's electromagnetic model: 0 averaged, 1 instantaneous")
+        self.values = {}
+        outputs = OUTPUTS + ((("unloader", "mu_dc", "A.m2", "DC dipole of satellite {j}, {axis}, frame I "
+                                                            "(the chief's unloading)"),) if self.config.get("unloader") else ())
+        for component, base, unit, description in outputs:
+            shape = (3,) if base in ("L", "P") else (n, 3)
+            self.values[(component, base)] = array = np.zeros(shape)
+            t.array(base, array, "output", unit, description)
+        self.residual, self.status = 1.0, 2
+        t.real("residual", "output", "1", "dipole allocator: max relative error of the generated forces and torques")
+        t.integer("status", "output", "dipole allocator: 0 solved, 1 held the last solution, 2 no solution yet")
+        self.master = None
+
+    def _initialise(self):
+        if not (np.isfinite(self.inner_step_size) and self.inner_step_size > 0.0):
+            raise ModelInputError(f"inner_step_size = {self.inner_step_size!r} s must be finite and positive")
+        if self.em_model not in (0, 1):
+            raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged) or 1 (instantaneous)")
+        try:
+            self.master = Master(Path(self.resources) / self.ssp_file, scenario=self.scenario, log_level=5)
+            self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model}})
+            self._readers = {key: self.master.components[key[0]] for key in self.values}
+            self._vrs = {key: [inst.variables[name].valueReference for name in inst.names(key[1])]
+                         for key, inst in self._readers.items()}
+        except MasterError as exc:
+            raise ModelInputError(str(exc)) from None
+        self._publish()
+
+    def _step(self, t, h):
+        count = int(round(h / self.inner_step_size))
+        if count < 1 or abs(count * self.inner_step_size - h) > 1e-9 * max(1.0, h):
+            raise ModelInputError(f"communicationStepSize = {h!r} s must be a whole multiple of "
+                                  f"inner_step_size = {self.inner_step_size!r} s")
+        try:
+            for _ in range(count):
+                self.master.step(self.inner_step_size)
+        except MasterError as exc:
+            raise ModelInputError(str(exc)) from None
+        self._publish()
+
+    def _publish(self):
+        for key, array in self.values.items():
+            array.ravel()[:] = self._readers[key].slave.getReal(self._vrs[key])
+        allocator = self.master.components["allocator"]
+        self.residual = allocator.slave.getReal([allocator.variables["residual"].valueReference])[0]
+        self.status = allocator.slave.getInteger([allocator.variables["status"].valueReference])[0]
+
+    def terminate(self):
+        if self.master is not None:
+            self.master.close()
+            self.master = None
