@@ -27,6 +27,12 @@ from orbit_plant.electromagnetics import MU0_OVER_4PI, PairGeometry
 
 MIN_NORM, MIN_TORQUE = 0, 1
 SOLVED, HELD, NO_SOLUTION = 0, 1, 2
+# objective 1 minimises Σ|τ̂|² + ε|x̂|² (scaled units): the minimum-torque solutions form a manifold,
+# and ε picks the smallest dipoles on it; a cold start reaches ε along this homotopy
+MIN_TORQUE_REGULARISATION = 3e-3
+MIN_TORQUE_HOMOTOPY = (1.0, 0.3, 0.1, 0.03, 0.01, MIN_TORQUE_REGULARISATION)
+HOMOTOPY_ITERATIONS = 300   # per stage: the quartic objective is flat, the globalised steps short
+INERTIA_MARGIN = 1e-3   # smallest reduced-Hessian eigenvalue kept by objective 1's Newton steps
 
 
 def set_force_torque(g: PairGeometry, s: np.ndarray):
@@ -79,10 +85,21 @@ def set_hessian(g: PairGeometry, alpha: np.ndarray, beta: np.ndarray) -> np.ndar
     return H.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n)
 
 
+def null_space(J: np.ndarray) -> np.ndarray:
+    """Orthonormal basis Z of null(J) for a full-row-rank J (rows < columns)."""
+    Q, _ = np.linalg.qr(J.T, mode="complete")
+    return Q[:, J.shape[0]:]
+
+
+def reduced_min_eigenvalue(H: np.ndarray, J: np.ndarray) -> float:
+    """Smallest eigenvalue of the reduced Hessian ZᵀHZ on null(J)."""
+    Z = null_space(J)
+    return float(np.linalg.eigvalsh(Z.T @ H @ Z)[0])
+
+
 def is_local_minimum(H: np.ndarray, J: np.ndarray, tol: float = 1e-8) -> bool:
     """Second-order condition: the Lagrangian Hessian is positive semi-definite on null(J)."""
-    Q, _ = np.linalg.qr(J.T, mode="complete")
-    Z = Q[:, J.shape[0]:]
+    Z = null_space(J)
     try:
         np.linalg.cholesky(Z.T @ H @ Z + tol * max(1.0, np.abs(H).max()) * np.eye(Z.shape[1]))
     except np.linalg.LinAlgError:
@@ -110,7 +127,7 @@ class DipoleAllocator:
     ``tolerance`` is the largest accepted relative residual (see :meth:`residual`).
     """
 
-    def __init__(self, n: int, objective: int = MIN_NORM, mu_max: float = 1e5, tolerance: float = 1e-9,
+    def __init__(self, n: int, objective: int = MIN_NORM, mu_max: float = 1e6, tolerance: float = 1e-9,
                  max_iterations: int = 30, restarts: int = 8, seed: int = 0):
         if objective not in (MIN_NORM, MIN_TORQUE):
             raise ValueError(f"objective = {objective} must be 0 (minimum dipole norm) or 1 (minimum torque)")
@@ -247,7 +264,8 @@ class DipoleAllocator:
             yield scale * sets.ravel()
 
     def _accept(self, s, c, res, iterations) -> Allocation:
-        multipliers = self._multipliers if self.objective == MIN_NORM else None
+        multipliers = self._multipliers
+        self._multipliers = None
         self.last = Allocation(s.copy(), c.copy(), res, iterations, SOLVED, multipliers=multipliers)
         return self.last
 
@@ -261,25 +279,33 @@ class DipoleAllocator:
 
     # -- solvers -----------------------------------------------------------------------------
     def _solve_from(self, g, x0, f_cmd, tau_cmd, warm: bool):
-        if self.objective == MIN_TORQUE:
-            return self._slsqp_min_torque(g, x0, f_cmd)
         if warm:  # fast path: Newton on the KKT conditions from the previous minimum
             s, c, iterations, ok = self._newton_kkt(g, x0, f_cmd, tau_cmd, nu0=self._warm_multipliers)
             if ok:
                 return s, c, iterations, True
-        s, c, it1, ok = self._slsqp_min_norm(g, x0, f_cmd, tau_cmd)
+        # cold: SLSQP on the minimum norm (for objective 1 subject to the forces only), then Newton;
+        # objective 1 follows a homotopy ε = 1 → MIN_TORQUE_REGULARISATION from that minimum norm
+        s, c, total, ok = self._slsqp_min_norm(g, x0, f_cmd, tau_cmd)
         if not ok:
-            return s, c, it1, False
-        s, c, it2, ok = self._newton_kkt(g, np.concatenate((s.ravel(), c.ravel())), f_cmd, tau_cmd)
-        return s, c, it1 + it2, ok
+            return s, c, total, False
+        if self.objective == MIN_NORM:
+            s, c, iterations, ok = self._newton_kkt(g, np.concatenate((s.ravel(), c.ravel())), f_cmd, tau_cmd)
+            return s, c, total + iterations, ok
+        for regularisation in MIN_TORQUE_HOMOTOPY:  # an intermediate stage's last iterate seeds the next
+            s, c, iterations, ok = self._newton_kkt(g, np.concatenate((s.ravel(), c.ravel())), f_cmd, tau_cmd,
+                                                    regularisation=regularisation, max_iterations=HOMOTOPY_ITERATIONS)
+            total += iterations
+        return s, c, total, ok
 
     def _scales(self, g, f_cmd, tau_cmd):
-        """(d̄, F_s, μ_s, row scale of the 6(n−1) constraints) making scaled quantities O(1)."""
+        """(d̄, F_s, μ_s, row scale of the constraints) making scaled quantities O(1)."""
         m3 = 3 * self.n - 3
         d_ref = self._d_ref(g)
         F_s = max(self._command_scale(f_cmd, tau_cmd, g) / d_ref, 1e-300)
         mu_s = np.sqrt(F_s * d_ref ** 4 / (3.0 * MU0_OVER_4PI))
-        row_scale = np.concatenate((np.full(m3, 1.0 / F_s), np.full(m3, 1.0 / (F_s * d_ref))))
+        row_scale = np.full(m3, 1.0 / F_s)
+        if self.objective == MIN_NORM:
+            row_scale = np.concatenate((row_scale, np.full(m3, 1.0 / (F_s * d_ref))))
         return d_ref, F_s, mu_s, row_scale
 
     def _slsqp_min_norm(self, g, x0, f_cmd, tau_cmd):
@@ -303,8 +329,9 @@ class DipoleAllocator:
         return s, c, int(result.nit), bool(np.all(np.isfinite(result.x)))
 
     def _constraints(self, g, s, c, f_cmd, tau_cmd):
-        """Residuals (6(n−1),) and Jacobian (6(n−1) × 6n) for satellites 2..n, physical units, and the
-        averaged force and torque on all n satellites.
+        """Residuals and Jacobian (rows × 6n) of the equality constraints on satellites 2..n
+        (objective 0: forces and torques; 1: forces), physical units; the averaged force and
+        torque on all n satellites, and the torque Jacobian of all n (3n × 6n).
 
         Force and torque are homogeneous quadratics of each set, so ``f_set = ½ J_f s`` (Euler).
         """
@@ -314,46 +341,75 @@ class DipoleAllocator:
         flat = sets.reshape(2, 3 * n, 1)
         f = 0.25 * (Jf.reshape(2, 3 * n, 3 * n) @ flat).sum(0).reshape(n, 3)
         t = 0.25 * (Jt.reshape(2, 3 * n, 3 * n) @ flat).sum(0).reshape(n, 3)
+        Jf_all = 0.5 * np.concatenate((Jf[0].reshape(3 * n, 3 * n), Jf[1].reshape(3 * n, 3 * n)), axis=1)
+        Jt_all = 0.5 * np.concatenate((Jt[0].reshape(3 * n, 3 * n), Jt[1].reshape(3 * n, 3 * n)), axis=1)
+        if self.objective == MIN_TORQUE:
+            return (f - f_cmd)[1:].ravel(), Jf_all[3:], f, t, Jt_all
         res = np.concatenate(((f - f_cmd)[1:].ravel(), (t - tau_cmd)[1:].ravel()))
-        J = np.concatenate((Jf[:, 1:], Jt[:, 1:]), axis=1).reshape(2, 6 * n - 6, 3 * n)
-        return res, 0.5 * np.hstack((J[0], J[1])), f, t
+        return res, np.concatenate((Jf_all[3:], Jt_all[3:])), f, t, Jt_all
 
-    def _newton_kkt(self, g, x0, f_cmd, tau_cmd, nu0=None, damping: float = 1e-6):
-        """Newton's method on the KKT conditions of min ½|x̂|² s.t. ĉ(x̂) = 0, in scaled units.
+    def _newton_kkt(self, g, x0, f_cmd, tau_cmd, nu0=None, damping: float = 1e-6, regularisation=None,
+                    max_iterations=None):
+        """Newton's method on the KKT conditions, in scaled units x̂ = x/μ_s, ĉ = c/F_s (all O(1)).
 
-        x̂ = x / μ_s and ĉ = c / F_s with μ_s, F_s from the command, so that all entries are O(1).
-        ``nu0`` are warm-start multipliers of the physical constraints; on convergence to a local
-        minimum the multipliers are kept in ``self._multipliers``.
+        Objective 0: min ½|x̂|² s.t. ĉ(x̂) = 0 (forces and torques of satellites 2..n).
+        Objective 1: min ½|τ̂(x̂)|² + ½ε|x̂|² s.t. the forces of satellites 2..n, τ̂ = τ/(F_s d̄) on all
+        n satellites; its exact Hessian is J_τ̂ᵀJ_τ̂ + Σ τ̂_i ∇²τ̂_i + εE.
+        The Lagrangian Hessian is exact (the constraints are bilinear); ``damping`` (Levenberg) only
+        regularises the flat phase direction. ``nu0`` are warm-start multipliers of the physical
+        constraints; on convergence to a local minimum they are kept in ``self._multipliers``.
         """
         n = self.n
         m3 = 3 * n - 3
-        _, _, mu_s, row_scale = self._scales(g, f_cmd, tau_cmd)
+        torque_objective = self.objective == MIN_TORQUE
+        if regularisation is None:
+            regularisation = MIN_TORQUE_REGULARISATION
+        d_ref, F_s, mu_s, row_scale = self._scales(g, f_cmd, tau_cmd)
+        T_s = F_s * d_ref
         x = x0 / mu_s
         nu = None if nu0 is None else nu0 / row_scale
-        n_x, n_c = 6 * n, 6 * n - 6
+        n_x, n_c = 6 * n, row_scale.size
+        rho = 0.0
         K = np.zeros((n_x + n_c, n_x + n_c))
         eye = np.eye(n_x)
-        for iteration in range(1, self.max_iterations + 1):
+        max_iterations = max_iterations or self.max_iterations
+        for iteration in range(1, max_iterations + 1):
             s, c = (x[:3 * n] * mu_s).reshape(n, 3), (x[3 * n:] * mu_s).reshape(n, 3)
-            res, J, f, t = self._constraints(g, s, c, f_cmd, tau_cmd)
+            res, J, f, t, Jt_all = self._constraints(g, s, c, f_cmd, tau_cmd)
             res_hat, J_hat = res * row_scale, J * row_scale[:, None] * mu_s
+            if torque_objective:
+                tau_hat = t.ravel() / T_s
+                Jt_hat = Jt_all * (mu_s / T_s)
+                objective_grad = Jt_hat.T @ tau_hat + regularisation * x
+            else:
+                objective_grad = x
             if nu is None:
-                nu = -np.linalg.lstsq(J_hat.T, x, rcond=None)[0]
-            grad = x + J_hat.T @ nu
+                nu = -np.linalg.lstsq(J_hat.T, objective_grad, rcond=None)[0]
+            grad = objective_grad + J_hat.T @ nu
             converged = (np.abs(res_hat).max() <= 0.01 * self.tolerance
                          and np.abs(grad).max() <= 1e-9 * max(1.0, np.abs(x).max()))
             alpha = np.zeros((n, 3))
             beta = np.zeros((n, 3))
             phys = nu * row_scale       # multipliers of the physical constraints
-            alpha[1:], beta[1:] = phys[:m3].reshape(n - 1, 3), phys[m3:].reshape(n - 1, 3)
+            alpha[1:] = phys[:m3].reshape(n - 1, 3)
+            if torque_objective:
+                beta = tau_hat.reshape(n, 3) / T_s   # Σ τ̂_i ∇²τ̂_i, in physical second derivatives
+            else:
+                beta[1:] = phys[m3:].reshape(n - 1, 3)
             Hq = 0.5 * set_hessian(g, alpha, beta) * mu_s ** 2
-            H = eye.copy()
+            H = eye * (regularisation if torque_objective else 1.0)
+            if torque_objective:
+                H = H + Jt_hat.T @ Jt_hat
             H[:3 * n, :3 * n] += Hq
             H[3 * n:, 3 * n:] += Hq
             if converged:
                 self._multipliers = phys
                 self._residual = self._metric(g, f, t, f_cmd, tau_cmd)
                 return s, c, iteration, is_local_minimum(H, J_hat)
+            if torque_objective:  # inertia correction: descend to a minimum, not a saddle of the quartic
+                lowest = reduced_min_eigenvalue(H, J_hat)
+                if lowest < INERTIA_MARGIN:
+                    H = H + (INERTIA_MARGIN - lowest) * eye
             K[:n_x, :n_x] = H + damping * eye
             K[:n_x, n_x:] = J_hat.T
             K[n_x:, :n_x] = J_hat
@@ -363,45 +419,24 @@ class DipoleAllocator:
                 return s, c, iteration, False
             if not np.all(np.isfinite(step)):
                 return s, c, iteration, False
-            dx, dnu = step[:6 * n], step[6 * n:]
+            dx, dnu = step[:n_x], step[n_x:]
             limit = 2.0 * max(1.0, np.abs(x).max())
             shrink = min(1.0, limit / max(np.abs(dx).max(), 1e-300))   # guard against wild steps
+            if torque_objective:  # backtracking on the ℓ1 merit φ = ½|τ̂|² + ½ε|x̂|² + ρ|ĉ|₁
+                rho = max(rho, 1.1 * np.abs(nu + dnu).max())
+                merit = 0.5 * tau_hat @ tau_hat + 0.5 * regularisation * x @ x + rho * np.abs(res_hat).sum()
+                slope = objective_grad @ dx - rho * np.abs(res_hat).sum()
+                for _ in range(20):
+                    x_try = x + shrink * dx
+                    s_t, c_t = (x_try[:3 * n] * mu_s).reshape(n, 3), (x_try[3 * n:] * mu_s).reshape(n, 3)
+                    r_t, _, _, t_t, _ = self._constraints(g, s_t, c_t, f_cmd, tau_cmd)
+                    tau_t = t_t.ravel() / T_s
+                    trial = (0.5 * tau_t @ tau_t + 0.5 * regularisation * x_try @ x_try
+                             + rho * np.abs(r_t * row_scale).sum())
+                    if trial <= merit + 1e-4 * shrink * min(slope, 0.0):
+                        break
+                    shrink *= 0.5
             x, nu = x + shrink * dx, nu + shrink * dnu
             if np.abs(x).max() * mu_s > 1e3 * self.mu_max:
                 return s, c, iteration, False
-        return s, c, self.max_iterations, False
-
-    def _slsqp_min_torque(self, g, x0, f_cmd, regularisation: float = 1e-6):
-        """SLSQP on min Σ_j |τ̂_j|² + ε |x̂|² s.t. f̂_j = f̂_cmd,j (j ≥ 2), scaled, analytic gradients."""
-        n = self.n
-        d_ref = self._d_ref(g)
-        F_s = max(np.abs(f_cmd).max(), 1e-300)
-        mu_s = np.sqrt(F_s * d_ref ** 4 / (3.0 * MU0_OVER_4PI))
-        T_s = F_s * d_ref
-
-        def unpack(xh):
-            return (xh[:3 * n] * mu_s).reshape(n, 3), (xh[3 * n:] * mu_s).reshape(n, 3)
-
-        def objective(xh):
-            s, c = unpack(xh)
-            _, t = set_force_torque(g, np.stack((s, c)))
-            tau = 0.5 * (t[0] + t[1]).ravel() / T_s
-            _, Jt = set_jacobians(g, np.stack((s, c)))
-            Jt = 0.5 * np.hstack((Jt[0].reshape(3 * n, 3 * n), Jt[1].reshape(3 * n, 3 * n))) * mu_s / T_s
-            return tau @ tau + regularisation * xh @ xh, 2.0 * Jt.T @ tau + 2.0 * regularisation * xh
-
-        def force(xh):
-            s, c = unpack(xh)
-            f, _ = set_force_torque(g, np.stack((s, c)))
-            return ((0.5 * (f[0] + f[1]) - f_cmd)[1:] / F_s).ravel()
-
-        def force_jac(xh):
-            s, c = unpack(xh)
-            Jf, _ = set_jacobians(g, np.stack((s, c)))
-            return 0.5 * np.hstack((Jf[0, 1:].reshape(3 * n - 3, 3 * n), Jf[1, 1:].reshape(3 * n - 3, 3 * n))) * mu_s / F_s
-
-        result = minimize(objective, x0 / mu_s, jac=True, method="SLSQP",
-                          constraints=[{"type": "eq", "fun": force, "jac": force_jac}],
-                          options={"maxiter": 200, "ftol": 1e-14})
-        s, c = unpack(result.x)
-        return s, c, int(result.nit), bool(np.all(np.isfinite(result.x)))
+        return s, c, max_iterations, False

@@ -23,7 +23,7 @@ class DipoleAllocator(EmffSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         n, t = self.n, self.table
-        self.objective, self.mu_max, self.tolerance = 0, 1e5, 1e-9
+        self.objective, self.mu_max, self.tolerance = 0, 1e6, 1e-9
         self.restarts, self.seed, self.stop_on_failure = 8, 0, False
         t.integer("objective", "parameter", "0: minimum dipole norm subject to forces and torques (proposed law); "
                                             "1: minimum generated torque subject to forces (conventional law)")

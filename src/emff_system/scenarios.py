@@ -21,7 +21,7 @@ import numpy as np
 from orbit_plant.formation import paper_targets
 
 RECONFIG_SEED = 2026
-RECONFIG_POSITION_SPREAD = 0.02   # m
+RECONFIG_POSITION_SPREAD = 0.01   # m
 RECONFIG_MRP_SPREAD = 0.005        # MRP, about 1.1° of rotation per axis
 
 

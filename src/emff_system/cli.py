@@ -1,0 +1,169 @@
+"""Command line: run an SSP scenario with the Gauss-Seidel master, or reproduce the paper's results.
+
+Examples:
+    python -m emff_system run ssp/EmffProposed.ssp --scenario maintenance --orbits 2
+    python -m emff_system run ssp/EmffConventional.ssp --stop-time 600 --em-model 1
+    python -m emff_system paper --orbits-scale 1.0 --results results/
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from orbit_plant.environment import Orbit
+from orbit_plant.formation import paper_targets
+
+from . import metrics, plots
+from .master import Master, MasterError
+from .scenarios import scenarios
+
+ROOT = Path(__file__).resolve().parents[2]
+RECORD = list(metrics.SERIES.values()) + ["allocator.residual", "allocator.status"]
+
+
+def targets_of(scenario: str) -> np.ndarray:
+    return paper_targets("unloading" if scenario == "unloading" else "maintenance")
+
+
+def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_time=None, step_size=None,
+             output_interval=10.0, em_model=0, jacobi=False, plot=True, progress=True) -> dict:
+    """Run one system and scenario; write CSV (+ PNG); return the run arrays and summary."""
+    with Master(ssp, scenario=scenario, jacobi=jacobi) as master:
+        scenario = master.scenario
+        case = scenarios()[scenario]
+        if stop_time is None:
+            stop_time = (orbits if orbits is not None else case.orbits) * Orbit().period
+        start = time.perf_counter()
+        recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD,
+                               output_interval=output_interval, overrides={"plant": {"em_model": em_model}},
+                               progress=progress)
+        wall = time.perf_counter() - start
+    stem = f"{ssp.stem}_{scenario}" + ("_instantaneous" if em_model else "") + ("_jacobi" if jacobi else "")
+    results.mkdir(parents=True, exist_ok=True)
+    recording.write_csv(results / f"{stem}.csv")
+    run = metrics.from_recording(recording)
+    m = int(case.parameters["plant"]["rw_count"])
+    summary = {"system": ssp.stem, "scenario": scenario, "em_model": em_model, "jacobi": jacobi,
+               "stop_time": stop_time, "wall_time": wall, **metrics.summary(run, targets_of(scenario), m),
+               "allocator_failures": int(np.sum(recording.column("allocator.status") != 0))}
+    if plot:
+        plots.plot_run(run, targets_of(scenario), f"{ssp.stem}: {case.title}", results / f"{stem}.png")
+    return {"run": run, "summary": summary, "stem": stem}
+
+
+def _print_summary(summary: dict) -> None:
+    print(json.dumps({k: (round(v, 6) if isinstance(v, float) and abs(v) > 1e-3 else v)
+                      for k, v in summary.items()}, indent=None))
+
+
+def cmd_run(args) -> int:
+    result = run_case(args.ssp, args.scenario, args.results, orbits=args.orbits, stop_time=args.stop_time,
+                      step_size=args.step_size, output_interval=args.output_interval, em_model=args.em_model,
+                      jacobi=args.jacobi, plot=not args.no_plot, progress=not args.quiet)
+    _print_summary(result["summary"])
+    print(f"wrote {args.results / (result['stem'] + '.csv')}" + ("" if args.no_plot else " and .png"))
+    return 0
+
+
+PAPER_CASES = (("EmffProposed", "maintenance"), ("EmffConventional", "maintenance"),
+               ("EmffProposed", "reconfiguration"), ("EmffUnloading", "unloading"), ("EmffProposed", "unloading"))
+
+
+def acceptance(results: dict) -> list[tuple[str, bool, str]]:
+    """The acceptance numbers of the paper's cases (issue 4), as (check, passed, measured)."""
+    checks = []
+    s = {key: r["summary"] for key, r in results.items()}
+
+    def check(name, ok, measured):
+        checks.append((name, bool(ok), measured))
+
+    p, c = s.get(("EmffProposed", "maintenance")), s.get(("EmffConventional", "maintenance"))
+    if p:
+        check("maintenance, proposed: max |h_j - L/5| <= 1% of max |L|", p["wheel_spread_max"] <= 0.01,
+              f"{100 * p['wheel_spread_max']:.3g} %")
+        check("maintenance, proposed: position error <= 1 mm", p["position_error_max"] <= 1e-3,
+              f"{1e3 * p['position_error_max']:.3g} mm")
+        check("maintenance, proposed: |sigma| <= 1e-4", p["sigma_max"] <= 1e-4, f"{p['sigma_max']:.3g}")
+    if c:
+        check("maintenance, conventional: max |h_j - L/5| >= 10% of max |L|", c["wheel_spread_max"] >= 0.10,
+              f"{100 * c['wheel_spread_max']:.3g} %")
+    r = s.get(("EmffProposed", "reconfiguration"))
+    if r:
+        check("reconfiguration: final position error <= 1 mm", r["position_error_final"] <= 1e-3,
+              f"{1e3 * r['position_error_final']:.3g} mm")
+        check("reconfiguration: final |sigma| <= 1e-4", r["sigma_final"] <= 1e-4, f"{r['sigma_final']:.3g}")
+        check("reconfiguration: final |h_j - L/3| <= 1% of max |L|", r["wheel_spread_final"] <= 0.01,
+              f"{100 * r['wheel_spread_final']:.3g} %")
+    u, o = results.get(("EmffUnloading", "unloading")), results.get(("EmffProposed", "unloading"))
+    if u and o:
+        grow_u, grow_o = (float(np.linalg.norm(x["run"]["L"], axis=1)[-1]) for x in (u, o))
+        check("unloading: growth of |L| with unloading <= 1/3 of without", grow_u <= grow_o / 3.0,
+              f"|L| at the end {grow_u:.4g} vs {grow_o:.4g} N m s")
+        check("unloading: h_j uniform within 1% of max |L|", u["summary"]["wheel_spread_max"] <= 0.01,
+              f"{100 * u['summary']['wheel_spread_max']:.3g} %")
+    return checks
+
+
+def cmd_paper(args) -> int:
+    results = {}
+    for system, scenario in PAPER_CASES:
+        ssp = args.ssp_dir / f"{system}.ssp"
+        orbits = scenarios()[scenario].orbits * args.orbits_scale
+        print(f"{system} / {scenario}: {orbits:g} orbit(s)", file=sys.stderr)
+        results[(system, scenario)] = run_case(ssp, scenario, args.results, orbits=orbits, em_model=args.em_model,
+                                               output_interval=args.output_interval, progress=not args.quiet)
+        _print_summary(results[(system, scenario)]["summary"])
+    plots.plot_momentum_comparison(results[("EmffProposed", "maintenance")]["run"],
+                                   results[("EmffConventional", "maintenance")]["run"],
+                                   args.results / "maintenance_momentum_comparison.png")
+    plots.plot_unloading(results[("EmffUnloading", "unloading")]["run"],
+                         results[("EmffProposed", "unloading")]["run"], args.results / "unloading_comparison.png")
+    checks = acceptance(results)
+    for name, ok, measured in checks:
+        print(f"{'PASS' if ok else 'FAIL'}  {name}: {measured}")
+    (args.results / "summary.json").write_text(json.dumps(
+        {"cases": [r["summary"] for r in results.values()],
+         "acceptance": [{"check": n, "passed": ok, "measured": m} for n, ok, m in checks]}, indent=2))
+    return 0 if all(ok for _, ok, _ in checks) else 1
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m emff_system", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run one SSP system and scenario")
+    run.add_argument("ssp", type=Path, nargs="?", default=ROOT / "ssp" / "EmffProposed.ssp")
+    run.add_argument("--scenario", help="maintenance, reconfiguration or unloading (default: the SSP's)")
+    run.add_argument("--orbits", type=float, help="simulated orbits (default: the scenario's)")
+    run.add_argument("--stop-time", type=float, help="simulated time in s (overrides --orbits)")
+    run.add_argument("--step-size", type=float, help="communication step in s (default: the SSP's, 0.1)")
+    run.add_argument("--output-interval", type=float, default=10.0, help="recording interval in s (default 10)")
+    run.add_argument("--em-model", type=int, choices=(0, 1), default=0, help="0 averaged, 1 instantaneous")
+    run.add_argument("--jacobi", action="store_true", help="Jacobi instead of Gauss-Seidel stepping")
+    run.add_argument("--results", type=Path, default=ROOT / "results")
+    run.add_argument("--no-plot", action="store_true")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(handler=cmd_run)
+    paper = sub.add_parser("paper", help="run the paper's cases, plot them and check the acceptance numbers")
+    paper.add_argument("--ssp-dir", type=Path, default=ROOT / "ssp")
+    paper.add_argument("--orbits-scale", type=float, default=1.0, help="fraction of each scenario's orbits")
+    paper.add_argument("--em-model", type=int, choices=(0, 1), default=0)
+    paper.add_argument("--output-interval", type=float, default=10.0)
+    paper.add_argument("--results", type=Path, default=ROOT / "results")
+    paper.add_argument("--quiet", action="store_true")
+    paper.set_defaults(handler=cmd_paper)
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except MasterError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
