@@ -14,12 +14,18 @@ sys.path.insert(0, str(ROOT))
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
-    """All FMUs of build.py for the paper's five satellites, built and validated once."""
+    """All FMUs of build.py for the paper's five satellites, built and validated once, with the SSPs
+    in ``fmu_dir / "ssp"``."""
     import build
 
     dest = tmp_path_factory.mktemp("fmus")
-    assert build.main(["--dest", str(dest)]) == 0
+    assert build.main(["--dest", str(dest), "--ssp-dest", str(dest / "ssp")]) == 0
     return dest
+
+
+@pytest.fixture(scope="session")
+def ssp_dir(fmu_dir) -> Path:
+    return fmu_dir / "ssp"
 
 
 @pytest.fixture

@@ -8,8 +8,8 @@ Unknowns ``x = [μs_1 … μs_n, μc_1 … μc_n]`` (6n, A·m², frame I). With 
 * objective 0 (proposed law): minimise |x|² subject to f_j = f_cmd,j and τ_j = τ_cmd,j, j = 2..n;
 * objective 1 (conventional law): minimise Σ_j |τ_j|² subject to f_j = f_cmd,j, j = 2..n.
 
-Satellite 1 then follows from Σ f = 0 and Σ (r × f + τ) = 0, so a command must satisfy them; the
-residual is checked on all n satellites. The constraints are bilinear: Jacobians and the exact
+Satellite 1 then follows from Σ f = 0 and Σ (r × f + τ) = 0, so a command must satisfy them (to
+``CONSERVATION_TOLERANCE``); the residual is measured on satellites 2..n. The constraints are bilinear: Jacobians and the exact
 Lagrangian Hessian come from the bilinear forms Φ, Γ of :class:`PairGeometry`. The sine and cosine
 sets decouple and each is invariant under a common rotation of the (μs, μc) phase, so the
 minimum-norm solutions form a one-parameter family; a small Levenberg term keeps the Newton-KKT
@@ -33,6 +33,9 @@ MIN_TORQUE_REGULARISATION = 3e-3
 MIN_TORQUE_HOMOTOPY = (1.0, 0.3, 0.1, 0.03, 0.01, MIN_TORQUE_REGULARISATION)
 HOMOTOPY_ITERATIONS = 300   # per stage: the quartic objective is flat, the globalised steps short
 INERTIA_MARGIN = 1e-3   # smallest reduced-Hessian eigenvalue kept by objective 1's Newton steps
+# A command may miss momentum conservation by this much (relative), e.g. one computed for positions
+# one step old (Jacobi stepping): satellites 2..n get the command, satellite 1 the difference.
+CONSERVATION_TOLERANCE = 1e-3
 
 
 def set_force_torque(g: PairGeometry, s: np.ndarray):
@@ -165,17 +168,17 @@ class DipoleAllocator:
 
     # -- evaluation --------------------------------------------------------------------------
     def residual(self, g: PairGeometry, s, c, f_cmd, tau_cmd) -> float:
-        """``max(|Δf|∞ d̄, |Δτ|∞) / max(|f_cmd|∞ d̄, |τ_cmd|∞)`` over all satellites, d̄ the mean
-        separation (objective 1: forces only)."""
+        """``max(|Δf|∞ d̄, |Δτ|∞) / max(|f_cmd|∞ d̄, |τ_cmd|∞)`` over satellites 2..n (satellite 1
+        follows from conservation), d̄ the mean separation (objective 1: forces only)."""
         f, t = set_force_torque(g, np.stack((s, c)))
         return self._metric(g, 0.5 * (f[0] + f[1]), 0.5 * (t[0] + t[1]), f_cmd, tau_cmd)
 
     def _metric(self, g, f, t, f_cmd, tau_cmd) -> float:
         d_ref = self._d_ref(g)
-        df = np.abs(f - f_cmd).max() * d_ref
+        df = np.abs(f - f_cmd)[1:].max() * d_ref
         scale = np.abs(f_cmd).max() * d_ref
         if self.objective == MIN_NORM:
-            df = max(df, np.abs(t - tau_cmd).max())
+            df = max(df, np.abs(t - tau_cmd)[1:].max())
             scale = max(scale, np.abs(tau_cmd).max())
         return float(df / scale) if scale > 0.0 else float(df)
 
@@ -197,7 +200,7 @@ class DipoleAllocator:
             return self._accept(np.zeros((n, 3)), np.zeros((n, 3)), 0.0, 0)
         starts = () if problem else self._starts(g, f_cmd, tau_cmd)
         total, best, tried = 0, None, 0
-        warm = self.last is not None and self.last.status == SOLVED
+        warm = self._warm()
         for index, x0 in enumerate(starts):
             self._residual = None
             s, c, iterations, ok = self._solve_from(g, x0, f_cmd, tau_cmd, warm=warm and index == 0)
@@ -225,12 +228,12 @@ class DipoleAllocator:
                     j, k = bad[0]
                     return f"{name}[{j + 1},{k + 1}] = {float(value[j, k])!r} is not finite (satellite {j + 1})"
         f_max = np.abs(f_cmd).max()
-        if np.abs(f_cmd.sum(0)).max() > 1e-9 * f_max:
+        if np.abs(f_cmd.sum(0)).max() > CONSERVATION_TOLERANCE * f_max:
             return f"command violates linear momentum conservation: sum of f_cmd = {f_cmd.sum(0)} N"
         if self.objective == MIN_NORM:
             lsum = cross(r, f_cmd).sum(0) + tau_cmd.sum(0)
             scale = max(f_max * g.mean_separation, np.abs(tau_cmd).max())
-            if np.abs(lsum).max() > 1e-9 * scale:
+            if np.abs(lsum).max() > CONSERVATION_TOLERANCE * scale:
                 return (f"command violates angular momentum conservation: sum of r x f_cmd + tau_cmd = "
                         f"{lsum} N.m")
         return None
@@ -244,7 +247,7 @@ class DipoleAllocator:
         change smoothly, so this predictor leaves a second-order residual), then seeded random
         starts scaled to the commanded force (lazily)."""
         n = self.n
-        if self.last is not None and self.last.status == SOLVED:
+        if self._warm():
             x = np.concatenate((self.last.mu_sin.ravel(), self.last.mu_cos.ravel()))
             self._warm_multipliers = self.last.multipliers
             if self._previous is not None:
@@ -262,6 +265,11 @@ class DipoleAllocator:
             scale = (np.sqrt(target / achieved) if target > 0.0 and achieved > 0.0
                      else self._scales(g, f_cmd, tau_cmd)[2])
             yield scale * sets.ravel()
+
+    def _warm(self) -> bool:
+        """A previous solution to continue from (not the trivial zero of a zero command)."""
+        last = self.last
+        return last is not None and last.status == SOLVED and bool(np.any(last.mu_sin) or np.any(last.mu_cos))
 
     def _accept(self, s, c, res, iterations) -> Allocation:
         multipliers = self._multipliers

@@ -17,6 +17,7 @@ Time is ``start_time + k·h`` from a step count.
 from __future__ import annotations
 
 import ctypes
+import itertools
 import re
 import shutil
 import sys
@@ -44,6 +45,19 @@ class MasterError(RuntimeError):
     """A component failed, or the SSP or its parameters are unusable."""
 
 
+_INSTANCES: dict[str, "Instance"] = {}  # FMPy's logger proxy is process-global: dispatch by instance name
+_COUNTER = itertools.count()
+
+
+def _dispatch_log(env, instance_name, status, category, message):
+    instance = _INSTANCES.get(instance_name.decode("utf-8", "replace"))
+    if instance is not None:
+        instance.log(status, message)
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch_log)
+
+
 class Instance:
     """One component: an FMU2Slave with its variables, log and fast Real access."""
 
@@ -54,15 +68,18 @@ class Instance:
         self.messages: list[tuple[int, str]] = []
         self.log_level = log_level
         self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks.logger = _LOGGER
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(ctypes.byref(self.callbacks))
+        self.instance_name = f"{name}#{next(_COUNTER)}"
+        _INSTANCES[self.instance_name] = self
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip_dir),
-                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+                               modelIdentifier=self.md.coSimulation.modelIdentifier,
+                               instanceName=self.instance_name)
         self.instantiated = False
 
-    def _log(self, env, instance, status, category, message):
+    def log(self, status, message):
         text = message.decode("utf-8", "replace")
         self.messages.append((status, text))
         if status >= self.log_level:
@@ -333,6 +350,7 @@ class Master:
                     pass
                 inst.slave.freeInstance()
                 inst.instantiated = False
+            _INSTANCES.pop(inst.instance_name, None)
         shutil.rmtree(self.tmp, ignore_errors=True)
 
     def __enter__(self):

@@ -6,7 +6,7 @@ Each scenario gives, per component instance of the SSP (``plant``, ``controller`
 
 Choices the paper leaves open (documented here and in the README):
 
-* simulation length: whole orbits (maintenance 2, reconfiguration 1, unloading 3);
+* simulation length: whole orbits (maintenance 2, reconfiguration 2, unloading 3);
 * communication step 0.1 s (the attitude loop, poles near −5 rad/s, needs it);
 * the conventional run uses ω_f = 8π like the proposed one (the paper says both 4π and 8π);
 * reconfiguration start: seed 2026, positions r_d + U(−RECONFIG_POSITION_SPREAD, +…) per axis
@@ -21,7 +21,7 @@ import numpy as np
 from orbit_plant.formation import paper_targets
 
 RECONFIG_SEED = 2026
-RECONFIG_POSITION_SPREAD = 0.01   # m
+RECONFIG_POSITION_SPREAD = 0.005  # m
 RECONFIG_MRP_SPREAD = 0.005        # MRP, about 1.1° of rotation per axis
 
 
@@ -67,7 +67,7 @@ def scenarios() -> dict[str, Scenario]:
     cases = (
         _case("maintenance", "Formation maintenance (paper Sec. V-A)", 2.0, maintenance, 5, 8 * np.pi, False),
         _case("reconfiguration", "Formation reconfiguration from a seeded random start, wheels on 1-3 "
-                                 "(paper Sec. V-B)", 1.0, maintenance, 3, 16 * np.pi, True, r0, sigma0),
+                                 "(paper Sec. V-B)", 2.0, maintenance, 3, 16 * np.pi, True, r0, sigma0),
         _case("unloading", "Momentum accumulation and the chief's unloading, z targets of 2 and 3 swapped "
                            "(paper Sec. V-C)", 3.0, unloading, 5, 16 * np.pi, True),
     )

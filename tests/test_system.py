@@ -1,0 +1,136 @@
+"""System tier: the SSP archives, the Gauss-Seidel master and the whole-system scenario FMUs."""
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.ssp.ssd import read_ssd
+from fmpy.validation import validate_fmu
+
+from emff_controller.kinematics import ControllerParams, control
+from emff_system.master import Master, MasterError
+from emff_system.scenarios import SYSTEMS, reconfiguration_start, scenarios
+from emff_system.ssp import validate_ssp
+from orbit_plant.formation import PAPER_INERTIA, paper_targets
+
+sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1] / "benchmarks"))
+
+
+@pytest.mark.parametrize("system", [s.name for s in SYSTEMS])
+def test_ssp_validates_and_wires_every_input(ssp_dir, system):
+    path = ssp_dir / f"{system}.ssp"
+    assert validate_ssp(path) == []
+    ssd = read_ssd(str(path))  # FMPy's reader, schema-validated
+    names = [e.name for e in ssd.system.elements]
+    assert names[-2:] == ["allocator", "plant"] and names[0] == "controller"
+    ends = {(c.endElement, c.endConnector) for c in ssd.system.connections}
+    for base in ("r", "v", "sigma", "omega", "h"):
+        assert ("controller", f"{base}[5,3]") in ends
+    for base in ("mu_sin", "mu_cos", "hdot_cmd"):
+        assert ("plant", f"{base}[4,2]") in ends
+    assert ("allocator", "f_cmd[1,1]") in ends and ("allocator", "tau_cmd[5,3]") in ends
+    assert (("plant", "mu_dc[5,1]") in ends) == (system == "EmffUnloading")
+    assert (("controller", "tau_em[2,2]") in ends) == (system == "EmffConventional")
+    with zipfile.ZipFile(path) as archive:
+        files = set(archive.namelist())
+    for scenario in scenarios():
+        for element in names:
+            assert f"resources/{scenario}/{element}.ssv" in files
+
+
+def test_master_initialises_consistently(ssp_dir):
+    """The controller's first step sees the real initial state (reconfiguration's random start)."""
+    with Master(ssp_dir / "EmffProposed.ssp", scenario="reconfiguration") as master:
+        master.initialise()
+        plant, ctl = master.components["plant"], master.components["controller"]
+        r0, sigma0 = reconfiguration_start(paper_targets())
+        got = np.array(plant.slave.getReal([plant.variables[f"r[{j},{k}]"].valueReference
+                                           for j in range(1, 6) for k in range(1, 4)])).reshape(5, 3)
+        np.testing.assert_allclose(got, r0, rtol=0, atol=1e-15)
+        master.step(0.1)
+        f = np.array(ctl.slave.getReal([ctl.variables[f"f_cmd[{j},{k}]"].valueReference
+                                       for j in range(1, 6) for k in range(1, 4)])).reshape(5, 3)
+    p = ControllerParams(mass=np.full(5, 200.0), inertia=np.tile(PAPER_INERTIA, (5, 1, 1)), rw_count=3,
+                         r_d=paper_targets(), sigma_d=np.zeros((5, 3)))
+    z = np.zeros((5, 3))
+    np.testing.assert_allclose(f, control(0.0, r0, z, sigma0, z, z, p).f_cmd, rtol=1e-12, atol=1e-15)
+
+
+def test_master_equals_the_monolithic_core_loop(ssp_dir):
+    """Gauss-Seidel through the FMUs computes the same closed loop as the core functions in-process."""
+    from monolithic import run
+
+    with Master(ssp_dir / "EmffProposed.ssp", scenario="maintenance") as master:
+        rec = master.run(stop_time=20.0, record=["plant.r", "plant.h"], output_interval=20.0)
+    from orbit_plant.environment import Orbit
+
+    reference = run("maintenance", orbits=20.0 / Orbit().period, record_every=10 ** 9)
+    r = rec.array()[-1, 1:16].reshape(5, 3)
+    assert abs(reference["t"][-1] - 20.0) < 1e-9
+    np.testing.assert_allclose(r, reference["r"][-1], rtol=0, atol=1e-9)
+
+
+def test_gauss_seidel_and_jacobi_agree_closely(ssp_dir):
+    """Over 30 s the one-step delay per link of Jacobi stepping moves the formation by < 0.1 mm; over
+    300 s it destabilises the paper's attitude loop at 0.1 s (README: why the scenario FMUs embed
+    the Gauss-Seidel master)."""
+    out = {}
+    for jacobi in (False, True):
+        with Master(ssp_dir / "EmffProposed.ssp", jacobi=jacobi) as master:
+            rec = master.run(stop_time=30.0, record=["plant.r", "plant.L"], output_interval=30.0)
+        out[jacobi] = rec.array()[-1]
+    np.testing.assert_allclose(out[True][1:16], out[False][1:16], rtol=0, atol=1e-4)
+
+
+def test_master_reports_component_errors_with_name_and_time(ssp_dir):
+    with Master(ssp_dir / "EmffProposed.ssp") as master:
+        with pytest.raises(MasterError, match=r"component plant \(OrbitPlant\) failed in exitInitializationMode "
+                                              r"at t = 0 s with status ERROR: .*mass\[3\] = -1.0 kg"):
+            master.run(stop_time=1.0, overrides={"plant": {"mass[3]": -1.0}})
+
+
+def test_master_rejects_missing_and_corrupt_files(tmp_path, ssp_dir):
+    with pytest.raises(MasterError, match="no such SSP file"):
+        Master(tmp_path / "nothing.ssp")
+    bad = tmp_path / "bad.ssp"
+    bad.write_bytes(b"not a zip archive")
+    with pytest.raises(MasterError, match="not a readable SSP archive"):
+        Master(bad)
+    with pytest.raises(MasterError, match="scenario 'nonexistent' has no parameter set"):
+        Master(ssp_dir / "EmffProposed.ssp", scenario="nonexistent")
+
+
+def test_cli_run_writes_results_and_fails_cleanly(ssp_dir, tmp_path):
+    command = [sys.executable, "-m", "emff_system", "run", str(ssp_dir / "EmffUnloading.ssp"), "--scenario",
+               "unloading", "--stop-time", "5", "--output-interval", "1", "--results", str(tmp_path), "--quiet"]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "EmffUnloading_unloading.csv").is_file() and (tmp_path / "EmffUnloading_unloading.png").is_file()
+    assert '"allocator_failures": 0' in done.stdout
+    failed = subprocess.run(command[:4] + [str(tmp_path / "missing.ssp")] + command[5:], capture_output=True, text=True)
+    assert failed.returncode == 1 and "error:" in failed.stderr and "Traceback" not in failed.stderr
+
+
+def test_scenario_fmu_validates_and_equals_the_master(fmu_dir, ssp_dir):
+    fmu = fmu_dir / "Maintenance.fmu"
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu))
+    names = {v.name for v in md.modelVariables}
+    assert {"r[5,3]", "sigma[1,1]", "omega[2,2]", "h[3,3]", "L[3]", "mu_sin[1,1]", "mu_cos[5,3]", "residual",
+            "status"} <= names
+    result = simulate_fmu(str(fmu), stop_time=10.0, step_size=1.0, output_interval=1.0,
+                          output=["r[1,1]", "h[1,3]", "L[3]", "status"])
+    with Master(ssp_dir / "EmffProposed.ssp") as master:
+        rec = master.run(stop_time=10.0, record=["plant.r", "plant.h", "plant.L"], output_interval=1.0)
+    np.testing.assert_allclose(result["r[1,1]"], rec.column("plant.r[1,1]"), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(result["L[3]"], rec.column("plant.L[3]"), rtol=1e-12, atol=1e-15)
+    assert result["status"][-1] == 0
+
+
+def test_scenario_fmu_rejects_a_step_that_is_not_a_multiple(fmu_dir):
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException):
+        simulate_fmu(str(fmu_dir / "Maintenance.fmu"), stop_time=1.0, step_size=0.25, output_interval=0.25)
