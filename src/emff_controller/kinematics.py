@@ -14,6 +14,7 @@ Sizes: n satellites, m wheel-carrying satellites (1..m), N = 6n + 3m − 3, K = 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -52,6 +53,11 @@ class ControllerParams:
     def n(self) -> int:
         return int(self.mass.shape[0])
 
+    @cached_property
+    def mass_matrix(self) -> np.ndarray:
+        """[M] of the law (constant for a parameter set), see :func:`mass_matrix`."""
+        return mass_matrix(self)
+
     def validate(self) -> None:
         n = self.n
         if self.inertia.shape != (n, 3, 3) or self.r_d.shape != (n, 3) or self.sigma_d.shape != (n, 3):
@@ -89,10 +95,8 @@ def constraint_matrix(r: np.ndarray, dcm_BI: np.ndarray, p: ControllerParams) ->
     """A (3 × N) with A ζ = 0 ⇔ conservation of L (paper eq. 3-3)."""
     n, m = p.n, p.rw_count
     C_IB = np.swapaxes(dcm_BI, 1, 2)
-    blocks = [p.mass[j] * tilde(r[j] - r[0]) for j in range(1, n)]
-    blocks += [C_IB[j] @ p.inertia[j] for j in range(n)]
-    blocks += [C_IB[j] for j in range(m)]
-    return np.hstack(blocks)
+    blocks = np.concatenate((p.mass[1:, None, None] * tilde(r[1:] - r[0]), C_IB @ p.inertia, C_IB[:m]))
+    return blocks.transpose(1, 0, 2).reshape(3, -1)
 
 
 def null_space_basis(A: np.ndarray, dcm_BI: np.ndarray, m: int) -> np.ndarray:
@@ -164,7 +168,7 @@ def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np
 
     A = constraint_matrix(r, C, p)
     S = null_space_basis(A, C, m)
-    MS = mass_matrix(p) @ S
+    MS = p.mass_matrix @ S
     w = -k1 * dq - k2 * dv - S.T @ u_d
     u = apply_B_inverse(MS @ np.linalg.solve(S.T @ MS, w), n, m)
 

@@ -16,6 +16,7 @@ Time is ``start_time + k·h`` from a step count.
 """
 from __future__ import annotations
 
+import atexit
 import ctypes
 import itertools
 import re
@@ -86,7 +87,7 @@ class Instance:
             print(f"[{STATUS[status]}] {self.name}: {text}", file=sys.stderr)
 
     def last_error(self) -> str:
-        errors = [text for status, text in self.messages if status >= 3]
+        errors = [text for status, text in self.messages if status >= 3]  # error and fatal
         return errors[-1] if errors else "(the FMU logged no message)"
 
     def names(self, base: str) -> list[str]:
@@ -256,7 +257,11 @@ class Master:
             if name not in self.components:
                 raise MasterError(f"parameter override for unknown component {name!r}")
         for name, inst in self.components.items():
-            self._call(inst, "instantiate", inst.slave.instantiate, False, inst.callbacks, False)
+            try:
+                inst.slave.instantiate(False, inst.callbacks, False)
+            except Exception:  # FMPy raises a plain Exception when fmi2Instantiate returns NULL
+                raise MasterError(f"component {name} ({inst.md.modelName}) could not be instantiated: "
+                                  f"{inst.last_error()}") from None
             inst.instantiated = True
             self._call(inst, "setupExperiment", inst.slave.setupExperiment, None, start_time)
             self._call(inst, "enterInitializationMode", inst.slave.enterInitializationMode)
@@ -351,7 +356,9 @@ class Master:
                 inst.slave.freeInstance()
                 inst.instantiated = False
             _INSTANCES.pop(inst.instance_name, None)
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        # The FMUs' Python packages stay imported (one interpreter, one sys.modules): their folders
+        # must outlive this master, so they are removed when the interpreter exits.
+        atexit.register(shutil.rmtree, self.tmp, True)
 
     def __enter__(self):
         return self

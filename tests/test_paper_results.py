@@ -1,0 +1,24 @@
+"""The paper's results reproduced through the SSPs and the Gauss-Seidel master (slow: ~45 min).
+
+Acceptance numbers (issue 4, averaged model, paper gains): maintenance over 2 orbits, proposed
+max_t,j |h_j − L/5| ≤ 1 % of max_t |L|, conventional ≥ 10 %, position error ≤ 1 mm and |σ| ≤ 1e-4;
+reconfiguration (m = 3, seeded start) within 1 mm, |σ| ≤ 1e-4 and h_j within 1 % of L/3 at the end;
+unloading over 3 orbits, |L| growth with the chief's unloading ≤ 1/3 of the growth without, h_j
+uniform within 1 %. The same checks are printed by ``python -m emff_system paper``.
+"""
+import pytest
+
+from emff_system.cli import PAPER_CASES, acceptance, run_case
+from emff_system.scenarios import scenarios
+
+
+@pytest.mark.slow
+def test_paper_cases_meet_the_acceptance_numbers(ssp_dir, tmp_path):
+    results = {}
+    for system, scenario in PAPER_CASES:
+        results[(system, scenario)] = run_case(ssp_dir / f"{system}.ssp", scenario, tmp_path,
+                                               orbits=scenarios()[scenario].orbits, plot=False, progress=False)
+    checks = acceptance(results)
+    assert len(checks) == 9
+    failed = [f"{name}: {measured}" for name, ok, measured in checks if not ok]
+    assert not failed, failed
