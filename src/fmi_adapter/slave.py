@@ -11,11 +11,13 @@ Subclass contract:
 4. Optionally ``_internal_state()`` / ``_restore_internal(state)``: JSON-serialisable internal
    state beyond the FMI variables, for ``fmi2GetFMUstate``/``fmi2SetFMUstate``.
 
-Errors are raised as exceptions inside 2 and 3; :class:`~fmi_adapter.lifecycle.Guard` turns them
+Real array elements are read and written in bulk (``get_real``/``set_real`` with cached plans
+instead of one Python getter per value). Errors are raised as exceptions inside 2 and 3; :class:`~fmi_adapter.lifecycle.Guard` turns them
 into logged ``fmi2Error`` results and keeps the instance's last good outputs.
 """
 from __future__ import annotations
 
+import numpy as np
 from pythonfmu import Fmi2Slave
 
 from .build_config import read_build_config
@@ -36,6 +38,23 @@ class EmffSlave(Fmi2Slave):
         self.clock = StepClock()
         self.guard = Guard(self)
         self.initialised = False
+
+    def get_real(self, vrs):
+        plan = self.table.plan(vrs)
+        if plan is None:
+            return super().get_real(vrs)
+        out = np.empty(len(vrs))
+        for array, flat, positions in plan:
+            out[positions] = array.take(flat)
+        return out.tolist()
+
+    def set_real(self, vrs, values):
+        plan = self.table.plan(vrs)
+        if plan is None:
+            return super().set_real(vrs, values)
+        values = np.asarray(values, dtype=float)
+        for array, flat, positions in plan:
+            np.put(array, flat, values[positions])
 
     def to_xml(self, model_options=dict()):
         return self.table.complete_model_description(super().to_xml(model_options))

@@ -63,6 +63,26 @@ class VariableTable:
         self.slave = slave
         self.units: dict[str, str] = {}
         self.output_dependencies: dict[str, list[str]] = {}
+        self.elements: dict[int, tuple[np.ndarray, int]] = {}   # value reference -> (array, flat index)
+        self._plans: dict[tuple, list | None] = {}
+
+    def plan(self, vrs) -> list | None:
+        """Groups ``(array, flat indices, positions)`` for a list of value references, or None if
+        one is not an array element; cached, since masters ask for the same lists every step."""
+        key = tuple(vrs)
+        if key not in self._plans:
+            groups: dict[int, tuple[np.ndarray, list, list]] = {}
+            for position, vr in enumerate(key):
+                if vr not in self.elements:
+                    self._plans[key] = None
+                    break
+                array, flat = self.elements[vr]
+                groups.setdefault(id(array), (array, [], []))
+                groups[id(array)][1].append(flat)
+                groups[id(array)][2].append(position)
+            else:
+                self._plans[key] = [(a, np.array(f), np.array(p)) for a, f, p in groups.values()]
+        return self._plans[key]
 
     def _register(self, cls, name, kind, unit, description, getter, setter, variability=None):
         causality, default_variability, initial = CAUSALITY[kind]
@@ -81,11 +101,14 @@ class VariableTable:
 
     def array(self, name: str, array: np.ndarray, kind: str, unit: str, description: str) -> None:
         """Register every element of ``array`` (modified in place by the setters)."""
+        if not array.flags.c_contiguous:
+            raise ValueError(f"{name}: arrays behind FMI variables must be C-contiguous")
         for index, full in element_names(name, array.shape):
             labels = {"j": index[0] + 1, "axis": AXES[index[-1]] if array.ndim > 1 else ""}
             labels.update({key: index[pos] + 1 for key, pos in (("k", 1), ("l", 2)) if array.ndim > pos})
             self._register(Real, full, kind, unit, description.format(**labels),
                            getter=_element_getter(array, index), setter=_element_setter(array, index))
+            self.elements[len(self.slave.vars) - 1] = (array, int(np.ravel_multi_index(index, array.shape)))
 
     def real(self, name: str, kind: str, unit: str, description: str) -> None:
         """Register the float attribute ``name`` of the slave."""

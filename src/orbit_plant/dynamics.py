@@ -88,6 +88,8 @@ class PlantParams:
 
 def check_finite(name: str, values: np.ndarray) -> None:
     """Raise :class:`ModelInputError` naming the first non-finite element ``name[j,k]`` (1-based)."""
+    if np.isfinite(values).all():
+        return
     bad = np.argwhere(~np.isfinite(values))
     if bad.size:
         idx = ",".join(str(i + 1) for i in bad[0])
