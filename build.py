@@ -85,8 +85,11 @@ def compile_shim(model_identifier: str, out: Path) -> None:
         raise SystemExit(f"build.py: {libpython} not found: the FMUs need a Python built with "
                          f"--enable-shared (libpython), as Debian's and pyenv's defaults are")
     headers = Path(fmpy.__file__).parent / "c-code"
+    paths = sysconfig.get_paths()
+    site = ":".join(dict.fromkeys((paths["purelib"], paths["platlib"])))
     command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-Wall", f"-I{headers}",
                f'-DSHIM_INNER="{model_identifier}{INNER_SUFFIX}"', f'-DSHIM_LIBPYTHON="{libpython}"',
+               f'-DSHIM_SITE="{site}"',
                str(SRC / "fmi_adapter" / "fmi2_shim.c"), "-o", str(out), "-ldl"]
     subprocess.run(command, check=True)
 

@@ -332,7 +332,7 @@ class DipoleAllocator:
 
         result = minimize(lambda xh: (xh @ xh, 2.0 * xh), x0 / mu_s, jac=True, method="SLSQP",
                           constraints=[{"type": "eq", "fun": fun, "jac": jac}],
-                          options={"maxiter": 100, "ftol": 1e-12})
+                          options={"maxiter": 300, "ftol": 1e-12})
         s, c = unpack(result.x)
         return s, c, int(result.nit), bool(np.all(np.isfinite(result.x)))
 

@@ -5,14 +5,16 @@
  *    masters treat as a quiet early stop. The shim returns fmi2Error from any call during which
  *    the instance logged an error, so hosts see a real error together with the message.
  * 2. pythonfmu's binary takes Python's symbols from the host process. Unless the host already
- *    provides them, the shim loads the build environment's libpython with RTLD_GLOBAL first, so
- *    C and C++ hosts can load the FMU too.
+ *    provides them, the shim loads the build environment's libpython with RTLD_GLOBAL first,
+ *    puts the build environment's site-packages on PYTHONPATH, starts the interpreter and
+ *    releases the GIL, so C and C++ hosts can load the FMU without any set-up.
  *
  * 3. Warnings and errors always reach the host's logger; OK-status messages only while the host
  *    has logging on (pythonfmu itself drops all messages, errors included, while it is off).
  *
  * Every other call is forwarded unchanged to <modelIdentifier>_pythonfmu.so next to this file.
- * Build-time defines: SHIM_INNER (file name of the inner library), SHIM_LIBPYTHON (path).
+ * Build-time defines: SHIM_INNER (file name of the inner library), SHIM_LIBPYTHON (path),
+ * SHIM_SITE (the build environment's site-packages, ':'-separated).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -33,6 +35,7 @@ typedef struct {
 } Shim;
 
 static void *inner_lib = NULL;
+static int live_instances = 0;
 
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                         fmi2String category, fmi2String message, ...) {
@@ -50,10 +53,30 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
 static int load_inner(void) {
     if (inner_lib) return 1;
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
-        /* A host without Python: make libpython's symbols global for pythonfmu and numpy. */
-        if (dlopen(SHIM_LIBPYTHON, RTLD_NOW | RTLD_GLOBAL) == NULL) {
+        /* A host without Python: make libpython's symbols global for pythonfmu and numpy, and let the
+         * interpreter pythonfmu starts find the build environment's packages (numpy, scipy). */
+        void *python = dlopen(SHIM_LIBPYTHON, RTLD_NOW | RTLD_GLOBAL);
+        if (python == NULL) {
             fprintf(stderr, "FMU shim: cannot load %s: %s\n", SHIM_LIBPYTHON, dlerror());
             return 0;
+        }
+        int (*is_initialized)(void) = (int (*)(void))dlsym(python, "Py_IsInitialized");
+        void (*initialize)(int) = (void (*)(int))dlsym(python, "Py_InitializeEx");
+        void *(*save_thread)(void) = (void *(*)(void))dlsym(python, "PyEval_SaveThread");
+        if (!is_initialized || !initialize || !save_thread) return 0;
+        if (!is_initialized()) {
+            const char *old = getenv("PYTHONPATH");
+            size_t size = strlen(SHIM_SITE) + (old ? strlen(old) + 2 : 1);
+            char *path = (char *)malloc(size);
+            if (path) {
+                snprintf(path, size, old && *old ? "%s:%s" : "%s", SHIM_SITE, old ? old : "");
+                setenv("PYTHONPATH", path, 1);
+                free(path);
+            }
+            /* Start the interpreter here and release the GIL: pythonfmu then finds Python running
+             * and never finalises it (finalising with numpy loaded corrupts the heap at exit). */
+            initialize(0);
+            save_thread();
         }
     }
     Dl_info info;
@@ -105,6 +128,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         free(s);
         return NULL;
     }
+    live_instances++;
     return s;
 }
 
@@ -113,6 +137,13 @@ void fmi2FreeInstance(fmi2Component c) {
     if (!s) return;
     INNER(fmi2FreeInstance)(s->inner);
     free(s);
+    /* pythonfmu's exit-time destructor uses its global PyState after the C++ runtime destroyed it
+     * (a use-after-free that corrupts the heap when a C host exits): release it with the last
+     * instance, so nothing is left for the exit handlers. */
+    if (--live_instances == 0) {
+        void (*release)(void) = (void (*)(void))dlsym(inner_lib, "finalizePythonInterpreter");
+        if (release) release();
+    }
 }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
