@@ -89,7 +89,7 @@ def compile_shim(model_identifier: str, out: Path) -> None:
     site = ":".join(dict.fromkeys((paths["purelib"], paths["platlib"])))
     command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-Wall", f"-I{headers}",
                f'-DSHIM_INNER="{model_identifier}{INNER_SUFFIX}"', f'-DSHIM_LIBPYTHON="{libpython}"',
-               f'-DSHIM_SITE="{site}"',
+               f'-DSHIM_SITE="{site}"', f'-DSHIM_HOME="{sys.base_prefix}"',
                str(SRC / "fmi_adapter" / "fmi2_shim.c"), "-o", str(out), "-ldl"]
     subprocess.run(command, check=True)
 

@@ -6,7 +6,8 @@
  *    the instance logged an error, so hosts see a real error together with the message.
  * 2. pythonfmu's binary takes Python's symbols from the host process. Unless the host already
  *    provides them, the shim loads the build environment's libpython with RTLD_GLOBAL first,
- *    puts the build environment's site-packages on PYTHONPATH, starts the interpreter and
+ *    sets PYTHONHOME (unless set) to its prefix and puts the build environment's site-packages
+ *    on PYTHONPATH, starts the interpreter and
  *    releases the GIL, so C and C++ hosts can load the FMU without any set-up.
  *
  * 3. Warnings and errors always reach the host's logger; OK-status messages only while the host
@@ -14,7 +15,7 @@
  *
  * Every other call is forwarded unchanged to <modelIdentifier>_pythonfmu.so next to this file.
  * Build-time defines: SHIM_INNER (file name of the inner library), SHIM_LIBPYTHON (path),
- * SHIM_SITE (the build environment's site-packages, ':'-separated).
+ * SHIM_SITE (the build environment's site-packages, ':'-separated), SHIM_HOME (its base prefix).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -65,6 +66,8 @@ static int load_inner(void) {
         void *(*save_thread)(void) = (void *(*)(void))dlsym(python, "PyEval_SaveThread");
         if (!is_initialized || !initialize || !save_thread) return 0;
         if (!is_initialized()) {
+            /* the standard library of the libpython loaded above, whatever python3 is on PATH */
+            setenv("PYTHONHOME", SHIM_HOME, 0);
             const char *old = getenv("PYTHONPATH");
             size_t size = strlen(SHIM_SITE) + (old ? strlen(old) + 2 : 1);
             char *path = (char *)malloc(size);
