@@ -88,7 +88,7 @@ def test_master_reports_component_errors_with_name_and_time(ssp_dir):
     with Master(ssp_dir / "EmffProposed.ssp") as master:
         with pytest.raises(MasterError, match=r"component plant \(OrbitPlant\) failed in exitInitializationMode "
                                               r"at t = 0 s with status ERROR: .*mass\[3\] = -1.0 kg"):
-            master.run(stop_time=1.0, overrides={"plant": {"mass[3]": -1.0}})
+            master.run(stop_time=1.0, overrides={"plant": {"mass[3]": -1.0}, "controller": {"mass[3]": -1.0}})
 
 
 def test_master_rejects_missing_and_corrupt_files(tmp_path, ssp_dir):
@@ -134,3 +134,51 @@ def test_scenario_fmu_rejects_a_step_that_is_not_a_multiple(fmu_dir):
 
     with pytest.raises(FMICallException):
         simulate_fmu(str(fmu_dir / "Maintenance.fmu"), stop_time=1.0, step_size=0.25, output_interval=0.25)
+
+
+def test_master_rejects_a_controller_plant_mismatch_before_the_first_step(ssp_dir):
+    with Master(ssp_dir / "EmffProposed.ssp") as master:
+        with pytest.raises(MasterError, match=r"parameter mass\[2\] differs between components: controller = "
+                                              r"200.0, plant = 150.0"):
+            master.initialise(overrides={"plant": {"mass[2]": 150.0}})
+    with Master(ssp_dir / "EmffProposed.ssp") as master:
+        with pytest.raises(MasterError, match="parameter rw_count differs"):
+            master.initialise(overrides={"controller": {"rw_count": 3}})
+
+
+def test_collision_course_stops_the_run_naming_the_satellites(ssp_dir):
+    """Satellites 2 and 5 start 1.1 m apart closing at 0.2 m/s: the plant stops the run with an error
+    naming them (min_distance 1 m), the master reports component and time."""
+    from emff_system.scenarios import expand
+
+    r0 = paper_targets()
+    r0[1] = [0.0, 1.1, 0.0]
+    r0 -= r0.mean(axis=0)
+    v0 = np.zeros((5, 3))
+    v0[1, 1], v0[4, 1] = -0.1, 0.1
+    with Master(ssp_dir / "EmffProposed.ssp", log_level=5) as master:
+        with pytest.raises(MasterError, match=r"component plant \(OrbitPlant\) failed in doStep at t = .* "
+                                              r"satellites 2 and 5 are .* m apart"):
+            master.run(stop_time=5.0, overrides={"plant": {**expand("r0", r0), **expand("v0", v0)},
+                                                 "controller": expand("r_d", r0)})
+
+
+def test_reset_rerun_is_identical_and_instances_share_nothing(ssp_dir):
+    """Run → reset → run gives bitwise the same results; two masters stepped in lockstep in one
+    process give the same results as one alone (no shared state between instances)."""
+    record = ["plant.r", "plant.h", "allocator.mu_sin"]
+    with Master(ssp_dir / "EmffProposed.ssp") as a:
+        first = a.run(stop_time=3.0, record=record, output_interval=1.0).array()
+        again = a.run(stop_time=3.0, record=record, output_interval=1.0).array()
+    np.testing.assert_array_equal(first, again)
+    with Master(ssp_dir / "EmffProposed.ssp") as a, Master(ssp_dir / "EmffProposed.ssp", scenario="reconfiguration") as b:
+        a.initialise()
+        b.initialise()
+        rec, readers = a.recorder(record)
+        a.sample(rec, readers)
+        for _ in range(30):
+            a.step(0.1)
+            b.step(0.1)
+            if abs(a.time % 1.0) < 1e-9 or abs(a.time % 1.0 - 1.0) < 1e-9:
+                a.sample(rec, readers)
+    np.testing.assert_array_equal(rec.array(), first)

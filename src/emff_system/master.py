@@ -2,6 +2,8 @@
 
 * reads the ``.ssp`` (FMPy's ``read_ssd``, schema-validated), extracts the FMUs, applies each
   component's parameter binding (``resources/<scenario>/<component>.ssv``);
+* checks that the components agree on the formation (satellite count, masses, inertias, wheel
+  count, orbit) before the first step;
 * initialises consistently: the components leave initialisation mode in the order last, first,
   second, … of the stepping order (the plant, holding the state, first), each after its inputs were
   set from the outputs of components already initialised, so the controller's first step sees the
@@ -40,6 +42,9 @@ from fmpy.ssp.ssd import read_ssd, read_ssv
 from .ssp import MASTER_ANNOTATION, NS
 
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+# the formation's physical parameters: every component that has one must use the same value
+SHARED_PARAMETERS = ("mass", "inertia", "rw_count", "altitude", "inclination", "raan", "arg_latitude0",
+                     "phase0", "greenwich0")
 
 
 class MasterError(RuntimeError):
@@ -230,6 +235,11 @@ class Master:
         grouped: dict[tuple[str, str], list[tuple[int, int]]] = {}
         for c in self.ssd.system.connections:
             src, dst = self.components[c.startElement], self.components[c.endElement]
+            for inst, connector in ((src, c.startConnector), (dst, c.endConnector)):
+                if connector not in inst.variables:
+                    raise MasterError(f"connection {c.startElement}.{c.startConnector} -> {c.endElement}."
+                                      f"{c.endConnector}: {inst.name} ({inst.md.modelName}) has no variable "
+                                      f"{connector!r} (FMUs built for different formations?)")
             a, b = src.variables[c.startConnector], dst.variables[c.endConnector]
             if a.type != "Real" or b.type != "Real":
                 raise MasterError(f"connection {c.startElement}.{c.startConnector} -> {c.endElement}."
@@ -257,16 +267,21 @@ class Master:
             if name not in self.components:
                 raise MasterError(f"parameter override for unknown component {name!r}")
         for name, inst in self.components.items():
+            if inst.instantiated:  # a second run: back to the instantiated state
+                self._call(inst, "reset", inst.slave.reset)
+                continue
             try:
                 inst.slave.instantiate(False, inst.callbacks, False)
             except Exception:  # FMPy raises a plain Exception when fmi2Instantiate returns NULL
                 raise MasterError(f"component {name} ({inst.md.modelName}) could not be instantiated: "
                                   f"{inst.last_error()}") from None
             inst.instantiated = True
+        for name, inst in self.components.items():
             self._call(inst, "setupExperiment", inst.slave.setupExperiment, None, start_time)
             self._call(inst, "enterInitializationMode", inst.slave.enterInitializationMode)
             values = {**self.parameters[name], **overrides.get(name, {})}
             self._call(inst, "set parameters", inst.set_values, values)
+        self._check_consistency()
         done = set()
         for name in [self.order[-1]] + self.order[:-1]:
             for link in self.links[name]:
@@ -276,6 +291,28 @@ class Master:
             inst = self.components[name]
             self._call(inst, "exitInitializationMode", inst.slave.exitInitializationMode)
             done.add(name)
+
+    def _check_consistency(self) -> None:
+        """Components that share a formation parameter must agree on it, and on n (before step 1)."""
+        seen: dict[str, tuple[str, float]] = {}
+        counts: dict[str, tuple[str, int]] = {}
+        for name, inst in self.components.items():
+            masses = [v for v in inst.variables if re.fullmatch(r"mass\[\d+\]", v)]
+            if masses:
+                if counts and len(masses) != next(iter(counts.values()))[1]:
+                    other, count = next(iter(counts.values()))
+                    raise MasterError(f"satellite count differs: {other} has {count} satellites, {name} "
+                                      f"has {len(masses)} (build all FMUs with the same --satellites)")
+                counts[name] = (name, len(masses))
+            for vname, var in inst.variables.items():
+                if var.causality != "parameter" or vname.split("[")[0] not in SHARED_PARAMETERS:
+                    continue
+                getter = inst.slave.getInteger if var.type == "Integer" else inst.slave.getReal
+                value = self._call(inst, f"get {vname}", getter, [var.valueReference])[0]
+                if vname in seen and seen[vname][1] != value:
+                    raise MasterError(f"parameter {vname} differs between components: {seen[vname][0]} = "
+                                      f"{seen[vname][1]!r}, {name} = {value!r}")
+                seen.setdefault(vname, (name, value))
 
     def step(self, h: float) -> None:
         t = self.time
