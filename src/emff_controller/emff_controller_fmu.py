@@ -9,9 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from emff_controller.kinematics import Gains, control
-from fmi_adapter.formation import add_commands, add_formation_parameters, add_state, add_targets, controller_params
-from fmi_adapter.slave import EmffSlave
-from orbit_plant.dynamics import check_finite
+from fmi_adapter.formation import ControllerSlave, controller_params
 
 GAIN_UNITS = {"k1_position": "N/m", "k1_attitude": "N.m", "k2_velocity": "N.s/m", "k2_rate": "N.m.s",
               "k2_wheel": "1/s"}
@@ -24,41 +22,23 @@ GAIN_DESCRIPTIONS = {
 }
 
 
-class EmffController(EmffSlave):
+class EmffController(ControllerSlave):
     description = ("Null-space kinematics controller of n EMFF satellites: relative positions, absolute "
                    "attitudes and wheel momentum at once (Takahashi, Sakamoto, Sakai, JGCD, Theorems 1-2)")
+    gravity_gradient_description = "feed forward the gravity-gradient force and torque"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        n, t = self.n, self.table
-        add_formation_parameters(self, t, n, self.config["rw_count"])
-        add_targets(self, t, n)
+        t = self.table
         self.L_d = np.zeros(3)
         t.array("L_d", self.L_d, "parameter", "N.m.s", "target system angular momentum, {axis}, frame I")
         for name, value in vars(Gains()).items():
             setattr(self, name, value)
             t.real(name, "parameter", GAIN_UNITS[name], GAIN_DESCRIPTIONS[name].format(value))
-        self.gravity_gradient = True
-        t.boolean("gravity_gradient", "parameter", "feed forward the gravity-gradient force and torque")
-        self.state = {name: np.zeros((n, 3)) for name in ("r", "v", "sigma", "omega", "h")}
-        add_state(t, "input", self.state)
-        add_commands(self, t, n)
 
     def _initialise(self):
         gains = Gains(**{name: float(getattr(self, name)) for name in GAIN_UNITS})
         self.params = controller_params(self, L_d=self.L_d.copy(), gains=gains)
 
-    def _step(self, t, h):
-        for name, value in self.state.items():
-            check_finite(name, value)
-        out = control(t, *self.state.values(), self.params)
-        self.f_cmd[...], self.tau_cmd[...], self.hdot_cmd[...] = out.f_cmd, out.tau_cmd, out.hdot_cmd
-
-    def _internal_state(self):
-        return {"commands": [a.tolist() for a in (self.f_cmd, self.tau_cmd, self.hdot_cmd)]}
-
-    def _restore_internal(self, state):
-        for array, value in zip((self.f_cmd, self.tau_cmd, self.hdot_cmd), state["commands"]):
-            array[...] = value
-        if self.initialised:
-            self._initialise()
+    def _commands(self, t):
+        return control(t, *self.state.values(), self.params)

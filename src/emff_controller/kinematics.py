@@ -19,7 +19,7 @@ from functools import cached_property
 import numpy as np
 
 from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error, tilde
-from orbit_plant.dynamics import ModelInputError, check_finite
+from orbit_plant.dynamics import ModelInputError, check_finite, validate_formation
 from orbit_plant.environment import Orbit, gravity_gradient_torque, tidal_acceleration
 
 
@@ -60,20 +60,10 @@ class ControllerParams:
 
     def validate(self) -> None:
         n = self.n
-        if self.inertia.shape != (n, 3, 3) or self.r_d.shape != (n, 3) or self.sigma_d.shape != (n, 3):
-            raise ModelInputError(f"inconsistent counts: mass {self.mass.shape}, inertia {self.inertia.shape}, "
-                                  f"r_d {self.r_d.shape}, sigma_d {self.sigma_d.shape} for n = {n}")
-        if n < 2:
-            raise ModelInputError(f"the controller needs at least 2 satellites, got {n}")
-        if not 1 <= self.rw_count <= n:
-            raise ModelInputError(f"rw_count = {self.rw_count} must lie in 1..{n}")
-        for j in range(n):
-            if not (np.isfinite(self.mass[j]) and self.mass[j] > 0.0):
-                raise ModelInputError(f"mass[{j + 1}] = {float(self.mass[j])!r} kg of satellite {j + 1} "
-                                      f"must be finite and positive")
-            J = self.inertia[j]
-            if not (np.all(np.isfinite(J)) and np.allclose(J, J.T) and np.linalg.eigvalsh(J).min() > 0.0):
-                raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not symmetric positive definite")
+        validate_formation(self.mass, self.inertia, self.rw_count)
+        if self.r_d.shape != (n, 3) or self.sigma_d.shape != (n, 3):
+            raise ModelInputError(f"inconsistent counts: r_d {self.r_d.shape}, sigma_d {self.sigma_d.shape} "
+                                  f"for n = {n}")
         for name in ("r_d", "sigma_d", "L_d"):
             check_finite(name, getattr(self, name))
         com = self.mass @ self.r_d / self.mass.sum()

@@ -10,6 +10,9 @@ import numpy as np
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS
 
+from orbit_plant.dynamics import check_finite
+
+from .slave import EmffSlave
 from .variables import VariableTable
 
 ORBIT_PARAMETERS = (
@@ -85,3 +88,40 @@ def controller_params(slave, **extra):
                               gravity_gradient=bool(slave.gravity_gradient), **extra)
     params.validate()
     return params
+
+
+class ControllerSlave(EmffSlave):
+    """Base of the controller adapters: the formation's parameters, the targets, the state as
+    inputs and the commands as outputs. Subclasses register their gains and implement
+    ``_initialise`` (setting ``self.params``) and ``_commands(t)`` returning a ControlOutput."""
+
+    gravity_gradient_description = "model the gravity-gradient force and torque"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        n, t = self.n, self.table
+        add_formation_parameters(self, t, n, self.config["rw_count"])
+        add_targets(self, t, n)
+        self.gravity_gradient = True
+        t.boolean("gravity_gradient", "parameter", self.gravity_gradient_description)
+        self.state = {name: np.zeros((n, 3)) for name in ("r", "v", "sigma", "omega", "h")}
+        add_state(t, "input", self.state)
+        add_commands(self, t, n)
+
+    def _step(self, t, h):
+        for name, value in self.state.items():
+            check_finite(name, value)
+        out = self._commands(t)
+        self.f_cmd[...], self.tau_cmd[...], self.hdot_cmd[...] = out.f_cmd, out.tau_cmd, out.hdot_cmd
+
+    def _commands(self, t: float):
+        raise NotImplementedError
+
+    def _internal_state(self):
+        return {"commands": [a.tolist() for a in (self.f_cmd, self.tau_cmd, self.hdot_cmd)]}
+
+    def _restore_internal(self, state):
+        for array, value in zip((self.f_cmd, self.tau_cmd, self.hdot_cmd), state["commands"]):
+            array[...] = value
+        if self.initialised:
+            self._initialise()

@@ -32,6 +32,29 @@ class ModelInputError(ValueError):
     """A parameter, input or state is unusable; the message names the variable and satellite."""
 
 
+def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> None:
+    """Counts, masses, inertias and wheel count of a formation, as every FMU checks them."""
+    n = int(mass.shape[0])
+    if mass.shape != (n,) or inertia.shape != (n, 3, 3):
+        raise ModelInputError(f"inconsistent counts: mass has shape {mass.shape}, "
+                              f"inertia {inertia.shape}, expected ({n},) and ({n}, 3, 3)")
+    if n < 2:
+        raise ModelInputError(f"an EMFF formation needs at least 2 satellites, got {n}")
+    if not 1 <= rw_count <= n:
+        raise ModelInputError(f"rw_count = {rw_count} must lie in 1..{n}")
+    for j in range(n):
+        m = mass[j]
+        if not np.isfinite(m) or m <= 0.0:
+            raise ModelInputError(f"mass[{j + 1}] = {float(m)!r} kg of satellite {j + 1} must be finite and positive")
+        J = inertia[j]
+        if not np.all(np.isfinite(J)):
+            raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not finite")
+        if not np.allclose(J, J.T, rtol=1e-12, atol=1e-12 * np.abs(J).max()):
+            raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not symmetric")
+        if np.linalg.eigvalsh(J).min() <= 0.0:
+            raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not positive definite")
+
+
 @dataclass(frozen=True)
 class PlantParams:
     """Physical parameters of the formation (SI units)."""
@@ -52,25 +75,7 @@ class PlantParams:
 
     def validate(self) -> None:
         """Raise :class:`ModelInputError` for unusable parameters (names follow interfaces.md)."""
-        n = self.n
-        if self.mass.shape != (n,) or self.inertia.shape != (n, 3, 3):
-            raise ModelInputError(f"inconsistent counts: mass has shape {self.mass.shape}, "
-                                  f"inertia {self.inertia.shape}, expected ({n},) and ({n}, 3, 3)")
-        if n < 2:
-            raise ModelInputError(f"an EMFF formation needs at least 2 satellites, got {n}")
-        if not 1 <= self.rw_count <= n:
-            raise ModelInputError(f"rw_count = {self.rw_count} must lie in 1..{n}")
-        for j in range(n):
-            m = self.mass[j]
-            if not np.isfinite(m) or m <= 0.0:
-                raise ModelInputError(f"mass[{j + 1}] = {float(m)!r} kg of satellite {j + 1} must be finite and positive")
-            J = self.inertia[j]
-            if not np.all(np.isfinite(J)):
-                raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not finite")
-            if not np.allclose(J, J.T, rtol=1e-12, atol=1e-12 * np.abs(J).max()):
-                raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not symmetric")
-            if np.linalg.eigvalsh(J).min() <= 0.0:
-                raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not positive definite")
+        validate_formation(self.mass, self.inertia, self.rw_count)
         o = self.orbit
         for name in ("altitude", "inclination", "raan", "arg_latitude0", "phase0", "greenwich0",
                      "dipole_longitude"):
