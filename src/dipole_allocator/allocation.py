@@ -100,11 +100,12 @@ def reduced_min_eigenvalue(H: np.ndarray, J: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(Z.T @ H @ Z)[0])
 
 
-def is_local_minimum(H: np.ndarray, J: np.ndarray, tol: float = 1e-8) -> bool:
-    """Second-order condition: the Lagrangian Hessian is positive semi-definite on null(J)."""
+def is_local_minimum(H: np.ndarray, J: np.ndarray, tol: float = 1e-8, atol: float = 0.0) -> bool:
+    """Second-order condition: the Lagrangian Hessian is positive semi-definite on null(J), to
+    ``tol·max(1, |H|) + atol``."""
     Z = null_space(J)
     try:
-        np.linalg.cholesky(Z.T @ H @ Z + tol * max(1.0, np.abs(H).max()) * np.eye(Z.shape[1]))
+        np.linalg.cholesky(Z.T @ H @ Z + (tol * max(1.0, np.abs(H).max()) + atol) * np.eye(Z.shape[1]))
     except np.linalg.LinAlgError:
         return False
     return True
@@ -413,7 +414,9 @@ class DipoleAllocator:
             if converged:
                 self._multipliers = phys
                 self._residual = self._metric(g, f, t, f_cmd, tau_cmd)
-                return s, c, iteration, is_local_minimum(H, J_hat)
+                # objective 1 is flat to within ε in many directions: curvature noise below ε/100 is flat
+                atol = 0.01 * regularisation if torque_objective else 0.0
+                return s, c, iteration, is_local_minimum(H, J_hat, atol=atol)
             if torque_objective:  # inertia correction: descend to a minimum, not a saddle of the quartic
                 lowest = reduced_min_eigenvalue(H, J_hat)
                 if lowest < INERTIA_MARGIN:
