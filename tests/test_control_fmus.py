@@ -55,7 +55,7 @@ def closed_loop(fmu_dir, duration, dt=0.1, controller="EmffController", objectiv
     alloc.set({"objective": objective})
     for d in (plant, ctl, alloc):
         d.slave.exitInitializationMode()
-    L_max, spread = 0.0, 0.0
+    L_max = 0.0
     for k in range(int(round(duration / dt))):
         t = k * dt
         for name in STATE:

@@ -6,7 +6,7 @@ from emff_controller.kinematics import ControllerParams
 from emff_controller.unloading import unloading_dipole
 from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error
 from orbit_plant.dynamics import PlantInputs, PlantParams, derivative, wheel_mask
-from orbit_plant.environment import gravity_gradient_torque, tidal_acceleration
+from orbit_plant.environment import gravity_gradient_torque
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
 

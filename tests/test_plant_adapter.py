@@ -1,6 +1,5 @@
 """Adapter tier: the OrbitPlant slave class driven directly (no FMU binary), against the core."""
 import numpy as np
-import pytest
 
 from orbit_plant.dynamics import PlantInputs, PlantParams, angular_momentum, propagate
 from orbit_plant.environment import Orbit

@@ -15,8 +15,6 @@ from emff_system.scenarios import SYSTEMS, reconfiguration_start, scenarios
 from emff_system.ssp import validate_ssp
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
-sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1] / "benchmarks"))
-
 
 @pytest.mark.parametrize("system", [s.name for s in SYSTEMS])
 def test_ssp_validates_and_wires_every_input(ssp_dir, system):

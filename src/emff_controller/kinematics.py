@@ -83,7 +83,7 @@ def sizes(n: int, m: int) -> tuple[int, int]:
 
 def constraint_matrix(r: np.ndarray, dcm_BI: np.ndarray, p: ControllerParams) -> np.ndarray:
     """A (3 × N) with A ζ = 0 ⇔ conservation of L (paper eq. 3-3)."""
-    n, m = p.n, p.rw_count
+    m = p.rw_count
     C_IB = np.swapaxes(dcm_BI, 1, 2)
     blocks = np.concatenate((p.mass[1:, None, None] * tilde(r[1:] - r[0]), C_IB @ p.inertia, C_IB[:m]))
     return blocks.transpose(1, 0, 2).reshape(3, -1)
