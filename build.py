@@ -11,8 +11,11 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import atexit
+import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -41,6 +44,9 @@ class Component:
 
 
 INNER_SUFFIX = "_pythonfmu.so"  # pythonfmu's own binary, loaded by the shim
+PROJECT_PACKAGES = ("orbit_plant", "emff_controller", "dipole_allocator", "fmi_adapter", "emff_system")
+PROJECT_IMPORT = re.compile(rf"^(\s*)from ({'|'.join(PROJECT_PACKAGES)})([.\s])", re.M)
+BARE_IMPORT = re.compile(rf"^\s*import ({'|'.join(PROJECT_PACKAGES)})\b", re.M)
 CONTROL_PACKAGES = ("emff_controller", "orbit_plant", "fmi_adapter")
 COMPONENTS = (
     Component("OrbitPlant", "orbit_plant/orbit_plant_fmu.py", ("orbit_plant", "fmi_adapter")),
@@ -112,18 +118,72 @@ def install_shim(fmu: Path, model_identifier: str) -> None:
         shutil.move(rebuilt, fmu)
 
 
-def build_component(component: Component, dest: Path, config: dict) -> Path:
-    """Build one FMU with pythonfmu; the completed model description comes from the slave."""
+def namespace() -> str:
+    """``emff_<12 hex digits>``, a digest of the project's Python sources: the package the FMUs ship
+    them in, so that FMUs built from different versions of the project can share one interpreter
+    (one ``sys.modules``) without colliding, while FMUs of one build share their modules."""
+    digest = hashlib.sha256()
+    for path in sorted(SRC.rglob("*.py")):
+        if "__pycache__" not in path.parts:
+            digest.update(path.relative_to(SRC).as_posix().encode() + b"\0" + path.read_bytes())
+    return f"emff_{digest.hexdigest()[:12]}"
+
+
+def vendored(source: Path, ns: str) -> str:
+    """The Python source with the project's absolute imports moved into the package ``ns``."""
+    text = source.read_text()
+    if BARE_IMPORT.search(text):
+        raise SystemExit(f"build.py: {source}: use 'from <package> import …' for project packages")
+    return PROJECT_IMPORT.sub(rf"\1from {ns}.\2\3", text)
+
+
+_STAGED: dict[str, Path] = {}   # namespace → its staged package, in this process
+
+
+def stage(ns: str) -> Path:
+    """Copy all project packages into ``<temporary>/ns`` with their imports rewritten, and put that
+    folder on sys.path (pythonfmu imports the scripts while building); returns ``<temporary>/ns``.
+    Without ``__init__.py`` files they are namespace packages (PEP 420): their ``__path__`` follows
+    sys.path, so a build's FMUs, each shipping some of the packages in its own resources folder
+    (which pythonfmu puts on sys.path), complete each other in one process, and a module not yet
+    imported is found in any live FMU's folder. Once per process and namespace (the package stays
+    imported, so its folder stays until exit)."""
+    if ns in _STAGED:
+        return _STAGED[ns]
+    into = Path(tempfile.mkdtemp(prefix="emff_staging_"))
+    atexit.register(shutil.rmtree, into, True)
+    package = _STAGED[ns] = into / ns
+    package.mkdir()
+    for source in SRC.rglob("*.py"):
+        if ("__pycache__" not in source.parts and source.relative_to(SRC).parts[0] in PROJECT_PACKAGES
+                and source.name != "__init__.py"):
+            target = package / source.relative_to(SRC)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text(vendored(source, ns))
+    sys.path.insert(0, str(into))
+    return package
+
+
+def build_component(component: Component, dest: Path, config: dict, staged: Path) -> Path:
+    """Build one FMU with pythonfmu from the staged sources (``staged``: the build's package, see
+    :func:`stage`); it ships the component's packages only. The script gets the module name
+    ``<ns>_<script>``, unique to the build. The completed model description comes from the slave."""
     from fmi_adapter.build_config import FILE_NAME
     from pythonfmu import FmuBuilder
 
+    ns = staged.name
     with tempfile.TemporaryDirectory(prefix="emff_build_") as tmp:
+        shipped = Path(tmp) / ns
+        shipped.mkdir()
+        for name in component.packages:
+            shutil.copytree(staged / name, shipped / name, ignore=shutil.ignore_patterns("__pycache__"))
+        script = staged.parent / f"{ns}_{Path(component.script).stem}.py"
+        script.write_text(vendored(SRC / component.script, ns))
         config_file = Path(tmp) / FILE_NAME
         config_file.write_text(json.dumps({**config, **dict(component.config)}, indent=2))
-        files = [SRC / package for package in component.packages] + [config_file]
-        files += [Path(f) for f in component.files]
+        files = [shipped, config_file] + [Path(f) for f in component.files]
         # pythonfmu names the FMU after the slave's modelName, which the system FMUs take from the config
-        fmu = Path(FmuBuilder.build_FMU(SRC / component.script, dest=dest / f"{component.name}.fmu",
+        fmu = Path(FmuBuilder.build_FMU(script, dest=dest / f"{component.name}.fmu",
                                         project_files=files, canGetAndSetFMUstate=component.state,
                                         canSerializeFMUstate=component.state))
     install_shim(fmu, component.name)
@@ -159,12 +219,13 @@ def main(argv: list[str] | None = None) -> int:
     if not 1 <= rw_count <= n:
         parser.error(f"--rw-count must lie in 1..{n}, got {rw_count}")
     config = {"satellites": n, "rw_count": rw_count}
+    staged = stage(namespace())
 
     args.dest.mkdir(parents=True, exist_ok=True)
     ok = True
     for component in COMPONENTS:
         if not args.only or component.name in args.only:
-            ok &= validate(build_component(component, args.dest, config))
+            ok &= validate(build_component(component, args.dest, config, staged))
     if args.only:
         return 0 if ok else 1
     from emff_system.ssp import validate_ssp, write_all
@@ -175,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
         ok &= not problems
     if n == 5 and not args.no_scenarios:
         for component in scenario_components(args.ssp_dest):
-            ok &= validate(build_component(component, args.dest, config))
+            ok &= validate(build_component(component, args.dest, config, staged))
     return 0 if ok else 1
 
 

@@ -22,7 +22,7 @@ from emff_controller.unloading import unloading_dipole  # noqa: E402
 from emff_system.scenarios import SYSTEMS, scenarios  # noqa: E402
 from orbit_plant.dynamics import PlantInputs, PlantParams, angular_momentum, propagate  # noqa: E402
 from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque  # noqa: E402
-from orbit_plant.environment import Orbit  # noqa: E402
+from orbit_plant.environment import Orbit, magnetic_torque  # noqa: E402
 from orbit_plant.formation import PAPER_INERTIA  # noqa: E402
 
 
@@ -53,12 +53,13 @@ def run(scenario: str, system: str = "EmffProposed", orbits: float | None = None
     rec = {"t": [], "r": [], "sigma": [], "h": [], "L": [], "mu": [], "status": []}
     for k in range(steps):
         t = k * h
+        if sysdef.unloader:
+            B_N = orbit.earth_field(t)
+            u.mu_dc[:] = unloading_dipole(X[4], X[2], B_N, 4, 0.02)
         if sysdef.controller == "ConventionalController":
             out = conventional_control(t, *X, tau_em, ctl, ConventionalGains())
         else:
-            out = control(t, *X, ctl)
-        if sysdef.unloader:
-            u.mu_dc[:] = unloading_dipole(X[4], X[2], orbit.earth_field(t), 4, 0.02)
+            out = control(t, *X, ctl, tau_ext_N=magnetic_torque(u.mu_dc, B_N) if sysdef.unloader else None)
         a = alloc.solve(X[0], out.f_cmd, out.tau_cmd)
         u.mu_sin[:], u.mu_cos[:], u.hdot_cmd[:] = a.mu_sin, a.mu_cos, out.hdot_cmd
         X = propagate(t, X, u, plant, h)

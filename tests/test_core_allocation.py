@@ -105,6 +105,29 @@ def test_min_torque_reproduces_forces_and_minimises_its_objective():
     assert objective(a1) <= objective(a0) * (1 + 1e-9)
 
 
+def test_min_torque_warm_start_at_a_pitchfork_moves_to_a_new_minimum():
+    """Captured from the conventional maintenance run (tests/data): from the previous solution,
+    Newton converges to a saddle (the previous minimum turned into one; reduced-Hessian eigenvalue
+    −3e-5 = −ε/100), which the second-order check rejects; stepping off along the negative
+    curvature reaches a minimum, and the solve succeeds warm, without the ~1000-iteration homotopy."""
+    import json
+    from pathlib import Path
+
+    data = json.loads((Path(__file__).parent / "data" / "min_torque_pitchfork.json").read_text())
+    r, f_cmd, tau_cmd = (np.array(data[k]) for k in ("r", "f_cmd", "tau_cmd"))
+    alloc = DipoleAllocator(5, objective=MIN_TORQUE)
+    alloc.restore({"last": data["state"]["last"], "previous": data["previous"]})
+    g = PairGeometry(r)
+    x0 = np.concatenate((alloc.last.mu_sin.ravel(), alloc.last.mu_cos.ravel()))
+    s, c, _, ok = alloc._newton_kkt(g, x0, f_cmd, tau_cmd, nu0=alloc.last.multipliers, escape=False,
+                                    tracking=True)
+    assert not ok and alloc.residual(g, s, c, f_cmd, tau_cmd) < 1e-9      # converged, but to a saddle
+    s, c, _, ok = alloc._newton_kkt(g, x0, f_cmd, tau_cmd, nu0=alloc.last.multipliers, tracking=True)
+    assert ok and alloc.residual(g, s, c, f_cmd, tau_cmd) < 1e-9
+    a = alloc.solve(r, f_cmd, tau_cmd)
+    assert a.status == SOLVED and a.residual <= 1e-9 and a.iterations < 300
+
+
 def test_non_conserving_command_takes_the_failure_path():
     r, f_cmd, tau_cmd = maintenance_command()
     alloc = DipoleAllocator(5)

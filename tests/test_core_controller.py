@@ -56,21 +56,24 @@ def test_constraint_restates_conservation_of_L(rng):
     np.testing.assert_allclose(constraint_matrix(r, C, p) @ zeta, 0.0, atol=1e-12 * np.abs(L).max())
 
 
-def closed_loop(p, X, duration, dt=0.1):
-    """Ideal actuation: the commanded forces and torques act on the plant core directly.
+def closed_loop(p, X, duration, dt=0.1, tau_ext_N=None, feed_forward=True):
+    """Ideal actuation: the commanded forces and torques act on the plant core directly, plus an
+    optional external torque ``tau_ext_N`` (n, 3, frame I), fed to the law if ``feed_forward``.
 
     Returns the final state, the worst and the final relative wheel-share error
     max_j |h_j − (1/m) C^{B_j/I} L| / |L|, and the number of MRP shadow-set switches seen.
     """
-    pp = PlantParams(mass=p.mass, inertia=p.inertia, rw_count=p.rw_count, orbit=p.orbit)
+    pp = PlantParams(mass=p.mass, inertia=p.inertia, rw_count=p.rw_count, orbit=p.orbit,
+                     gravity_gradient=p.gravity_gradient)
     worst, switches = 0.0, 0
     for k in range(int(round(duration / dt))):
         t = k * dt
-        out = control(t, *X, p)
+        out = control(t, *X, p, tau_ext_N=tau_ext_N if feed_forward else None)
         u = PlantInputs.zeros(p.n)
         u.hdot_cmd[:] = out.hdot_cmd
         sigma_before = X[2].copy()
-        X = propagate(t, X, u, pp, dt, em=lambda *_, out=out: (out.f_cmd, out.tau_cmd))
+        tau = out.tau_cmd if tau_ext_N is None else out.tau_cmd + tau_ext_N
+        X = propagate(t, X, u, pp, dt, em=lambda *_, out=out, tau=tau: (out.f_cmd, tau))
         switches += int(np.sum(np.linalg.norm(X[2] - sigma_before, axis=1) > 0.5))
         L = angular_momentum(X, pp)
         share = dcm_from_mrp(X[2, :p.rw_count]) @ L / p.rw_count
@@ -91,6 +94,24 @@ def test_maintenance_held_with_uniform_wheels(m):
     assert np.abs(X[0] - paper_targets()).max() < 1e-3
     assert np.abs(X[2]).max() < 1e-4
     assert worst < 1e-3
+
+
+def test_known_external_torque_is_fed_forward():
+    """A constant external torque on satellite 5 (like the chief's magnetorquer torque, 0.05 N·m)
+    changes L; fed forward into u_d and L̇ (like τ_g) the formation holds its targets and the wheels
+    keep their shares of the changing L; left out, the unmodelled torque drives the formation off."""
+    p = params(5, 5, r_d=paper_targets(), gravity_gradient=False)
+    X0 = np.zeros((5, 5, 3))
+    X0[0] = paper_targets()
+    tau_ext = np.zeros((5, 3))
+    tau_ext[4] = [0.05, -0.03, 0.02]
+    X, worst, _, _, L = closed_loop(p, X0, 200.0, tau_ext_N=tau_ext)
+    np.testing.assert_allclose(L, 200.0 * np.linalg.norm(tau_ext[4]), rtol=1e-3)
+    assert np.abs(X[0] - paper_targets()).max() < 1e-9
+    assert np.abs(X[2]).max() < 1e-9
+    assert worst < 1e-9
+    X, worst, *_ = closed_loop(p, X0, 200.0, tau_ext_N=tau_ext, feed_forward=False)
+    assert np.abs(X[0] - paper_targets()).max() > 0.05 and worst > 0.05   # measured 0.23 m, 0.16
 
 
 def test_targets_across_the_shadow_set_boundary():

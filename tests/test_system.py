@@ -22,14 +22,17 @@ def test_ssp_validates_and_wires_every_input(ssp_dir, system):
     assert validate_ssp(path) == []
     ssd = read_ssd(str(path))  # FMPy's reader, schema-validated
     names = [e.name for e in ssd.system.elements]
-    assert names[-2:] == ["allocator", "plant"] and names[0] == "controller"
+    unloading = system == "EmffUnloading"
+    assert names == (["unloader"] if unloading else []) + ["controller", "allocator", "plant"]
     ends = {(c.endElement, c.endConnector) for c in ssd.system.connections}
     for base in ("r", "v", "sigma", "omega", "h"):
         assert ("controller", f"{base}[5,3]") in ends
     for base in ("mu_sin", "mu_cos", "hdot_cmd"):
         assert ("plant", f"{base}[4,2]") in ends
     assert ("allocator", "f_cmd[1,1]") in ends and ("allocator", "tau_cmd[5,3]") in ends
-    assert (("plant", "mu_dc[5,1]") in ends) == (system == "EmffUnloading")
+    assert (("plant", "mu_dc[5,1]") in ends) == unloading
+    assert (("controller", "mu_dc[5,1]") in ends) == unloading     # fed forward (μdc × B_e in L̇)
+    assert (("controller", "B_earth[3]") in ends) == (system != "EmffConventional")
     assert (("controller", "tau_em[2,2]") in ends) == (system == "EmffConventional")
     with zipfile.ZipFile(path) as archive:
         files = set(archive.namelist())

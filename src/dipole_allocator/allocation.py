@@ -32,7 +32,9 @@ SOLVED, HELD, NO_SOLUTION = 0, 1, 2
 MIN_TORQUE_REGULARISATION = 3e-3
 MIN_TORQUE_HOMOTOPY = (1.0, 0.3, 0.1, 0.03, 0.01, MIN_TORQUE_REGULARISATION)
 HOMOTOPY_ITERATIONS = 300   # per stage: the quartic objective is flat, the globalised steps short
-INERTIA_MARGIN = 1e-3   # smallest reduced-Hessian eigenvalue kept by objective 1's Newton steps
+INERTIA_MARGIN = 1e-3   # globalised objective-1 Newton steps keep the reduced Hessian ≥ this
+TRACKING_MARGIN = 1e-3  # warm objective-1 Newton steps keep it ≥ this·ε (near-exact: fast when tracking)
+ESCAPE_STEP = 0.1       # step off a saddle of objective 1, relative to max(1, |x̂|∞)
 # A command may miss momentum conservation by this much (relative), e.g. one computed for positions
 # one step old (Jacobi stepping): satellites 2..n get the command, satellite 1 the difference.
 CONSERVATION_TOLERANCE = 1e-3
@@ -98,6 +100,12 @@ def reduced_min_eigenvalue(H: np.ndarray, J: np.ndarray) -> float:
     """Smallest eigenvalue of the reduced Hessian ZᵀHZ on null(J)."""
     Z = null_space(J)
     return float(np.linalg.eigvalsh(Z.T @ H @ Z)[0])
+
+
+def lowest_curvature_direction(H: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """Unit vector in null(J) along the reduced Hessian's lowest eigenvalue."""
+    Z = null_space(J)
+    return Z @ np.linalg.eigh(Z.T @ H @ Z)[1][:, 0]
 
 
 def is_local_minimum(H: np.ndarray, J: np.ndarray, tol: float = 1e-8, atol: float = 0.0) -> bool:
@@ -289,9 +297,15 @@ class DipoleAllocator:
     # -- solvers -----------------------------------------------------------------------------
     def _solve_from(self, g, x0, f_cmd, tau_cmd, warm: bool):
         if warm:  # fast path: Newton on the KKT conditions from the previous minimum
-            s, c, iterations, ok = self._newton_kkt(g, x0, f_cmd, tau_cmd, nu0=self._warm_multipliers)
+            s, c, iterations, ok = self._newton_kkt(g, x0, f_cmd, tau_cmd, nu0=self._warm_multipliers,
+                                                    tracking=True)
             if ok:
                 return s, c, iterations, True
+            if self.objective == MIN_TORQUE:  # the minimum moved far or vanished: globalised, same start
+                s, c, more, ok = self._newton_kkt(g, x0, f_cmd, tau_cmd, nu0=self._warm_multipliers,
+                                                  max_iterations=HOMOTOPY_ITERATIONS)
+                if ok:
+                    return s, c, iterations + more, True
         # cold: SLSQP on the minimum norm (for objective 1 subject to the forces only), then Newton;
         # objective 1 follows a homotopy ε = 1 → MIN_TORQUE_REGULARISATION from that minimum norm
         s, c, total, ok = self._slsqp_min_norm(g, x0, f_cmd, tau_cmd)
@@ -358,7 +372,7 @@ class DipoleAllocator:
         return res, np.concatenate((Jf_all[3:], Jt_all[3:])), f, t, Jt_all
 
     def _newton_kkt(self, g, x0, f_cmd, tau_cmd, nu0=None, damping: float = 1e-6, regularisation=None,
-                    max_iterations=None):
+                    max_iterations=None, escape: bool = True, tracking: bool = False):
         """Newton's method on the KKT conditions, in scaled units x̂ = x/μ_s, ĉ = c/F_s (all O(1)).
 
         Objective 0: min ½|x̂|² s.t. ĉ(x̂) = 0 (forces and torques of satellites 2..n).
@@ -367,6 +381,10 @@ class DipoleAllocator:
         The Lagrangian Hessian is exact (the constraints are bilinear); ``damping`` (Levenberg) only
         regularises the flat phase direction. ``nu0`` are warm-start multipliers of the physical
         constraints; on convergence to a local minimum they are kept in ``self._multipliers``.
+        Objective 1 is nearly flat: its steps lift the reduced Hessian to INERTIA_MARGIN (globalised,
+        slow) or, ``tracking`` a nearby minimum, to TRACKING_MARGIN·ε (fast). It meets pitchforks
+        along the path of minima (a minimum turns into a saddle between two new ones): converged to
+        a saddle, it ``escape``s once along the negative curvature.
         """
         n = self.n
         m3 = 3 * n - 3
@@ -416,11 +434,20 @@ class DipoleAllocator:
                 self._residual = self._metric(g, f, t, f_cmd, tau_cmd)
                 # objective 1 is flat to within ε in many directions: curvature noise below ε/100 is flat
                 atol = 0.01 * regularisation if torque_objective else 0.0
-                return s, c, iteration, is_local_minimum(H, J_hat, atol=atol)
+                if is_local_minimum(H, J_hat, atol=atol):
+                    return s, c, iteration, True
+                if not (torque_objective and escape):
+                    return s, c, iteration, False
+                x_out = x + ESCAPE_STEP * max(1.0, np.abs(x).max()) * lowest_curvature_direction(H, J_hat)
+                s, c, more, ok = self._newton_kkt(g, x_out * mu_s, f_cmd, tau_cmd, nu0=phys, damping=damping,
+                                                  regularisation=regularisation,
+                                                  max_iterations=HOMOTOPY_ITERATIONS, escape=False)
+                return s, c, iteration + more, ok
             if torque_objective:  # inertia correction: descend to a minimum, not a saddle of the quartic
-                lowest = reduced_min_eigenvalue(H, J_hat)
-                if lowest < INERTIA_MARGIN:
-                    H = H + (INERTIA_MARGIN - lowest) * eye
+                lowest = reduced_min_eigenvalue(H, J_hat)   # (≈ 0 always: the phase symmetry)
+                floor = TRACKING_MARGIN * regularisation if tracking else INERTIA_MARGIN
+                if lowest < floor:
+                    H = H + (floor - lowest) * eye
             K[:n_x, :n_x] = H + damping * eye
             K[:n_x, n_x:] = J_hat.T
             K[n_x:, :n_x] = J_hat

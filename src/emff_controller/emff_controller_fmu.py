@@ -3,6 +3,8 @@
 
 At each ``doStep(t, h)`` the law is evaluated on the inputs sampled at t, with the orbital
 direction ô(t) from the FMU's own communication-point time; the outputs hold for [t, t + h].
+The optional inputs ``mu_dc`` and ``B_earth`` give the known magnetorquer torque μdc × B_e (the
+chief's unloading), fed forward like τ_g; left unconnected they are zero.
 """
 from __future__ import annotations
 
@@ -10,6 +12,8 @@ import numpy as np
 
 from emff_controller.kinematics import Gains, control
 from fmi_adapter.formation import ControllerSlave, controller_params
+from orbit_plant.dynamics import check_finite
+from orbit_plant.environment import magnetic_torque
 
 GAIN_UNITS = {"k1_position": "N/m", "k1_attitude": "N.m", "k2_velocity": "N.s/m", "k2_rate": "N.m.s",
               "k2_wheel": "1/s"}
@@ -35,10 +39,18 @@ class EmffController(ControllerSlave):
         for name, value in vars(Gains()).items():
             setattr(self, name, value)
             t.real(name, "parameter", GAIN_UNITS[name], GAIN_DESCRIPTIONS[name].format(value))
+        self.mu_dc = np.zeros((self.n, 3))
+        t.array("mu_dc", self.mu_dc, "input", "A.m2",
+                "DC (magnetorquer) dipole of satellite {j}, {axis}, frame I; its torque with B_earth is fed forward")
+        self.B_earth = np.zeros(3)
+        t.array("B_earth", self.B_earth, "input", "T", "geomagnetic field at the formation centre, {axis}, frame I")
 
     def _initialise(self):
         gains = Gains(**{name: float(getattr(self, name)) for name in GAIN_UNITS})
         self.params = controller_params(self, L_d=self.L_d.copy(), gains=gains)
 
     def _commands(self, t):
-        return control(t, *self.state.values(), self.params)
+        check_finite("mu_dc", self.mu_dc)
+        check_finite("B_earth", self.B_earth)
+        tau_ext_N = magnetic_torque(self.mu_dc, self.B_earth) if self.mu_dc.any() else None
+        return control(t, *self.state.values(), self.params, tau_ext_N=tau_ext_N)

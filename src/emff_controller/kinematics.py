@@ -127,8 +127,12 @@ class ControlOutput:
 
 
 def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np.ndarray, h: np.ndarray,
-            p: ControllerParams) -> ControlOutput:
-    """The null-space law at time t for the state (frames as in :mod:`orbit_plant.dynamics`)."""
+            p: ControllerParams, tau_ext_N: np.ndarray | None = None) -> ControlOutput:
+    """The null-space law at time t for the state (frames as in :mod:`orbit_plant.dynamics`).
+
+    ``tau_ext_N`` (n, 3), N·m, frame I: known external torques besides τ_g (the chief's
+    magnetorquer torque μdc × B_e); they enter u_d and L̇ like τ_g.
+    """
     n, m, g = p.n, p.rw_count, p.gains
     N, K = sizes(n, m)
     C = dcm_from_mrp(sigma)                        # C^{B_j/I}
@@ -136,17 +140,19 @@ def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np
     body = np.einsum("jkl,jl->jk", p.inertia, omega) + h
     L = (p.mass[:, None] * cross(r, v)).sum(0) + np.einsum("jkl,jl->k", C_IB, body)
 
-    # known external inputs u_d and L̇ (gravity gradient, paper eq. 1 and τ_g)
+    # known external inputs u_d and L̇ (gravity gradient, paper eq. 1 and τ_g; given torques)
     f_g = np.zeros((n, 3))
-    tau_g = np.zeros((n, 3))
+    tau_known = np.zeros((n, 3))                  # body frames
     if p.gravity_gradient:
         o_hat = p.orbit.radial_unit(t)
         f_g = p.mass[:, None] * tidal_acceleration(r, o_hat, p.orbit.mean_motion)
-        tau_g = gravity_gradient_torque(C @ o_hat, p.inertia, p.orbit.mean_motion)
-    L_dot = cross(r, f_g).sum(0) + np.einsum("jkl,jl->k", C_IB, tau_g)
+        tau_known += gravity_gradient_torque(C @ o_hat, p.inertia, p.orbit.mean_motion)
+    if tau_ext_N is not None:
+        tau_known += np.einsum("jkl,jl->jk", C, tau_ext_N)
+    L_dot = cross(r, f_g).sum(0) + np.einsum("jkl,jl->k", C_IB, tau_known)
     CL = C[:m] @ L
     L_dot_b = C[:m] @ L_dot - cross(omega[:m], CL)
-    u_d = np.concatenate((f_g[1:].ravel(), tau_g.ravel(), (-L_dot_b / m).ravel()))
+    u_d = np.concatenate((f_g[1:].ravel(), tau_known.ravel(), (-L_dot_b / m).ravel()))
 
     # errors
     xi = h[:m] - CL / m

@@ -37,11 +37,10 @@ def q(tag: str) -> str:
 
 
 def components_of(system: System) -> dict[str, str]:
-    """Instance name → FMU model name, in Gauss-Seidel order (the plant, holding the state, last)."""
-    names = {"controller": system.controller}
-    if system.unloader:
-        names["unloader"] = "MomentumUnloader"
-    names.update({"allocator": "DipoleAllocator", "plant": "OrbitPlant"})
+    """Instance name → FMU model name, in Gauss-Seidel order (the plant, holding the state, last;
+    the unloader first, so that the controller feeds forward the DC dipole that will act)."""
+    names = {"unloader": "MomentumUnloader"} if system.unloader else {}
+    names.update({"controller": system.controller, "allocator": "DipoleAllocator", "plant": "OrbitPlant"})
     return names
 
 

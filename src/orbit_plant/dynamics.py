@@ -22,7 +22,7 @@ import numpy as np
 from .attitude import cross, dcm_from_mrp, mrp_rate, mrp_shadow
 from .electromagnetics import (PairGeometry, averaged_force_torque, check_separation, dipole_at,
                                instantaneous_force_torque)
-from .environment import Orbit, gravity_gradient_torque, tidal_acceleration
+from .environment import Orbit, gravity_gradient_torque, magnetic_torque, tidal_acceleration
 
 AVERAGED, INSTANTANEOUS = 0, 1
 R, V, SIGMA, OMEGA, H = range(5)
@@ -142,7 +142,7 @@ def external_torques(t: float, dcm_BI: np.ndarray, u: PlantInputs, p: PlantParam
         o_hat_B = dcm_BI @ p.orbit.radial_unit(t)
         tau += gravity_gradient_torque(o_hat_B, p.inertia, p.orbit.mean_motion)
     if p.geomagnetic_field:
-        tau += np.einsum("jkl,jl->jk", dcm_BI, cross(dipoles_now(t, u, p), p.orbit.earth_field(t)))
+        tau += np.einsum("jkl,jl->jk", dcm_BI, magnetic_torque(dipoles_now(t, u, p), p.orbit.earth_field(t)))
     return tau
 
 

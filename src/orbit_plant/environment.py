@@ -93,3 +93,8 @@ def tidal_acceleration(r_N: np.ndarray, o_hat: np.ndarray, mean_motion: float) -
 def gravity_gradient_torque(o_hat_B: np.ndarray, inertia: np.ndarray, mean_motion: float) -> np.ndarray:
     """``τ_g = 3 n² ô_b × (J ô_b)`` per satellite, body frames; ``o_hat_B`` (n, 3), inertia (n, 3, 3)."""
     return 3.0 * mean_motion ** 2 * cross(o_hat_B, np.einsum("jkl,jl->jk", inertia, o_hat_B))
+
+
+def magnetic_torque(mu_N: np.ndarray, B_N: np.ndarray) -> np.ndarray:
+    """``τ_m = μ × B_e`` of dipoles ``mu_N`` (n, 3), A·m², in the field ``B_N`` (3,), T; N·m, frame I."""
+    return cross(mu_N, B_N)
