@@ -99,8 +99,10 @@ def test_allocator_fmu_failure_status_and_rollback(fmu_dir):
     f[1] = -f[0]
     alloc.set_array("f_cmd", f)
     alloc.slave.doStep(0.0, 0.1)  # unreachable within mu_max: held, reported, not an error
-    assert alloc.get("status") == 2
+    assert alloc.get("status") == 2 and alloc.get("failures") == 1
     assert any(status == 1 and "mu_max = 10" in text for status, text in alloc.messages)
+    alloc.slave.doStep(0.1, 0.1)
+    assert alloc.get("failures") == 2            # counted at every step, for masters that sample
     alloc.free()
     alloc = Driver(fmu_dir / "DipoleAllocator.fmu", "allocator")
     alloc.initialise(values={"mu_max": 10.0, "restarts": 1, "stop_on_failure": True})

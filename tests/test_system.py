@@ -130,6 +130,19 @@ def test_scenario_fmu_validates_and_equals_the_master(fmu_dir, ssp_dir):
     assert result["status"][-1] == 0
 
 
+def test_scenario_fmu_is_bitwise_deterministic_across_processes(fmu_dir, tmp_path):
+    """``fmpy simulate`` of the Unloading scenario FMU (all components, geomagnetic field) twice, in
+    two processes: the CSV files are byte for byte the same."""
+    outputs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}.csv"
+        subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_dir / "Unloading.fmu"),
+                        "--stop-time", "60", "--output-interval", "1", "--output-file", str(out)],
+                       check=True, capture_output=True, timeout=600)
+        outputs.append(out.read_bytes())
+    assert len(outputs[0]) > 10_000 and outputs[0] == outputs[1]
+
+
 def test_scenario_fmu_rejects_a_step_that_is_not_a_multiple(fmu_dir):
     from fmpy.fmi1 import FMICallException
 

@@ -140,7 +140,7 @@ class DipoleAllocator:
     """
 
     def __init__(self, n: int, objective: int = MIN_NORM, mu_max: float = 1e6, tolerance: float = 1e-9,
-                 max_iterations: int = 30, restarts: int = 8, seed: int = 0):
+                 max_iterations: int = 30, restarts: int = 16, seed: int = 0):
         if objective not in (MIN_NORM, MIN_TORQUE):
             raise ValueError(f"objective = {objective} must be 0 (minimum dipole norm) or 1 (minimum torque)")
         if not (np.isfinite(mu_max) and mu_max > 0.0):

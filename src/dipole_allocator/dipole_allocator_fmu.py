@@ -24,7 +24,7 @@ class DipoleAllocator(EmffSlave):
         super().__init__(**kwargs)
         n, t = self.n, self.table
         self.objective, self.mu_max, self.tolerance = 0, 1e6, 1e-9
-        self.restarts, self.seed, self.stop_on_failure = 8, 0, False
+        self.restarts, self.seed, self.stop_on_failure = 16, 0, False
         t.integer("objective", "parameter", "0: minimum dipole norm subject to forces and torques (proposed law); "
                                             "1: minimum generated torque subject to forces (conventional law)")
         t.real("mu_max", "parameter", "A.m2", "largest peak dipole of any coil axis, sqrt(mu_sin^2 + mu_cos^2)")
@@ -44,6 +44,8 @@ class DipoleAllocator(EmffSlave):
         t.real("residual", "output", "1", "max relative error of the generated forces and torques, all satellites")
         t.integer("status", "output", "0 solved, 1 held the last solution, 2 no solution yet")
         t.integer("iterations", "output", "solver iterations of the last allocation")
+        self.failures = 0
+        t.integer("failures", "output", "allocations that failed (held or no solution) since initialisation")
         self.allocator = None
 
     def _make_allocator(self):
@@ -55,6 +57,7 @@ class DipoleAllocator(EmffSlave):
 
     def _initialise(self):
         self.allocator = self._make_allocator()
+        self.failures = 0
         if np.any(self.r):  # inputs already connected: consistent initial outputs
             self._allocate()
 
@@ -72,6 +75,7 @@ class DipoleAllocator(EmffSlave):
         self.mu_sin[...], self.mu_cos[...] = result.mu_sin, result.mu_cos
         self.residual, self.status, self.iterations = result.residual, result.status, result.iterations
         if result.status != SOLVED:
+            self.failures += 1
             message = f"t = {self.clock.time:g} s: allocation failed, {result.message}; " + (
                 "holding the last solution" if result.status != NO_SOLUTION else "dipoles set to zero")
             if self.stop_on_failure:
@@ -80,10 +84,11 @@ class DipoleAllocator(EmffSlave):
 
     def _internal_state(self):
         return {"allocator": None if self.allocator is None else self.allocator.state(),
-                "outputs": [self.mu_sin.tolist(), self.mu_cos.tolist(), self.residual, self.status, self.iterations]}
+                "outputs": [self.mu_sin.tolist(), self.mu_cos.tolist(), self.residual, self.status, self.iterations,
+                            self.failures]}
 
     def _restore_internal(self, state):
-        mu_sin, mu_cos, self.residual, self.status, self.iterations = state["outputs"]
+        mu_sin, mu_cos, self.residual, self.status, self.iterations, self.failures = state["outputs"]
         self.mu_sin[...], self.mu_cos[...] = mu_sin, mu_cos
         self.allocator = None
         if state["allocator"] is not None:

@@ -23,7 +23,7 @@ from .master import Master, MasterError
 from .scenarios import scenarios
 
 ROOT = Path(__file__).resolve().parents[2]
-RECORD = list(metrics.SERIES.values()) + ["allocator.residual", "allocator.status"]
+RECORD = list(metrics.SERIES.values()) + ["allocator.residual", "allocator.status", "allocator.failures"]
 
 
 def targets_of(scenario: str) -> np.ndarray:
@@ -50,7 +50,7 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
     m = int(case.parameters["plant"]["rw_count"])
     summary = {"system": ssp.stem, "scenario": scenario, "em_model": em_model, "jacobi": jacobi,
                "stop_time": stop_time, "wall_time": wall, **metrics.summary(run, targets_of(scenario), m),
-               "allocator_failures": int(np.sum(recording.column("allocator.status") != 0))}
+               "allocator_failures": int(recording.column("allocator.failures")[-1])}   # every step, not samples
     if plot:
         plots.plot_run(run, targets_of(scenario), f"{ssp.stem}: {case.title}", results / f"{stem}.png")
     return {"run": run, "summary": summary, "stem": stem}

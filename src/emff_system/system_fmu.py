@@ -62,6 +62,8 @@ class EmffSystemFmu(EmffSlave):
         self.residual, self.status = 1.0, 2
         t.real("residual", "output", "1", "dipole allocator: max relative error of the generated forces and torques")
         t.integer("status", "output", "dipole allocator: 0 solved, 1 held the last solution, 2 no solution yet")
+        self.failures = 0
+        t.integer("failures", "output", "dipole allocator: allocations that failed since initialisation")
         self.master = None
 
     def _initialise(self):
@@ -96,7 +98,8 @@ class EmffSystemFmu(EmffSlave):
             array.ravel()[:] = self._readers[key].slave.getReal(self._vrs[key])
         allocator = self.master.components["allocator"]
         self.residual = allocator.slave.getReal([allocator.variables["residual"].valueReference])[0]
-        self.status = allocator.slave.getInteger([allocator.variables["status"].valueReference])[0]
+        self.status, self.failures = allocator.slave.getInteger(
+            [allocator.variables[name].valueReference for name in ("status", "failures")])
 
     def terminate(self):
         if self.master is not None:
