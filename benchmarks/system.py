@@ -36,7 +36,7 @@ def main():
     parser.add_argument("--orbits", type=float, default=1.0)
     parser.add_argument("--instantaneous-orbits", type=float, default=0.1)
     args = parser.parse_args()
-    stop = args.orbits * Orbit().period
+    stop = round(args.orbits * Orbit().period, 1)   # whole 0.1 s steps (the scenario FMU needs them)
     print(f"maintenance, {args.orbits:g} orbit ({stop:.0f} s), 0.1 s communication step, n = 5")
 
     def master(em_model, duration):

@@ -146,8 +146,17 @@ def test_scenario_fmu_is_bitwise_deterministic_across_processes(fmu_dir, tmp_pat
 def test_scenario_fmu_rejects_a_step_that_is_not_a_multiple(fmu_dir):
     from fmpy.fmi1 import FMICallException
 
+    messages = []
+
+    def logger(component, instance, status, category, message):
+        messages.append((status, message.decode()))
+
     with pytest.raises(FMICallException):
-        simulate_fmu(str(fmu_dir / "Maintenance.fmu"), stop_time=1.0, step_size=0.25, output_interval=0.25)
+        simulate_fmu(str(fmu_dir / "Maintenance.fmu"), stop_time=1.0, step_size=0.25, output_interval=0.25,
+                     logger=logger)
+    # the message reaches the host's logger although the FMU runs FMPy inside (its own master)
+    assert (3, "doStep: communicationStepSize = 0.25 s must be a whole multiple of inner_step_size = 0.1 s") \
+        in messages
 
 
 def test_master_rejects_a_controller_plant_mismatch_before_the_first_step(ssp_dir):

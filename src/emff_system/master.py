@@ -64,20 +64,29 @@ def _dispatch_log(env, instance_name, status, category, message):
 _LOGGER = fmi2CallbackLoggerTYPE(_dispatch_log)
 
 
+def _dispatch_unformatted(env, instance_name, status, category, message):
+    """Without FMPy's proxy: the project's FMUs pass their text as the format, '%' doubled."""
+    _dispatch_log(env, instance_name, status, category, message.replace(b"%%", b"%"))
+
+
+_LOGGER_UNFORMATTED = fmi2CallbackLoggerTYPE(_dispatch_unformatted)
+
+
 class Instance:
     """One component: an FMU2Slave with its variables, log and fast Real access."""
 
-    def __init__(self, name: str, fmu_path: Path, unzip_dir: Path, log_level: int):
+    def __init__(self, name: str, fmu_path: Path, unzip_dir: Path, log_level: int, logger_proxy: bool = True):
         self.name = name
         self.md = read_model_description(str(fmu_path))
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages: list[tuple[int, str]] = []
         self.log_level = log_level
         self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = _LOGGER
+        self.callbacks.logger = _LOGGER if logger_proxy else _LOGGER_UNFORMATTED
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(self.callbacks))
+        if logger_proxy:  # formats variadic messages; one target per process (the last one set)
+            addLoggerProxy(ctypes.byref(self.callbacks))
         self.instance_name = f"{name}#{next(_COUNTER)}"
         _INSTANCES[self.instance_name] = self
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip_dir),
@@ -165,7 +174,10 @@ class Master:
     """Runs one SSP system; see the module docstring."""
 
     def __init__(self, ssp: str | Path, scenario: str | None = None, jacobi: bool = False,
-                 log_level: int = 1, order: list[str] | None = None):
+                 log_level: int = 1, order: list[str] | None = None, logger_proxy: bool = True):
+        """``logger_proxy=False`` leaves FMPy's process-global logger proxy alone (for a master
+        inside an FMU whose host uses it); the components must then pass formatted messages, as
+        the project's FMUs do."""
         self.ssp = Path(ssp)
         if not self.ssp.is_file():
             raise MasterError(f"{self.ssp}: no such SSP file")
@@ -195,7 +207,8 @@ class Master:
                 raise MasterError(f"{self.ssp}: component {element.name} refers to missing {element.source}")
             try:
                 unzip = extract(str(fmu), unzipdir=str(self.tmp / "fmus" / element.name))
-                self.components[element.name] = Instance(element.name, fmu, Path(unzip), log_level)
+                self.components[element.name] = Instance(element.name, fmu, Path(unzip), log_level,
+                                                         logger_proxy)
             except Exception as exc:
                 raise MasterError(f"{self.ssp}: component {element.name}: cannot load {element.source}: {exc}") from None
             self.parameters[element.name] = self._bound_parameters(element)

@@ -72,7 +72,8 @@ class EmffSystemFmu(EmffSlave):
         if self.em_model not in (0, 1):
             raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged) or 1 (instantaneous)")
         try:
-            self.master = Master(Path(self.resources) / self.ssp_file, scenario=self.scenario, log_level=5)
+            self.master = Master(Path(self.resources) / self.ssp_file, scenario=self.scenario, log_level=5,
+                                 logger_proxy=False)   # the host's FMPy may use the proxy for this FMU
             self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model}})
             self._readers = {key: self.master.components[key[0]] for key in self.values}
             self._vrs = {key: [inst.variables[name].valueReference for name in inst.names(key[1])]

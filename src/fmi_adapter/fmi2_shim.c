@@ -11,7 +11,8 @@
  *    releases the GIL, so C and C++ hosts can load the FMU without any set-up.
  *
  * 3. Warnings and errors always reach the host's logger; OK-status messages only while the host
- *    has logging on (pythonfmu itself drops all messages, errors included, while it is off).
+ *    has logging on (pythonfmu itself drops all messages, errors included, while it is off). The
+ *    message is passed formatted, as the format string with '%' doubled and no further arguments.
  *
  * Every other call is forwarded unchanged to <modelIdentifier>_pythonfmu.so next to this file.
  * Build-time defines: SHIM_INNER (file name of the inner library), SHIM_LIBPYTHON (path),
@@ -43,12 +44,20 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
     Shim *s = (Shim *)env;
     if (status == fmi2Error) s->error_logged = 1;
     if (!s->host_logger || (status == fmi2OK && !s->host_logging_on)) return;
-    char text[8192];
+    char text[8192], escaped[2 * sizeof text];
     va_list args;
     va_start(args, message);
     vsnprintf(text, sizeof text, message, args);
     va_end(args);
-    s->host_logger(s->host_env, name, status, category, "%s", text);
+    /* pass the formatted text as the format, '%' escaped, without variadic arguments: hosts that
+     * cannot read varargs (a ctypes callback without FMPy's process-global proxy) still get it */
+    size_t j = 0;
+    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; i++) {
+        if (text[i] == '%') escaped[j++] = '%';
+        escaped[j++] = text[i];
+    }
+    escaped[j] = '\0';
+    s->host_logger(s->host_env, name, status, category, escaped);
 }
 
 static int load_inner(void) {
