@@ -3,7 +3,7 @@
 in one run: the Gauss-Seidel master on the SSP, the whole-system scenario FMU through FMPy, and the
 same computation in-process without FMI (benchmarks/monolithic.py). Also the instantaneous model.
 
-    python benchmarks/system.py [--orbits 1] [--instantaneous-orbits 0.1]
+    python benchmarks/system.py [--orbits 1] [--instantaneous-orbits 1]
 """
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def timed(label, work):
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--orbits", type=float, default=1.0)
-    parser.add_argument("--instantaneous-orbits", type=float, default=0.1)
+    parser.add_argument("--instantaneous-orbits", type=float, default=1.0)
     args = parser.parse_args()
     stop = round(args.orbits * Orbit().period, 1)   # whole 0.1 s steps (the scenario FMU needs them)
     print(f"maintenance, {args.orbits:g} orbit ({stop:.0f} s), 0.1 s communication step, n = 5")
