@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from emff_system.master import Master  # noqa: E402
-from emff_system.metrics import SERIES, from_recording, wheel_shares  # noqa: E402
+from emff_system.metrics import SERIES, from_recording, summary  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402
 from orbit_plant.formation import paper_targets  # noqa: E402
 
@@ -33,12 +33,11 @@ def run(em_model: int, stop: float, ac_frequency: float):
                          output_interval=0.1,
                          overrides={"plant": {"em_model": em_model, "ac_frequency": ac_frequency}})
         wall = time.perf_counter() - start
-    data = from_recording(rec)
+    figures = summary(from_recording(rec), paper_targets(), 5)
     omega = np.array([rec.column(f"plant.omega[{j},{k}]") for j in range(1, 6) for k in range(1, 4)])
-    L = np.linalg.norm(data["L"], axis=1)
-    return {"wall": wall, "position": np.abs(data["r"] - paper_targets()).max(),
-            "sigma": np.abs(data["sigma"]).max(), "share": np.abs(wheel_shares(data, 5)).max() / L.max(),
-            "omega": np.abs(omega).max(), "failures": int(rec.column("allocator.failures")[-1])}
+    return {"wall": wall, "position": figures["position_error_max"], "sigma": figures["sigma_max"],
+            "share": figures["wheel_spread_max"], "omega": np.abs(omega).max(),
+            "failures": int(rec.column("allocator.failures")[-1])}
 
 
 def main() -> int:

@@ -8,9 +8,9 @@
   second, … of the stepping order (the plant, holding the state, first), each after its inputs were
   set from the outputs of components already initialised, so the controller's first step sees the
   real initial state and not zeros;
-* steps Gauss-Seidel in the SSP's order ((unloader →) controller → allocator → plant: each component reads the
-  outputs its sources have just produced) or, optionally, Jacobi (every input from the outputs at
-  the start of the step, a one-step delay per link);
+* steps Gauss-Seidel in the SSP's order ((unloader →) controller → allocator → plant: each
+  component reads the outputs its sources have just produced) or, optionally, Jacobi (every input
+  from the outputs at the start of the step, a one-step delay per link);
 * records chosen variables at every output interval, and reports an FMU error with the
   component's name, the call, the time and the FMU's own log message.
 

@@ -5,8 +5,8 @@ running the component FMUs of an SSP shipped in ``resources/``.
 ``fmpy simulate fmus/Maintenance.fmu --stop-time … --output-interval …`` runs the closed loop.
 A communication step of the host is split into inner steps of ``inner_step_size`` (the SSP's
 step, 0.1 s by default); it must be a whole multiple of it. The component FMUs step Gauss-Seidel
-(controller → allocator → plant), so there is no extra delay per link. Needs FMPy in the host's
-Python environment.
+((unloader →) controller → allocator → plant), so there is no extra delay per link. Needs FMPy in
+the host's Python environment.
 """
 from __future__ import annotations
 
