@@ -73,7 +73,7 @@ def closed_loop(p, X, duration, dt=0.1, tau_ext_N=None, feed_forward=True):
         u.hdot_cmd[:] = out.hdot_cmd
         sigma_before = X[2].copy()
         tau = out.tau_cmd if tau_ext_N is None else out.tau_cmd + tau_ext_N
-        X = propagate(t, X, u, pp, dt, em=lambda *_, out=out, tau=tau: (out.f_cmd, tau))
+        X = propagate(t, X, u, pp, dt, ideal=(out.f_cmd, tau))
         switches += int(np.sum(np.linalg.norm(X[2] - sigma_before, axis=1) > 0.5))
         L = angular_momentum(X, pp)
         share = dcm_from_mrp(X[2, :p.rw_count]) @ L / p.rw_count

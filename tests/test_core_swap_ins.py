@@ -5,7 +5,7 @@ from emff_controller.conventional import ConventionalGains, conventional_control
 from emff_controller.kinematics import ControllerParams
 from emff_controller.unloading import unloading_dipole
 from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error
-from orbit_plant.dynamics import PlantInputs, PlantParams, derivative, wheel_mask
+from orbit_plant.dynamics import PlantInputs, PlantParams, derivative
 from orbit_plant.environment import gravity_gradient_torque
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
@@ -28,7 +28,7 @@ def test_conventional_law_gives_pd_attitude_and_position_dynamics(rng):
     u = PlantInputs.zeros(n)
     u.hdot_cmd[:] = out.hdot_cmd
     X = np.array([r, v, sigma, omega, h])
-    dX = derivative(50.0, X, u, pp, np.linalg.inv(p.inertia), wheel_mask(pp), em=lambda *_: (out.f_cmd, tau_em))
+    dX = derivative(50.0, X, u, pp, ideal=(out.f_cmd, tau_em))
     lam = g.lambda_p1 * g.lambda_p2
     np.testing.assert_allclose(dX[1], lam * (p.r_d - r) - (g.lambda_p1 + g.lambda_p2) * v, atol=1e-15)
     o_hat_B = dcm_from_mrp(sigma) @ p.orbit.radial_unit(50.0)

@@ -34,7 +34,8 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference)
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True,
+                        fmi2ValueReference)
 from fmpy.fmi1 import calloc, free
 from fmpy.logging import addLoggerProxy
 from fmpy.ssp.ssd import read_ssd, read_ssv
@@ -92,6 +93,7 @@ class Instance:
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip_dir),
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=self.instance_name)
+        self.do_step = self.slave._functions["fmi2DoStep"]  # raw: the master checks the status
         self.instantiated = False
 
     def log(self, status, message):
@@ -132,7 +134,11 @@ class Instance:
 
 @dataclass
 class Link:
-    """All Real connections from one source component to one target component."""
+    """All Real connections from one source component to one target component.
+
+    Transfers call the FMUs' ``fmi2GetReal``/``fmi2SetReal`` directly (FMPy's wrappers cost more
+    than the transfer); :meth:`pull` and :meth:`push` return the FMI status.
+    """
 
     source: Instance
     target: Instance
@@ -142,14 +148,14 @@ class Link:
 
     def __post_init__(self):
         self.buffer = (fmi2Real * len(self.source_vrs))()
+        self._get = self.source.slave._functions["fmi2GetReal"]
+        self._set = self.target.slave._functions["fmi2SetReal"]
 
-    def pull(self):
-        s = self.source.slave
-        s.fmi2GetReal(s.component, self.source_vrs, len(self.source_vrs), self.buffer)
+    def pull(self) -> int:
+        return self._get(self.source.slave.component, self.source_vrs, len(self.source_vrs), self.buffer)
 
-    def push(self):
-        t = self.target.slave
-        t.fmi2SetReal(t.component, self.target_vrs, len(self.target_vrs), self.buffer)
+    def push(self) -> int:
+        return self._set(self.target.slave.component, self.target_vrs, len(self.target_vrs), self.buffer)
 
 
 @dataclass
@@ -269,8 +275,7 @@ class Master:
         try:
             return function(*args)
         except FMICallException as exc:
-            raise MasterError(f"component {instance.name} ({instance.md.modelName}) failed in {what} at "
-                              f"t = {self.time:g} s with status {STATUS[exc.status]}: {instance.last_error()}") from None
+            self._check(instance, what, exc.status)
 
     # -- run ---------------------------------------------------------------------------------
     def initialise(self, start_time: float = 0.0, overrides: dict[str, dict] | None = None) -> None:
@@ -299,8 +304,8 @@ class Master:
         for name in [self.order[-1]] + self.order[:-1]:
             for link in self.links[name]:
                 if link.source.name in done:
-                    link.pull()
-                    link.push()
+                    self._check(link.source, "getReal", link.pull())
+                    self._check(link.target, "setReal", link.push())
             inst = self.components[name]
             self._call(inst, "exitInitializationMode", inst.slave.exitInitializationMode)
             done.add(name)
@@ -332,16 +337,21 @@ class Master:
         if self.jacobi:
             for links in self.links.values():
                 for link in links:
-                    link.pull()
+                    self._check(link.source, "getReal", link.pull())
         for name in self.order:
             inst = self.components[name]
             for link in self.links[name]:
                 if not self.jacobi:
-                    link.pull()
-                link.push()
-            self._call(inst, "doStep", inst.slave.doStep, t, h)
+                    self._check(link.source, "getReal", link.pull())
+                self._check(inst, "setReal", link.push())
+            self._check(inst, "doStep", inst.do_step(inst.slave.component, t, h, fmi2True))
         self.k += 1
         self.time = self.start_time + self.k * h
+
+    def _check(self, instance: Instance, what: str, status: int) -> None:
+        if status > 1:  # above fmi2Warning
+            raise MasterError(f"component {instance.name} ({instance.md.modelName}) failed in {what} at "
+                              f"t = {self.time:g} s with status {STATUS[status]}: {instance.last_error()}")
 
     def recorder(self, variables: list[str]) -> tuple[Recording, list]:
         """Recording of ``"component.base"`` names (arrays expand to their elements)."""

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
+
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a × b`` over the last axis (length 3), broadcasting; a faster ``np.cross`` for small arrays."""
@@ -34,10 +36,11 @@ def tilde(x: np.ndarray) -> np.ndarray:
 
 def dcm_from_mrp(sigma_BI: np.ndarray) -> np.ndarray:
     """``C^{B/I} = E + (8 σ~² − 4 (1 − σᵀσ) σ~) / (1 + σᵀσ)²`` (Schaub & Junkins eq. 3.147)."""
-    s = np.asarray(sigma_BI, dtype=float)
-    s2 = np.einsum("...i,...i->...", s, s)[..., None, None]
-    st = tilde(s)
-    return np.eye(3) + (8.0 * st @ st - 4.0 * (1.0 - s2) * st) / (1.0 + s2) ** 2
+    s = np.ascontiguousarray(sigma_BI, dtype=float)
+    rows = s.reshape(-1, 3)
+    out = np.empty((rows.shape[0], 3, 3))
+    kernels.dcm_from_mrp_rows(rows, out)
+    return out.reshape(s.shape[:-1] + (3, 3))
 
 
 def mrp_from_dcm(dcm_BI: np.ndarray) -> np.ndarray:
@@ -86,9 +89,11 @@ def mrp_rate_matrix(sigma_BI: np.ndarray) -> np.ndarray:
 
 def mrp_rate(sigma_BI: np.ndarray, omega_BI_B: np.ndarray) -> np.ndarray:
     """``σ̇ = Z(σ) ω = ¼ [(1 − σᵀσ) ω + 2 σ × ω + 2 σ (σᵀω)]`` without forming Z (paper eq. 3)."""
-    s2 = np.einsum("...i,...i->...", sigma_BI, sigma_BI)[..., None]
-    sw = np.einsum("...i,...i->...", sigma_BI, omega_BI_B)[..., None]
-    return 0.25 * ((1.0 - s2) * omega_BI_B + 2.0 * cross(sigma_BI, omega_BI_B) + 2.0 * sw * sigma_BI)
+    s, w = np.broadcast_arrays(np.asarray(sigma_BI, dtype=float), np.asarray(omega_BI_B, dtype=float))
+    out = np.empty(s.shape)
+    kernels.mrp_rate_rows(np.ascontiguousarray(s.reshape(-1, 3)), np.ascontiguousarray(w.reshape(-1, 3)),
+                          out.reshape(-1, 3))
+    return out
 
 
 def mrp_shadow(sigma_BI: np.ndarray) -> np.ndarray:

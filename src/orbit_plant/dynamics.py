@@ -16,15 +16,15 @@ Inputs (held over a step): ``mu_sin``, ``mu_cos``, ``mu_dc`` (n, 3) A·m² frame
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
-from .attitude import cross, dcm_from_mrp, mrp_rate, mrp_shadow
-from .electromagnetics import (PairGeometry, averaged_force_torque, check_separation, dipole_at,
-                               instantaneous_force_torque)
-from .environment import Orbit, gravity_gradient_torque, magnetic_torque, tidal_acceleration
+from . import kernels
+from .electromagnetics import SeparationError
+from .environment import Orbit
 
-AVERAGED, INSTANTANEOUS = 0, 1
+AVERAGED, INSTANTANEOUS = kernels.AVERAGED, kernels.INSTANTANEOUS
 R, V, SIGMA, OMEGA, H = range(5)
 
 
@@ -73,6 +73,14 @@ class PlantParams:
     def n(self) -> int:
         return int(self.mass.shape[0])
 
+    @cached_property
+    def kernel_constants(self) -> tuple:
+        """(mass, inertia, inertia⁻¹, wheel flags) as contiguous float arrays for the kernels."""
+        mass = np.ascontiguousarray(self.mass, dtype=float)
+        inertia = np.ascontiguousarray(self.inertia, dtype=float)
+        wheels = (np.arange(self.n) < self.rw_count).astype(float)
+        return mass, inertia, np.linalg.inv(inertia), wheels
+
     def validate(self) -> None:
         """Raise :class:`ModelInputError` for unusable parameters (names follow interfaces.md)."""
         validate_formation(self.mass, self.inertia, self.rw_count)
@@ -120,59 +128,28 @@ class PlantInputs:
             check_finite(name, getattr(self, name))
 
 
-def dipoles_now(t: float, u: PlantInputs, p: PlantParams) -> np.ndarray:
-    """Dipoles acting at time t for the µ×B_e torque: μdc (averaged) or μ_j(t) (instantaneous)."""
-    if p.em_model == INSTANTANEOUS:
-        return dipole_at(t, p.ac_frequency, u.mu_sin, u.mu_cos, u.mu_dc)
-    return u.mu_dc
+def _kernel_arguments(u: PlantInputs, p: PlantParams, ideal) -> tuple:
+    """Arguments of :func:`~orbit_plant.kernels.rates` after t and X, before B_N."""
+    em_mode, f_ideal, tau_ideal = p.em_model, np.zeros((p.n, 3)), np.zeros((p.n, 3))
+    if ideal is not None:
+        em_mode = kernels.IDEAL
+        f_ideal, tau_ideal = (np.ascontiguousarray(a, dtype=float) for a in ideal)
+    inputs = (np.ascontiguousarray(a, dtype=float) for a in (u.mu_sin, u.mu_cos, u.mu_dc, u.hdot_cmd))
+    return (*inputs, *p.kernel_constants, em_mode, float(p.ac_frequency), f_ideal, tau_ideal,
+            bool(p.gravity_gradient), p.orbit.mean_motion, float(p.orbit.phase0), bool(p.geomagnetic_field))
 
 
-def em_force_torque(t: float, r_N: np.ndarray, u: PlantInputs, p: PlantParams):
-    """Electromagnetic force and torque on every satellite (n, 3) each, frame I."""
-    geometry = PairGeometry(r_N)
-    if p.em_model == INSTANTANEOUS:
-        return instantaneous_force_torque(geometry, dipole_at(t, p.ac_frequency, u.mu_sin, u.mu_cos, u.mu_dc))
-    return averaged_force_torque(geometry, u.mu_sin, u.mu_cos, u.mu_dc)
-
-
-def external_torques(t: float, dcm_BI: np.ndarray, u: PlantInputs, p: PlantParams) -> np.ndarray:
-    """Modelled external torques τ_g + τ_m per satellite (n, 3), body frames."""
-    tau = np.zeros((p.n, 3))
-    if p.gravity_gradient:
-        o_hat_B = dcm_BI @ p.orbit.radial_unit(t)
-        tau += gravity_gradient_torque(o_hat_B, p.inertia, p.orbit.mean_motion)
-    if p.geomagnetic_field:
-        tau += np.einsum("jkl,jl->jk", dcm_BI, magnetic_torque(dipoles_now(t, u, p), p.orbit.earth_field(t)))
-    return tau
-
-
-def wheel_mask(p: PlantParams) -> np.ndarray:
-    """(n, 1) array, 1 for wheel-carrying satellites."""
-    return (np.arange(p.n) < p.rw_count).astype(float)[:, None]
-
-
-def derivative(t: float, X: np.ndarray, u: PlantInputs, p: PlantParams,
-               inertia_inv: np.ndarray, mask: np.ndarray, em=em_force_torque) -> np.ndarray:
+def derivative(t: float, X: np.ndarray, u: PlantInputs, p: PlantParams, ideal=None) -> np.ndarray:
     """Time derivative of the state X (5, n, 3) at time t (paper eqs. 1, 3, 5).
 
-    ``em(t, r_N, u, p) -> (f_N, tau_N)`` gives the EM force and torque (frame I); the default is
-    the dipole model, a replacement models ideal actuation.
+    The EM force and torque come from the dipole model of ``p.em_model``; ``ideal = (f_N, tau_N)``
+    (n, 3) each, frame I, applies those instead (ideal actuation). The modelled external torques
+    are the gravity gradient (``p.gravity_gradient``) and ``μ × B_e`` (``p.geomagnetic_field``).
     """
-    r, v, sigma, omega, h = X
-    C = dcm_from_mrp(sigma)
-    f_N, tau_N = em(t, r, u, p)
+    X = np.ascontiguousarray(X, dtype=float)
+    B_N = p.orbit.earth_field(t) if p.geomagnetic_field else np.zeros(3)
     dX = np.empty_like(X)
-    dX[R] = v
-    dX[V] = f_N / p.mass[:, None]
-    if p.gravity_gradient:
-        dX[V] += tidal_acceleration(r, p.orbit.radial_unit(t), p.orbit.mean_motion)
-    dX[SIGMA] = mrp_rate(sigma, omega)
-    hdot = u.hdot_cmd * mask
-    Jw = np.einsum("jkl,jl->jk", p.inertia, omega)
-    torque = (np.einsum("jkl,jl->jk", C, tau_N) - hdot - cross(omega, Jw + h)
-              + external_torques(t, C, u, p))
-    dX[OMEGA] = np.einsum("jkl,jl->jk", inertia_inv, torque)
-    dX[H] = hdot
+    kernels.rates(float(t), X, *_kernel_arguments(u, p, ideal), B_N, dX)
     return dX
 
 
@@ -185,43 +162,42 @@ def substeps(duration: float, p: PlantParams, max_step: float, steps_per_ac_peri
 
 
 def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration: float,
-              max_step: float = 0.1, steps_per_ac_period: int = 16, em=em_force_torque) -> np.ndarray:
+              max_step: float = 0.1, steps_per_ac_period: int = 16, ideal=None) -> np.ndarray:
     """Integrate from t0 over ``duration`` with classical RK4 in equal substeps ≤ ``max_step``.
 
-    ``em`` is passed to :func:`derivative`. Substep i starts at ``t0 + i·h`` (no accumulated time). MRPs switch to the shadow set after each
-    substep. Raises :class:`~orbit_plant.electromagnetics.SeparationError` if two satellites come
-    closer than ``p.min_distance``, and :class:`ModelInputError` if the state becomes non-finite.
+    ``ideal`` as in :func:`derivative`, held over the step. Substep i starts at ``t0 + i·h`` (no
+    accumulated time). MRPs switch to the shadow set after each substep. Raises
+    :class:`~orbit_plant.electromagnetics.SeparationError` if two satellites come closer than
+    ``p.min_distance``, and :class:`ModelInputError` if the state becomes non-finite.
     """
-    inertia_inv = np.linalg.inv(p.inertia)
-    mask = wheel_mask(p)
     N = substeps(duration, p, max_step, steps_per_ac_period)
     h = duration / N
-    X = X.copy()
-    for i in range(N):
-        t = t0 + i * h
-        k1 = derivative(t, X, u, p, inertia_inv, mask, em)
-        k2 = derivative(t + 0.5 * h, X + 0.5 * h * k1, u, p, inertia_inv, mask, em)
-        k3 = derivative(t + 0.5 * h, X + 0.5 * h * k2, u, p, inertia_inv, mask, em)
-        k4 = derivative(t + h, X + h * k3, u, p, inertia_inv, mask, em)
-        X += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        X[SIGMA] = mrp_shadow(X[SIGMA])
-        check_separation(X[R], p.min_distance)
+    if p.geomagnetic_field:   # B_e at each substep's start, middle and end
+        times = (t0 + np.arange(N) * h)[:, None] + np.array([0.0, 0.5 * h, h])
+        B_stages = np.ascontiguousarray(p.orbit.earth_field(times))
+    else:
+        B_stages = np.zeros((N, 3, 3))
+    X = np.array(X, dtype=float)
+    status, j, k, d = kernels.rk4(float(t0), X, *_kernel_arguments(u, p, ideal), B_stages, h,
+                                  float(p.min_distance))
+    if status == kernels.TOO_CLOSE:
+        raise SeparationError(int(j), int(k), float(d), p.min_distance)
     check_state(X)
     return X
 
 
 def check_state(X: np.ndarray) -> None:
     """Raise :class:`ModelInputError` naming the first non-finite state element."""
+    if np.isfinite(X).all():
+        return
     for index, name in enumerate(("r", "v", "sigma", "omega", "h")):
         check_finite(name, X[index])
 
 
 def angular_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:
     """``L = Σ_j [m_j r_j × ṙ_j + C^{I/B_j} (J_j ω_j + h_j)]`` (paper eq. 3-3), N·m·s, frame I."""
-    r, v, sigma, omega, h = X
-    C_IB = np.swapaxes(dcm_from_mrp(sigma), -1, -2)
-    body = np.einsum("jkl,jl->jk", p.inertia, omega) + h
-    return (p.mass[:, None] * cross(r, v)).sum(0) + np.einsum("jkl,jl->k", C_IB, body)
+    mass, inertia, _, _ = p.kernel_constants
+    return kernels.angular_momentum(np.ascontiguousarray(X, dtype=float), mass, inertia)
 
 
 def linear_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:

@@ -14,15 +14,15 @@ odd in r, Newton's third law holds pairwise: Σ_j f_j = 0. The torques do not ca
 only Σ_j (r_j × f_j + τ_j) = 0 (shared/spec/model.md, "Electromagnetic interaction").
 
 All vectors are in frame I, SI units (A·m², m, N, N·m, T). Arrays are indexed ``[j, k]`` for the
-pair "field of k acting on j"; the diagonal (j = k) is zero.
+pair "field of k acting on j"; the diagonal (j = k) is zero. The sums over pairs run in the
+compiled loops of :mod:`~orbit_plant.kernels`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .attitude import cross
-
-MU0_OVER_4PI = 1e-7  # T·m/A
+from . import kernels
+from .kernels import MU0_OVER_4PI
 
 
 class SeparationError(ValueError):
@@ -42,32 +42,37 @@ def separations(r_N: np.ndarray) -> np.ndarray:
 
 def check_separation(r_N: np.ndarray, min_distance: float) -> None:
     """Raise :class:`SeparationError` naming the closest offending pair (1-based in the message)."""
-    n = r_N.shape[0]
-    d = np.linalg.norm(separations(r_N), axis=-1) + np.diag(np.full(n, np.inf))
-    j, k = np.unravel_index(np.argmin(d), d.shape)
-    if d[j, k] < min_distance:
-        j, k = sorted((int(j), int(k)))
-        raise SeparationError(j, k, float(d[j, k]), min_distance)
+    d, j, k = kernels.closest_pair(np.ascontiguousarray(r_N, dtype=float))
+    if d < min_distance:
+        raise SeparationError(int(j), int(k), float(d), min_distance)
 
 
 class PairGeometry:
     """Pair geometry of one configuration: ``R[j, k] = r_j − r_k`` and inverse powers of d.
 
-    :meth:`force_torque` evaluates F and T directly from dot products (the plant's hot path).
+    :meth:`force_torque` evaluates F and T directly from dot products in compiled loops (the
+    plant's hot path, which needs none of the arrays below).
     :attr:`phi` (n, n, 3, 3) and :attr:`gamma` (n, n, 3, 3, 3), zero on the diagonal, are the same
     equations as linear and bilinear forms, built on first use for the allocator's Jacobians.
     """
 
     def __init__(self, r_N: np.ndarray):
-        n = r_N.shape[0]
-        self.R = separations(r_N)
-        d2 = np.einsum("jki,jki->jk", self.R, self.R)
-        d2[np.arange(n), np.arange(n)] = np.inf  # zero self-interaction
-        self.inv_d2 = 1.0 / d2
-        self.inv_d3 = np.sqrt(self.inv_d2) * self.inv_d2
-        self.inv_d5 = self.inv_d3 * self.inv_d2
-        self._phi = self._gamma = self._mean_separation = None
+        self.r_N = np.ascontiguousarray(r_N, dtype=float)
+        self._R = self._phi = self._gamma = self._mean_separation = None
         self.cache: dict = {}  # derived forms for users of Φ and Γ (the allocator's Jacobians)
+
+    @property
+    def R(self) -> np.ndarray:
+        """``R[j, k] = r_j − r_k`` (n, n, 3); first use also sets ``inv_d2``, ``inv_d3``, ``inv_d5`` (n, n)."""
+        if self._R is None:
+            n = self.r_N.shape[0]
+            self._R = separations(self.r_N)
+            d2 = np.einsum("jki,jki->jk", self._R, self._R)
+            d2[np.arange(n), np.arange(n)] = np.inf  # zero self-interaction
+            self.inv_d2 = 1.0 / d2
+            self.inv_d3 = np.sqrt(self.inv_d2) * self.inv_d2
+            self.inv_d5 = self.inv_d3 * self.inv_d2
+        return self._R
 
     @property
     def mean_separation(self) -> float:
@@ -101,9 +106,9 @@ class PairGeometry:
 
     def field(self, mu_N: np.ndarray) -> np.ndarray:
         """Field at satellite j from satellite k's dipole, ``B[j, k] = Φ(r_jk) μ_k`` (n, n, 3)."""
-        ar = np.einsum("kp,jkp->jk", mu_N, self.R)
-        return MU0_OVER_4PI * (3.0 * (ar * self.inv_d5)[..., None] * self.R
-                               - self.inv_d3[..., None] * mu_N[None, :, :])
+        R = self.R
+        ar = np.einsum("kp,jkp->jk", mu_N, R)
+        return MU0_OVER_4PI * (3.0 * (ar * self.inv_d5)[..., None] * R - self.inv_d3[..., None] * mu_N[None, :, :])
 
     def force_torque(self, mu_k: np.ndarray, mu_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force and torque on each satellite j, ``Σ_k F(μ_k, μ'_j)`` and ``Σ_k μ'_j × B(μ_k)``.
@@ -112,14 +117,13 @@ class PairGeometry:
         (a leading axis evaluates several dipole sets in one call); for a physical dipole set they
         are the same array. Returns (f_N, tau_N) of the same shape, frame I.
         """
-        R, i5 = self.R, self.inv_d5
-        ar = np.einsum("...kp,jkp->...jk", mu_k, R) * i5   # (a·r)/d⁵
-        br = np.einsum("...jp,jkp->...jk", mu_j, R)         # b·r
-        ab = mu_j @ np.swapaxes(mu_k, -1, -2)                # a·b
-        f = 3.0 * MU0_OVER_4PI * (np.einsum("...jk,jkp->...jp", ab * i5 - 5.0 * ar * br * self.inv_d2, R)
-                                  + ar.sum(axis=-1)[..., None] * mu_j + (br * i5) @ mu_k)
-        b = MU0_OVER_4PI * (3.0 * np.einsum("...jk,jkp->...jp", ar, R) - self.inv_d3 @ mu_k)
-        return f, cross(mu_j, b)
+        mu_k, mu_j = np.broadcast_arrays(np.asarray(mu_k, dtype=float), np.asarray(mu_j, dtype=float))
+        shape = mu_k.shape
+        a = np.ascontiguousarray(mu_k.reshape((-1,) + shape[-2:]))
+        b = np.ascontiguousarray(mu_j.reshape((-1,) + shape[-2:]))
+        f, tau = np.empty_like(a), np.empty_like(a)
+        kernels.pair_force_torque_sets(self.r_N, a, b, f, tau)
+        return f.reshape(shape), tau.reshape(shape)
 
 
 def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np.ndarray,
@@ -129,9 +133,13 @@ def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np
     ``f_j = Σ_k [½ F(μs_k, μs_j) + ½ F(μc_k, μc_j) + F(μdc_k, μdc_j)]``; AC×DC and sin×cos
     products average to zero over a multiple of π/ω_f. Torque likewise.
     """
-    mu = np.stack((mu_sin, mu_cos, mu_dc))
-    f, tau = geometry.force_torque(mu, mu)
-    return (0.5 * (f[0] + f[1]) + f[2]), (0.5 * (tau[0] + tau[1]) + tau[2])
+    n = geometry.r_N.shape[0]
+    sets, weights = np.empty((3, n, 3)), np.empty(3)
+    kernels.dipole_sets(0.0, kernels.AVERAGED, 0.0, *(np.ascontiguousarray(m, dtype=float)
+                                                       for m in (mu_sin, mu_cos, mu_dc)), sets, weights)
+    f, tau = np.empty((n, 3)), np.empty((n, 3))
+    kernels.pair_force_torque(geometry.r_N, sets, sets, weights, f, tau)
+    return f, tau
 
 
 def dipole_at(t: float, ac_frequency: float, mu_sin: np.ndarray, mu_cos: np.ndarray,

@@ -16,8 +16,8 @@ from functools import cached_property
 
 import numpy as np
 
+from . import kernels
 from .attitude import cross
-from .electromagnetics import MU0_OVER_4PI
 
 MU_EARTH = 3.986004418e14       # m³/s²
 R_EARTH = 6378.137e3            # m
@@ -69,30 +69,36 @@ class Orbit:
         z = np.array([si * sO, -si * cO, ci])
         return np.column_stack((x, cross(z, x), z))
 
-    def earth_field(self, t: float) -> np.ndarray:
+    def earth_field(self, t):
         """Geomagnetic field at the formation centre, frame I (T), tilted rotating dipole.
 
         ``B_e(R) = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)`` (paper eq. 6-2), m_e pointing to the
-        southern hemisphere, 11° from the rotation axis, fixed in the Earth.
+        southern hemisphere, 11° from the rotation axis, fixed in the Earth. ``t`` is a time (s)
+        or an array of times; the result has shape ``t.shape + (3,)``.
         """
-        C = self.dcm_eci_from_I
-        R = self.radius * (C @ self.radial_unit(t))
-        lon = self.greenwich0 + OMEGA_EARTH * t + self.dipole_longitude
-        st, ct = np.sin(EARTH_DIPOLE_TILT), np.cos(EARTH_DIPOLE_TILT)
-        m = -EARTH_DIPOLE * np.array([st * np.cos(lon), st * np.sin(lon), ct])
-        d = self.radius
-        B_eci = MU0_OVER_4PI * (3.0 * R * (m @ R) / d ** 5 - m / d ** 3)
-        return C.T @ B_eci
+        t = np.asarray(t, dtype=float)
+        times = np.ascontiguousarray(t.reshape(-1))
+        out = np.empty((times.shape[0], 3))
+        kernels.earth_field_at(times, self.dcm_eci_from_I, self.radius, self.mean_motion, float(self.phase0),
+                               float(self.greenwich0), float(self.dipole_longitude), EARTH_DIPOLE,
+                               EARTH_DIPOLE_TILT, OMEGA_EARTH, out)
+        return out.reshape(t.shape + (3,))
 
 
 def tidal_acceleration(r_N: np.ndarray, o_hat: np.ndarray, mean_motion: float) -> np.ndarray:
     """Gravity-gradient relative acceleration ``n² (3 ô ôᵀ − E) r_j`` (paper eq. 1), (n, 3), frame I."""
-    return mean_motion ** 2 * (3.0 * np.outer(r_N @ o_hat, o_hat) - r_N)
+    r = np.ascontiguousarray(r_N, dtype=float)
+    out = np.empty(r.shape)
+    kernels.tidal_acceleration_rows(r, np.ascontiguousarray(o_hat, dtype=float), float(mean_motion), out)
+    return out
 
 
 def gravity_gradient_torque(o_hat_B: np.ndarray, inertia: np.ndarray, mean_motion: float) -> np.ndarray:
     """``τ_g = 3 n² ô_b × (J ô_b)`` per satellite, body frames; ``o_hat_B`` (n, 3), inertia (n, 3, 3)."""
-    return 3.0 * mean_motion ** 2 * cross(o_hat_B, np.einsum("jkl,jl->jk", inertia, o_hat_B))
+    o = np.ascontiguousarray(o_hat_B, dtype=float)
+    out = np.empty(o.shape)
+    kernels.gravity_gradient_torque_rows(o, np.ascontiguousarray(inertia, dtype=float), float(mean_motion), out)
+    return out
 
 
 def magnetic_torque(mu_N: np.ndarray, B_N: np.ndarray) -> np.ndarray:
