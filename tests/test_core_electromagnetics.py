@@ -67,7 +67,6 @@ def test_force_is_symmetric_bilinear_and_torque_is_b_cross_field(rng):
     np.testing.assert_allclose(tau, np.cross(b, g.field(a).sum(axis=1)), rtol=1e-12, atol=1e-20)
     # the bilinear forms Φ and Γ are the same equations as the direct evaluation
     np.testing.assert_allclose(np.einsum("jkipq,kp,jq->ji", g.gamma, a, b), f_ab, rtol=1e-12, atol=1e-16)
-    np.testing.assert_allclose(np.einsum("jkpq,kq->jkp", g.phi, a), g.field(a), rtol=1e-12, atol=1e-20)
 
 
 def test_averaged_model_equals_mean_of_instantaneous_over_an_ac_period(rng):

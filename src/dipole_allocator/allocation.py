@@ -22,8 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from orbit_plant.attitude import cross, tilde
-from orbit_plant.electromagnetics import MU0_OVER_4PI, PairGeometry
+from orbit_plant.attitude import cross
+from orbit_plant import kernels
+from orbit_plant.electromagnetics import PairGeometry
+from orbit_plant.kernels import MU0_OVER_4PI
 
 MIN_NORM, MIN_TORQUE = 0, 1
 SOLVED, HELD, NO_SOLUTION = 0, 1, 2
@@ -50,44 +52,27 @@ def set_jacobians(g: PairGeometry, s: np.ndarray):
     """Jacobians of the sets' force and torque, each (..., n, 3, n, 3): ``[j, i, k, p] = ∂(·)_j,i / ∂s_k,p``.
 
     ``∂f_j/∂s_k = Γ_jk[·, ·, s_j]`` (k ≠ j), ``∂f_j/∂s_j = Σ_k Γ_jk[·, s_k, ·]``;
-    ``∂τ_j/∂s_k = s~_j Φ_jk`` (k ≠ j), ``∂τ_j/∂s_j = −B~_j`` with ``B_j = Σ_k Φ_jk s_k``.
+    ``∂τ_j/∂s_k = s~_j Φ_jk`` (k ≠ j), ``∂τ_j/∂s_j = −B~_j`` with ``B_j = Σ_k Φ_jk s_k``
+    (:func:`orbit_plant.kernels.set_jacobians`).
     """
     n = s.shape[-2]
+    sets = np.ascontiguousarray(np.reshape(s, (-1, n, 3)), dtype=float)
+    Jf, Jt = np.empty((sets.shape[0], n, 3, n, 3)), np.empty((sets.shape[0], n, 3, n, 3))
+    kernels.set_jacobians(g.r_N, sets, Jf, Jt)
     batch = s.shape[:-2]
-    sb = s.reshape((-1, n, 3))
-    G_off, G_diag, P_sum = _reshaped_forms(g)
-    off = (G_off @ sb[:, :, :, None]).reshape(-1, n, n, 3, 3)         # [b, j, k, i, p]
-    Jf = off.transpose(0, 1, 3, 2, 4).copy()                           # [b, j, i, k, p]
-    diag = G_diag @ sb.reshape(-1, 3 * n).T                            # [(j, i, q), b]
-    idx = np.arange(n)
-    Jf[:, idx, :, idx, :] += diag.reshape(n, 3, 3, -1).transpose(0, 3, 1, 2)
-    ts = tilde(sb)                                                     # [b, j, a, c]
-    Jt = (ts[:, :, None] @ g.phi[None]).transpose(0, 1, 3, 2, 4).copy()   # [b, j, a, k, p]
-    B = (P_sum @ sb.reshape(-1, 3 * n).T).T.reshape(-1, n, 3)
-    Jt[:, idx, :, idx, :] -= tilde(B).transpose(1, 0, 2, 3)
     return Jf.reshape(batch + (n, 3, n, 3)), Jt.reshape(batch + (n, 3, n, 3))
-
-
-def _reshaped_forms(g: PairGeometry):
-    """Γ and Φ laid out for the Jacobians' matrix products, built once per geometry."""
-    if "jacobian_forms" not in g.cache:
-        n = g.R.shape[0]
-        gamma = g.gamma                                                # [j, k, i, p, q]
-        g.cache["jacobian_forms"] = (gamma.reshape(n, 9 * n, 3),
-                                     gamma.transpose(0, 2, 4, 1, 3).reshape(9 * n, 3 * n),
-                                     g.phi.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n))
-    return g.cache["jacobian_forms"]
 
 
 def set_hessian(g: PairGeometry, alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
     """Hessian (3n × 3n) of ``Σ_j α_j·f_j(s) + β_j·τ_j(s)`` for one set (constant: bilinear).
 
-    ``Σ_j α_j·f_j + β_j·τ_j = Σ_{j,k} s_kᵀ W_jk s_j`` with ``W_jk = Γ_jk[α_j, ·, ·] + Φ_jk β~_j``.
+    ``Σ_j α_j·f_j + β_j·τ_j = Σ_{j,k} s_kᵀ W_jk s_j`` with ``W_jk = Γ_jk[α_j, ·, ·] + Φ_jk β~_j``
+    (:func:`orbit_plant.kernels.set_hessian`).
     """
     n = alpha.shape[0]
-    W = np.einsum("jkipq,ji->jkpq", g.gamma, alpha) + g.phi @ tilde(beta)[:, None, :, :]
-    H = np.swapaxes(W, 0, 1) + np.swapaxes(W, 2, 3)
-    return H.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n)
+    H = np.empty((3 * n, 3 * n))
+    kernels.set_hessian(g.r_N, np.ascontiguousarray(alpha, dtype=float), np.ascontiguousarray(beta, dtype=float), H)
+    return H
 
 
 def null_space(J: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ from functools import cached_property
 import numpy as np
 
 from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error, tilde
-from orbit_plant.dynamics import ModelInputError, check_finite, validate_formation
+from orbit_plant.dynamics import ModelInputError, angular_momentum, check_finite, validate_formation
 from orbit_plant.environment import Orbit, gravity_gradient_torque, tidal_acceleration
 
 
@@ -57,6 +57,15 @@ class ControllerParams:
     def mass_matrix(self) -> np.ndarray:
         """[M] of the law (constant for a parameter set), see :func:`mass_matrix`."""
         return mass_matrix(self)
+
+    @cached_property
+    def gain_vectors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Diagonals of K1 and K2 (N − 3 each)."""
+        n, m, g = self.n, self.rw_count, self.gains
+        k1 = np.concatenate((np.full(3 * n - 3, g.k1_position), np.full(3 * n, g.k1_attitude), np.zeros(3 * m - 3)))
+        k2 = np.concatenate((np.full(3 * n - 3, g.k2_velocity), np.full(3 * n, g.k2_rate),
+                             np.full(3 * m - 3, g.k2_wheel)))
+        return k1, k2
 
     def validate(self) -> None:
         n = self.n
@@ -133,12 +142,10 @@ def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np
     ``tau_ext_N`` (n, 3), N·m, frame I: known external torques besides τ_g (the chief's
     magnetorquer torque μdc × B_e); they enter u_d and L̇ like τ_g.
     """
-    n, m, g = p.n, p.rw_count, p.gains
-    N, K = sizes(n, m)
+    n, m = p.n, p.rw_count
     C = dcm_from_mrp(sigma)                        # C^{B_j/I}
     C_IB = np.swapaxes(C, 1, 2)
-    body = np.einsum("jkl,jl->jk", p.inertia, omega) + h
-    L = (p.mass[:, None] * cross(r, v)).sum(0) + np.einsum("jkl,jl->k", C_IB, body)
+    L = angular_momentum(np.array((r, v, sigma, omega, h)), p)
 
     # known external inputs u_d and L̇ (gravity gradient, paper eq. 1 and τ_g; given torques)
     f_g = np.zeros((n, 3))
@@ -159,8 +166,7 @@ def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np
     xi_d = -(C[:m] @ p.L_d) / m
     dq = np.concatenate(((r[1:] - p.r_d[1:]).ravel(), mrp_error(sigma, p.sigma_d).ravel(), np.zeros(3 * m - 3)))
     dv = np.concatenate((v[1:].ravel(), omega.ravel(), (xi[:m - 1] - xi_d[:m - 1]).ravel()))
-    k1 = np.concatenate((np.full(3 * n - 3, g.k1_position), np.full(3 * n, g.k1_attitude), np.zeros(3 * m - 3)))
-    k2 = np.concatenate((np.full(3 * n - 3, g.k2_velocity), np.full(3 * n, g.k2_rate), np.full(3 * m - 3, g.k2_wheel)))
+    k1, k2 = p.gain_vectors
 
     A = constraint_matrix(r, C, p)
     S = null_space_basis(A, C, m)

@@ -132,30 +132,44 @@ class Instance:
                 raise MasterError(f"{self.name}.{name}: type {var.type} is not supported")
 
 
+class Outputs:
+    """The connected Real outputs of one source component, read with one ``fmi2GetReal``.
+
+    Every link from this source owns a contiguous slice of the buffer (a variable feeding two
+    targets is read twice). Calls go to the FMU's functions directly (FMPy's wrappers cost more
+    than the transfer) and return the FMI status.
+    """
+
+    def __init__(self, source: Instance, groups: list[list[int]]):
+        self.source = source
+        vrs = [vr for group in groups for vr in group]
+        self.vrs = (fmi2ValueReference * len(vrs))(*vrs)
+        self.buffer = (fmi2Real * len(vrs))()
+        self._get = source.slave._functions["fmi2GetReal"]
+        offsets = np.cumsum([0] + [len(group) for group in groups])
+        self.views = [(fmi2Real * len(group)).from_buffer(self.buffer, int(start) * ctypes.sizeof(fmi2Real))
+                      for group, start in zip(groups, offsets)]
+
+    def pull(self) -> int:
+        return self._get(self.source.slave.component, self.vrs, len(self.vrs), self.buffer)
+
+
 @dataclass
 class Link:
-    """All Real connections from one source component to one target component.
-
-    Transfers call the FMUs' ``fmi2GetReal``/``fmi2SetReal`` directly (FMPy's wrappers cost more
-    than the transfer); :meth:`pull` and :meth:`push` return the FMI status.
-    """
+    """All Real connections from one source component to one target component; ``values`` is the
+    link's slice of the source's :class:`Outputs` buffer."""
 
     source: Instance
     target: Instance
-    source_vrs: ctypes.Array
+    outputs: Outputs
     target_vrs: ctypes.Array
-    buffer: ctypes.Array = field(init=False)
+    values: ctypes.Array
 
     def __post_init__(self):
-        self.buffer = (fmi2Real * len(self.source_vrs))()
-        self._get = self.source.slave._functions["fmi2GetReal"]
         self._set = self.target.slave._functions["fmi2SetReal"]
 
-    def pull(self) -> int:
-        return self._get(self.source.slave.component, self.source_vrs, len(self.source_vrs), self.buffer)
-
     def push(self) -> int:
-        return self._set(self.target.slave.component, self.target_vrs, len(self.target_vrs), self.buffer)
+        return self._set(self.target.slave.component, self.target_vrs, len(self.target_vrs), self.values)
 
 
 @dataclass
@@ -222,6 +236,7 @@ class Master:
         unknown = set(self.order) ^ set(self.components)
         if unknown:
             raise MasterError(f"stepping order {self.order} does not match the components {list(self.components)}")
+        self.outputs: dict[str, Outputs] = {}   # by source component
         self.links = self._links()
         self.time = 0.0
 
@@ -265,10 +280,15 @@ class Master:
                                   f"{c.endConnector}: only Real connections are supported")
             grouped.setdefault((c.startElement, c.endElement), []).append((a.valueReference, b.valueReference))
         links: dict[str, list[Link]] = {name: [] for name in self.components}
-        for (src, dst), pairs in grouped.items():
-            svr = (fmi2ValueReference * len(pairs))(*[p[0] for p in pairs])
-            tvr = (fmi2ValueReference * len(pairs))(*[p[1] for p in pairs])
-            links[dst].append(Link(self.components[src], self.components[dst], svr, tvr))
+        for src in self.components:
+            pairs = [(dst, grouped[(a, dst)]) for a, dst in grouped if a == src]
+            if not pairs:
+                continue
+            outputs = Outputs(self.components[src], [[p[0] for p in group] for _, group in pairs])
+            self.outputs[src] = outputs
+            for (dst, group), values in zip(pairs, outputs.views):
+                tvr = (fmi2ValueReference * len(group))(*[p[1] for p in group])
+                links[dst].append(Link(self.components[src], self.components[dst], outputs, tvr, values))
         return links
 
     def _call(self, instance: Instance, what: str, function, *args):
@@ -304,7 +324,7 @@ class Master:
         for name in [self.order[-1]] + self.order[:-1]:
             for link in self.links[name]:
                 if link.source.name in done:
-                    self._check(link.source, "getReal", link.pull())
+                    self._check(link.source, "getReal", link.outputs.pull())
                     self._check(link.target, "setReal", link.push())
             inst = self.components[name]
             self._call(inst, "exitInitializationMode", inst.slave.exitInitializationMode)
@@ -333,18 +353,24 @@ class Master:
                 seen.setdefault(vname, (name, value))
 
     def step(self, h: float) -> None:
+        """One communication step: Gauss-Seidel (each source's outputs read once after it stepped,
+        when a later component needs them) or Jacobi (all read at the start)."""
         t = self.time
         if self.jacobi:
-            for links in self.links.values():
-                for link in links:
-                    self._check(link.source, "getReal", link.pull())
+            for outputs in self.outputs.values():
+                self._check(outputs.source, "getReal", outputs.pull())
+        else:
+            stale = set(self.outputs)
         for name in self.order:
             inst = self.components[name]
             for link in self.links[name]:
-                if not self.jacobi:
-                    self._check(link.source, "getReal", link.pull())
+                if not self.jacobi and link.source.name in stale:
+                    self._check(link.source, "getReal", link.outputs.pull())
+                    stale.discard(link.source.name)
                 self._check(inst, "setReal", link.push())
             self._check(inst, "doStep", inst.do_step(inst.slave.component, t, h, fmi2True))
+            if not self.jacobi:
+                stale.add(name)
         self.k += 1
         self.time = self.start_time + self.k * h
 

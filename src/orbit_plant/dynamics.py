@@ -194,10 +194,13 @@ def check_state(X: np.ndarray) -> None:
         check_finite(name, X[index])
 
 
-def angular_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:
-    """``L = Σ_j [m_j r_j × ṙ_j + C^{I/B_j} (J_j ω_j + h_j)]`` (paper eq. 3-3), N·m·s, frame I."""
-    mass, inertia, _, _ = p.kernel_constants
-    return kernels.angular_momentum(np.ascontiguousarray(X, dtype=float), mass, inertia)
+def angular_momentum(X: np.ndarray, p) -> np.ndarray:
+    """``L = Σ_j [m_j r_j × ṙ_j + C^{I/B_j} (J_j ω_j + h_j)]`` (paper eq. 3-3), N·m·s, frame I.
+
+    ``p`` has the formation's ``mass`` (n,) and ``inertia`` (n, 3, 3) (plant or controller parameters).
+    """
+    return kernels.angular_momentum(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(p.mass, dtype=float),
+                                    np.ascontiguousarray(p.inertia, dtype=float))
 
 
 def linear_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:

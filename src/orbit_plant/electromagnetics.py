@@ -22,7 +22,6 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernels
-from .kernels import MU0_OVER_4PI
 
 
 class SeparationError(ValueError):
@@ -48,7 +47,7 @@ def check_separation(r_N: np.ndarray, min_distance: float) -> None:
 
 
 class PairGeometry:
-    """Pair geometry of one configuration: ``R[j, k] = r_j − r_k`` and inverse powers of d.
+    """Pair geometry of one configuration: positions, ``R[j, k] = r_j − r_k`` and the forms Φ, Γ.
 
     :meth:`force_torque` evaluates F and T directly from dot products in compiled loops (the
     plant's hot path, which needs none of the arrays below).
@@ -59,56 +58,45 @@ class PairGeometry:
     def __init__(self, r_N: np.ndarray):
         self.r_N = np.ascontiguousarray(r_N, dtype=float)
         self._R = self._phi = self._gamma = self._mean_separation = None
-        self.cache: dict = {}  # derived forms for users of Φ and Γ (the allocator's Jacobians)
 
     @property
     def R(self) -> np.ndarray:
-        """``R[j, k] = r_j − r_k`` (n, n, 3); first use also sets ``inv_d2``, ``inv_d3``, ``inv_d5`` (n, n)."""
+        """``R[j, k] = r_j − r_k`` (n, n, 3)."""
         if self._R is None:
-            n = self.r_N.shape[0]
             self._R = separations(self.r_N)
-            d2 = np.einsum("jki,jki->jk", self._R, self._R)
-            d2[np.arange(n), np.arange(n)] = np.inf  # zero self-interaction
-            self.inv_d2 = 1.0 / d2
-            self.inv_d3 = np.sqrt(self.inv_d2) * self.inv_d2
-            self.inv_d5 = self.inv_d3 * self.inv_d2
         return self._R
 
     @property
     def mean_separation(self) -> float:
         """Mean distance between distinct satellites (m)."""
         if self._mean_separation is None:
-            n = self.R.shape[0]
-            self._mean_separation = float((1.0 / np.sqrt(self.inv_d2[~np.eye(n, dtype=bool)])).mean())
+            n = self.r_N.shape[0]
+            d = np.linalg.norm(self.R, axis=-1)
+            self._mean_separation = float(d[~np.eye(n, dtype=bool)].mean())
         return self._mean_separation
 
     @property
     def phi(self) -> np.ndarray:
         """Φ(r_jk) with ``B[j, k] = Φ(r_jk) μ_k``."""
         if self._phi is None:
-            rr = self.R[..., :, None] * self.R[..., None, :]
-            self._phi = MU0_OVER_4PI * (3.0 * rr * self.inv_d5[..., None, None]
-                                        - np.eye(3) * self.inv_d3[..., None, None])
+            self._forms()
         return self._phi
 
     @property
     def gamma(self) -> np.ndarray:
         """Γ(r_jk), fully symmetric, with ``F(μ_k, μ_j, r_jk) = Γ(r_jk)[μ_k, μ_j]``."""
         if self._gamma is None:
-            R, eye = self.R, np.eye(3)
-            g = (R[..., :, None, None] * eye[None, None, None, :, :]
-                 + R[..., None, :, None] * eye[None, None, :, None, :]
-                 + R[..., None, None, :] * eye[None, None, :, :, None]
-                 - 5.0 * self.inv_d2[..., None, None, None]
-                 * R[..., :, None, None] * R[..., None, :, None] * R[..., None, None, :])
-            self._gamma = 3.0 * MU0_OVER_4PI * self.inv_d5[..., None, None, None] * g
+            self._forms()
         return self._gamma
+
+    def _forms(self) -> None:
+        n = self.r_N.shape[0]
+        self._phi, self._gamma = np.empty((n, n, 3, 3)), np.empty((n, n, 3, 3, 3))
+        kernels.pair_forms(self.r_N, self._phi, self._gamma)
 
     def field(self, mu_N: np.ndarray) -> np.ndarray:
         """Field at satellite j from satellite k's dipole, ``B[j, k] = Φ(r_jk) μ_k`` (n, n, 3)."""
-        R = self.R
-        ar = np.einsum("kp,jkp->jk", mu_N, R)
-        return MU0_OVER_4PI * (3.0 * (ar * self.inv_d5)[..., None] * R - self.inv_d3[..., None] * mu_N[None, :, :])
+        return np.einsum("jkpq,kq->jkp", self.phi, mu_N)
 
     def force_torque(self, mu_k: np.ndarray, mu_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force and torque on each satellite j, ``Σ_k F(μ_k, μ'_j)`` and ``Σ_k μ'_j × B(μ_k)``.

@@ -236,6 +236,124 @@ def pair_force_torque(r, mu_k, mu_j, weights, f, tau):
 
 
 @jit
+def phi_matrix(R0, R1, R2, i3, i5, out):
+    """Φ(r) = (μ0/4π)(3 r rᵀ/d⁵ − E/d³) into out (3, 3): the field B = Φ(r) a."""
+    R = (R0, R1, R2)
+    for i in range(3):
+        for p in range(3):
+            out[i, p] = MU0_OVER_4PI * 3.0 * R[i] * R[p] * i5
+        out[i, i] -= MU0_OVER_4PI * i3
+
+
+@jit
+def gamma_times(R0, R1, R2, i2, i5, b, out):
+    """Γ(r)[·, ·, b] into out (3, 3), Γ_ipq = (3μ0/4π)/d⁵ (r_i δ_pq + r_p δ_iq + r_q δ_ip
+    − 5 r_i r_p r_q/d²), fully symmetric, so that F(a, b, r) = Γ(r)[·, ·, b] a."""
+    R = (R0, R1, R2)
+    rb = R0 * b[0] + R1 * b[1] + R2 * b[2]
+    c = 3.0 * MU0_OVER_4PI * i5
+    for i in range(3):
+        for p in range(3):
+            out[i, p] = c * (R[i] * b[p] + R[p] * b[i] - 5.0 * R[i] * R[p] * rb * i2)
+        out[i, i] += c * rb
+
+
+@jit
+def pair_forms(r, phi, gamma):
+    """Φ(r_jk) into phi (n, n, 3, 3) and Γ(r_jk) into gamma (n, n, 3, 3, 3), zero for j = k."""
+    n = r.shape[0]
+    phi[:] = 0.0
+    gamma[:] = 0.0
+    e = np.zeros(3)
+    G = np.empty((3, 3))
+    for j in range(n):
+        for k in range(n):
+            if k == j:
+                continue
+            R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
+            i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
+            i3 = math.sqrt(i2) * i2
+            phi_matrix(R0, R1, R2, i3, i3 * i2, phi[j, k])
+            for q in range(3):
+                e[:] = 0.0
+                e[q] = 1.0
+                gamma_times(R0, R1, R2, i2, i3 * i2, e, G)
+                gamma[j, k, :, :, q] = G
+
+
+@jit
+def set_jacobians(r, sets, Jf, Jt):
+    """Jacobians of each dipole set's force and torque on every satellite, into Jf, Jt
+    (S, n, 3, n, 3), ``[s, j, i, k, p] = ∂(·)_j,i / ∂s_k,p`` for sets (S, n, 3):
+    ``∂f_j/∂s_k = Γ_jk[·, ·, s_j]`` (k ≠ j), ``∂f_j/∂s_j = Σ_k Γ_jk[·, s_k, ·]``,
+    ``∂τ_j/∂s_k = s~_j Φ_jk`` (k ≠ j), ``∂τ_j/∂s_j = −B~_j`` with ``B_j = Σ_k Φ_jk s_k``."""
+    n = r.shape[0]
+    Jf[:] = 0.0
+    Jt[:] = 0.0
+    G = np.empty((3, 3))
+    P = np.empty((3, 3))
+    B = np.empty(3)
+    for s in range(sets.shape[0]):
+        for j in range(n):
+            b = sets[s, j]
+            B[:] = 0.0
+            for k in range(n):
+                if k == j:
+                    continue
+                a = sets[s, k]
+                R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
+                i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
+                i3 = math.sqrt(i2) * i2
+                i5 = i3 * i2
+                gamma_times(R0, R1, R2, i2, i5, b, G)
+                Jf[s, j, :, k, :] = G
+                gamma_times(R0, R1, R2, i2, i5, a, G)
+                Jf[s, j, :, j, :] += G
+                phi_matrix(R0, R1, R2, i3, i5, P)
+                for p in range(3):   # s~_j Φ_jk: column p is s_j × Φ_jk[:, p]
+                    Jt[s, j, 0, k, p] = b[1] * P[2, p] - b[2] * P[1, p]
+                    Jt[s, j, 1, k, p] = b[2] * P[0, p] - b[0] * P[2, p]
+                    Jt[s, j, 2, k, p] = b[0] * P[1, p] - b[1] * P[0, p]
+                    B[p] += P[p, 0] * a[0] + P[p, 1] * a[1] + P[p, 2] * a[2]
+            Jt[s, j, 0, j, 1], Jt[s, j, 0, j, 2] = B[2], -B[1]    # −B~_j
+            Jt[s, j, 1, j, 0], Jt[s, j, 1, j, 2] = -B[2], B[0]
+            Jt[s, j, 2, j, 0], Jt[s, j, 2, j, 1] = B[1], -B[0]
+
+
+@jit
+def set_hessian(r, alpha, beta, H):
+    """Hessian (3n × 3n) of ``Σ_j α_j·f_j(s) + β_j·τ_j(s)`` for one dipole set, into H.
+
+    The sum is ``Σ_{j,k} s_kᵀ W_jk s_j`` with ``W_jk = Γ_jk[α_j, ·, ·] + Φ_jk β~_j``; W_jk enters
+    block (k, j) and its transpose block (j, k).
+    """
+    n = r.shape[0]
+    H[:] = 0.0
+    G = np.empty((3, 3))
+    P = np.empty((3, 3))
+    W = np.empty((3, 3))
+    for j in range(n):
+        bt = beta[j]
+        for k in range(n):
+            if k == j:
+                continue
+            R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
+            i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
+            i3 = math.sqrt(i2) * i2
+            i5 = i3 * i2
+            gamma_times(R0, R1, R2, i2, i5, alpha[j], G)
+            phi_matrix(R0, R1, R2, i3, i5, P)
+            for p in range(3):   # W = G + P β~
+                W[p, 0] = G[p, 0] + P[p, 1] * bt[2] - P[p, 2] * bt[1]
+                W[p, 1] = G[p, 1] + P[p, 2] * bt[0] - P[p, 0] * bt[2]
+                W[p, 2] = G[p, 2] + P[p, 0] * bt[1] - P[p, 1] * bt[0]
+            for p in range(3):
+                for q in range(3):
+                    H[3 * k + p, 3 * j + q] += W[p, q]
+                    H[3 * j + q, 3 * k + p] += W[p, q]
+
+
+@jit
 def pair_force_torque_sets(r, mu_k, mu_j, f, tau):
     """:func:`pair_force_torque` of each set separately: f, tau (S, n, 3)."""
     one = np.ones(1)
