@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """The closed loop of a scenario in-process, without FMI: the same core functions the FMUs call
-(controller → allocator → plant, Gauss-Seidel, fixed step), for timing against the master.
+(controller → allocator → plant, Gauss-Seidel, fixed step, the plant's published L, P, f_em, tau_em
+and B_e at every step), for timing against the master.
 
     python benchmarks/monolithic.py maintenance [--orbits 1] [--system EmffProposed]
 """
@@ -20,8 +21,7 @@ from emff_controller.conventional import ConventionalGains, conventional_control
 from emff_controller.kinematics import ControllerParams, control  # noqa: E402
 from emff_controller.unloading import unloading_dipole  # noqa: E402
 from emff_system.scenarios import SYSTEMS, scenarios  # noqa: E402
-from orbit_plant.dynamics import PlantInputs, PlantParams, angular_momentum, propagate  # noqa: E402
-from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque  # noqa: E402
+from orbit_plant.dynamics import PlantInputs, PlantParams, propagate, published_outputs  # noqa: E402
 from orbit_plant.environment import Orbit, magnetic_torque  # noqa: E402
 from orbit_plant.formation import PAPER_INERTIA  # noqa: E402
 
@@ -49,12 +49,11 @@ def run(scenario: str, system: str = "EmffProposed", orbits: float | None = None
     h = case.step_size
     steps = int(round((orbits or case.orbits) * orbit.period / h))
     u = PlantInputs.zeros(n)
-    tau_em = np.zeros((n, 3))
+    L, P, f_em, tau_em, B_N = np.zeros(3), np.zeros(3), np.zeros((n, 3)), np.zeros((n, 3)), orbit.earth_field(0.0)
     rec = {"t": [], "r": [], "sigma": [], "h": [], "L": [], "mu": [], "status": []}
     for k in range(steps):
         t = k * h
         if sysdef.unloader:
-            B_N = orbit.earth_field(t)
             u.mu_dc[:] = unloading_dipole(X[4], X[2], B_N, 4, 0.02)
         if sysdef.controller == "ConventionalController":
             out = conventional_control(t, *X, tau_em, ctl, ConventionalGains())
@@ -63,11 +62,12 @@ def run(scenario: str, system: str = "EmffProposed", orbits: float | None = None
         a = alloc.solve(X[0], out.f_cmd, out.tau_cmd)
         u.mu_sin[:], u.mu_cos[:], u.hdot_cmd[:] = a.mu_sin, a.mu_cos, out.hdot_cmd
         X = propagate(t, X, u, plant, h)
-        tau_em = averaged_force_torque(PairGeometry(X[0]), u.mu_sin, u.mu_cos, u.mu_dc)[1]
+        published_outputs(X, u, plant, L, P, f_em, tau_em)
+        B_N = orbit.earth_field(t + h)
         if k % record_every == 0 or k == steps - 1:
             rec["t"].append(t + h)
             rec["r"].append(X[0].copy()), rec["sigma"].append(X[2].copy()), rec["h"].append(X[4].copy())
-            rec["L"].append(angular_momentum(X, plant))
+            rec["L"].append(L.copy())
             rec["mu"].append(np.sqrt(a.mu_sin ** 2 + a.mu_cos ** 2).max(axis=1))
             rec["status"].append(a.status)
     return {key: np.array(value) for key, value in rec.items()}

@@ -12,7 +12,7 @@ from pythonfmu.enums import Fmi2Status
 
 from dipole_allocator.allocation import NO_SOLUTION, SOLVED, DipoleAllocator as Allocator
 from fmi_adapter.slave import EmffSlave
-from orbit_plant.dynamics import ModelInputError, check_finite
+from orbit_plant.dynamics import ModelInputError
 from orbit_plant.electromagnetics import check_separation
 
 
@@ -59,6 +59,7 @@ class DipoleAllocator(EmffSlave):
         self.allocator = self._make_allocator()
         self.failures = 0
         if np.any(self.r):  # inputs already connected: consistent initial outputs
+            self.table.check_inputs()
             self._allocate()
 
     def _step(self, t, h):
@@ -68,8 +69,6 @@ class DipoleAllocator(EmffSlave):
         self._allocate()
 
     def _allocate(self):
-        for name in ("r", "f_cmd", "tau_cmd"):
-            check_finite(name, getattr(self, name))
         check_separation(self.r, 1e-6)
         result = self.allocator.solve(self.r, self.f_cmd, self.tau_cmd)
         self.mu_sin[...], self.mu_cos[...] = result.mu_sin, result.mu_cos

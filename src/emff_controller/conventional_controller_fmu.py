@@ -10,7 +10,6 @@ import numpy as np
 
 from emff_controller.conventional import ConventionalGains, conventional_control
 from fmi_adapter.formation import ControllerSlave, controller_params
-from orbit_plant.dynamics import check_finite
 
 GAINS = {"lambda_p1": ("1/s", "position gain lambda_p1"), "lambda_p2": ("1/s", "position gain lambda_p2"),
          "lambda_a1": ("N.m", "attitude gain lambda_a1 on the MRP error"),
@@ -38,5 +37,4 @@ class ConventionalController(ControllerSlave):
         self.gains = ConventionalGains(**{name: float(getattr(self, name)) for name in GAINS})
 
     def _commands(self, t):
-        check_finite("tau_em", self.tau_em)
         return conventional_control(t, *self.state.values(), self.tau_em, self.params, self.gains)

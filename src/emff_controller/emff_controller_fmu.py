@@ -12,7 +12,6 @@ import numpy as np
 
 from emff_controller.kinematics import Gains, control
 from fmi_adapter.formation import ControllerSlave, controller_params
-from orbit_plant.dynamics import check_finite
 from orbit_plant.environment import magnetic_torque
 
 GAIN_UNITS = {"k1_position": "N/m", "k1_attitude": "N.m", "k2_velocity": "N.s/m", "k2_rate": "N.m.s",
@@ -50,7 +49,5 @@ class EmffController(ControllerSlave):
         self.params = controller_params(self, L_d=self.L_d.copy(), gains=gains)
 
     def _commands(self, t):
-        check_finite("mu_dc", self.mu_dc)
-        check_finite("B_earth", self.B_earth)
         tau_ext_N = magnetic_torque(self.mu_dc, self.B_earth) if self.mu_dc.any() else None
         return control(t, *self.state.values(), self.params, tau_ext_N=tau_ext_N)

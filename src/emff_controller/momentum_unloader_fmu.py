@@ -7,7 +7,7 @@ import numpy as np
 from emff_controller.unloading import unloading_dipole
 from fmi_adapter.formation import add_state
 from fmi_adapter.slave import EmffSlave
-from orbit_plant.dynamics import ModelInputError, check_finite
+from orbit_plant.dynamics import ModelInputError
 
 
 class MomentumUnloader(EmffSlave):
@@ -36,8 +36,6 @@ class MomentumUnloader(EmffSlave):
             raise ModelInputError(f"k_dc = {self.k_dc!r} 1/s must be finite and non-negative")
 
     def _step(self, t, h):
-        for name, value in list(self.state.items()) + [("B_earth", self.B_earth)]:
-            check_finite(name, value)
         self.mu_dc[...] = unloading_dipole(self.state["h"], self.state["sigma"], self.B_earth,
                                            self.chief - 1, self.k_dc)
 

@@ -356,19 +356,22 @@ class Master:
         """One communication step: Gauss-Seidel (each source's outputs read once after it stepped,
         when a later component needs them) or Jacobi (all read at the start)."""
         t = self.time
+        stale = set() if self.jacobi else set(self.outputs)
         if self.jacobi:
             for outputs in self.outputs.values():
                 self._check(outputs.source, "getReal", outputs.pull())
-        else:
-            stale = set(self.outputs)
         for name in self.order:
             inst = self.components[name]
             for link in self.links[name]:
-                if not self.jacobi and link.source.name in stale:
+                if link.source.name in stale:
                     self._check(link.source, "getReal", link.outputs.pull())
                     stale.discard(link.source.name)
-                self._check(inst, "setReal", link.push())
-            self._check(inst, "doStep", inst.do_step(inst.slave.component, t, h, fmi2True))
+                status = link.push()
+                if status > 1:
+                    self._check(inst, "setReal", status)
+            status = inst.do_step(inst.slave.component, t, h, fmi2True)
+            if status > 1:
+                self._check(inst, "doStep", status)
             if not self.jacobi:
                 stale.add(name)
         self.k += 1

@@ -106,13 +106,16 @@ static int load_inner(void) {
 
 #define INNER(name) ((name##TYPE *)dlsym(inner_lib, #name))
 
-/* Forward a call on an instance; promote a logged error to fmi2Error. */
+/* Forward a call on an instance; promote a logged error to fmi2Error. The inner library stays
+ * loaded for the life of the process, so each function's address is looked up once. */
 #define FORWARD(name, ...)                                                    \
     {                                                                         \
+        static name##TYPE *inner_function = NULL;                             \
         Shim *s = (Shim *)c;                                                  \
         if (!s) return fmi2Error;                                             \
+        if (!inner_function) inner_function = INNER(name);                    \
         s->error_logged = 0;                                                  \
-        fmi2Status status = INNER(name)(s->inner, ##__VA_ARGS__);             \
+        fmi2Status status = inner_function(s->inner, ##__VA_ARGS__);          \
         if (s->error_logged && status < fmi2Error) status = fmi2Error;        \
         return status;                                                        \
     }

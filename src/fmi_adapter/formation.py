@@ -10,7 +10,6 @@ import numpy as np
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS
 
-from orbit_plant.dynamics import check_finite
 
 from .slave import EmffSlave
 from .variables import VariableTable
@@ -109,8 +108,6 @@ class ControllerSlave(EmffSlave):
         add_commands(self, t, n)
 
     def _step(self, t, h):
-        for name, value in self.state.items():
-            check_finite(name, value)
         out = self._commands(t)
         self.f_cmd[...], self.tau_cmd[...], self.hdot_cmd[...] = out.f_cmd, out.tau_cmd, out.hdot_cmd
 

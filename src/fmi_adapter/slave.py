@@ -7,7 +7,8 @@ Subclass contract:
    ``self.config`` come from the build configuration.
 2. ``_initialise()``: validate the parameters and compute the initial outputs
    (``exitInitializationMode``).
-3. ``_step(t, h)``: advance from communication point ``t`` (the FMU's own ``t0 + k·h``) by ``h``.
+3. ``_step(t, h)``: advance from communication point ``t`` (the FMU's own ``t0 + k·h``) by ``h``;
+   every input array is finite by then (checked for all of them at once).
 4. Optionally ``_internal_state()`` / ``_restore_internal(state)``: JSON-serialisable internal
    state beyond the FMI variables, for ``fmi2GetFMUstate``/``fmi2SetFMUstate``.
 
@@ -17,7 +18,6 @@ into logged ``fmi2Error`` results and keeps the instance's last good outputs.
 """
 from __future__ import annotations
 
-import numpy as np
 from pythonfmu import Fmi2Slave
 
 from .build_config import read_build_config
@@ -43,18 +43,20 @@ class EmffSlave(Fmi2Slave):
         plan = self.table.plan(vrs)
         if plan is None:
             return super().get_real(vrs)
-        out = np.empty(len(vrs))
-        for array, flat, positions in plan:
-            out[positions] = array.take(flat)
-        return out.tolist()
+        out = []
+        for view, start, stop in plan:
+            out += view[start:stop].tolist()
+        return out
 
     def set_real(self, vrs, values):
         plan = self.table.plan(vrs)
         if plan is None:
             return super().set_real(vrs, values)
-        values = np.asarray(values, dtype=float)
-        for array, flat, positions in plan:
-            np.put(array, flat, values[positions])
+        position = 0
+        for view, start, stop in plan:
+            end = position + stop - start
+            view[start:stop] = values[position:end]
+            position = end
 
     def to_xml(self, model_options=dict()):
         return self.table.complete_model_description(super().to_xml(model_options))
@@ -73,6 +75,7 @@ class EmffSlave(Fmi2Slave):
         if not self.initialised:
             raise ValueError("doStep before a successful exitInitializationMode")
         t = self.clock.begin(current_time, step_size)
+        self.table.check_inputs()
         self._step(t, step_size)
         self.clock.end()
 

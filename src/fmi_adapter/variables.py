@@ -15,6 +15,8 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial
 
+from orbit_plant.dynamics import check_finite
+
 AXES = "xyz"
 
 # SI base-unit exponents of every unit the project uses (FMI 2.0 <BaseUnit>).
@@ -64,25 +66,37 @@ class VariableTable:
         self.units: dict[str, str] = {}
         self.output_dependencies: dict[str, list[str]] = {}
         self.elements: dict[int, tuple[np.ndarray, int]] = {}   # value reference -> (array, flat index)
+        self.inputs: list[tuple[str, np.ndarray]] = []            # input arrays, checked before each step
+        self._input_views: list[np.ndarray] = []
         self._plans: dict[tuple, list | None] = {}
 
+    def check_inputs(self) -> None:
+        """Raise :class:`~orbit_plant.dynamics.ModelInputError` naming the first non-finite input
+        element (``name[j,k]``, satellite j)."""
+        if not self.inputs or np.isfinite(np.concatenate(self._input_views)).all():
+            return
+        for name, array in self.inputs:
+            check_finite(name, array)
+
     def plan(self, vrs) -> list | None:
-        """Groups ``(array, flat indices, positions)`` for a list of value references, or None if
-        one is not an array element; cached, since masters ask for the same lists every step."""
+        """Runs ``(flat array view, start, stop)`` covering a list of value references in order
+        (consecutive elements of one array form one run), or None if one is not an array element;
+        cached, since masters ask for the same lists every step."""
         key = tuple(vrs)
-        if key not in self._plans:
-            groups: dict[int, tuple[np.ndarray, list, list]] = {}
-            for position, vr in enumerate(key):
+        plan = self._plans.get(key, False)
+        if plan is False:
+            plan = []
+            for vr in key:
                 if vr not in self.elements:
-                    self._plans[key] = None
+                    plan = None
                     break
                 array, flat = self.elements[vr]
-                groups.setdefault(id(array), (array, [], []))
-                groups[id(array)][1].append(flat)
-                groups[id(array)][2].append(position)
-            else:
-                self._plans[key] = [(a, np.array(f), np.array(p)) for a, f, p in groups.values()]
-        return self._plans[key]
+                if plan and plan[-1][0] is array and plan[-1][3] == flat:
+                    plan[-1][3] += 1
+                else:
+                    plan.append([array, array.reshape(-1), flat, flat + 1])
+            self._plans[key] = plan = None if plan is None else [tuple(run[1:]) for run in plan]
+        return plan
 
     def _register(self, cls, name, kind, unit, description, getter, setter, variability=None):
         causality, default_variability, initial = CAUSALITY[kind]
@@ -109,6 +123,9 @@ class VariableTable:
             self._register(Real, full, kind, unit, description.format(**labels),
                            getter=_element_getter(array, index), setter=_element_setter(array, index))
             self.elements[len(self.slave.vars) - 1] = (array, int(np.ravel_multi_index(index, array.shape)))
+        if kind == "input":
+            self.inputs.append((name, array))
+            self._input_views.append(array.reshape(-1))
 
     def real(self, name: str, kind: str, unit: str, description: str) -> None:
         """Register the float attribute ``name`` of the slave."""

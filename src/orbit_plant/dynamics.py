@@ -123,10 +123,6 @@ class PlantInputs:
     def zeros(cls, n: int) -> "PlantInputs":
         return cls(*(np.zeros((n, 3)) for _ in range(4)))
 
-    def validate(self) -> None:
-        for name in ("mu_sin", "mu_cos", "mu_dc", "hdot_cmd"):
-            check_finite(name, getattr(self, name))
-
 
 def _kernel_arguments(u: PlantInputs, p: PlantParams, ideal) -> tuple:
     """Arguments of :func:`~orbit_plant.kernels.rates` after t and X, before B_N."""
@@ -201,6 +197,16 @@ def angular_momentum(X: np.ndarray, p) -> np.ndarray:
     """
     return kernels.angular_momentum(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(p.mass, dtype=float),
                                     np.ascontiguousarray(p.inertia, dtype=float))
+
+
+def published_outputs(X: np.ndarray, u: PlantInputs, p: PlantParams, L: np.ndarray, P: np.ndarray,
+                      f_em: np.ndarray, tau_em: np.ndarray) -> None:
+    """In place: L (:func:`angular_momentum`), P (:func:`linear_momentum`) and the cycle-averaged
+    EM force and torque (n, 3) of the inputs u at the state X, frame I (one compiled call)."""
+    mass, inertia, _, _ = p.kernel_constants
+    kernels.plant_outputs(np.ascontiguousarray(X, dtype=float),
+                          *(np.ascontiguousarray(a, dtype=float) for a in (u.mu_sin, u.mu_cos, u.mu_dc)),
+                          mass, inertia, L, P, f_em, tau_em)
 
 
 def linear_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:

@@ -172,6 +172,22 @@ def angular_momentum(X, mass, inertia):
     return L
 
 
+@jit
+def plant_outputs(X, mu_sin, mu_cos, mu_dc, mass, inertia, L, P, f, tau):
+    """The plant's published quantities, in place: L (:func:`angular_momentum`), P = Σ m_j ṙ_j and
+    the cycle-averaged EM force and torque f, tau (n, 3), frame I."""
+    L[:] = angular_momentum(X, mass, inertia)
+    P[:] = 0.0
+    for j in range(X.shape[1]):
+        for i in range(3):
+            P[i] += mass[j] * X[1, j, i]
+    n = X.shape[1]
+    sets = np.empty((3, n, 3))
+    weights = np.empty(3)
+    dipole_sets(0.0, AVERAGED, 0.0, mu_sin, mu_cos, mu_dc, sets, weights)
+    pair_force_torque(X[0], sets, sets, weights, f, tau)
+
+
 # -- rows of satellites (the numpy-facing functions' work) ---------------------------------------
 @jit
 def dcm_from_mrp_rows(sigma, out):

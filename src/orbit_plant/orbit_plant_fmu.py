@@ -13,9 +13,9 @@ import numpy as np
 from fmi_adapter.formation import add_formation_parameters, add_state, orbit_of
 from fmi_adapter.slave import EmffSlave
 from orbit_plant.attitude import mrp_shadow
-from orbit_plant.dynamics import (R, SIGMA, ModelInputError, PlantInputs, PlantParams, angular_momentum,
-                                  check_finite, linear_momentum, propagate)
-from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque, check_separation
+from orbit_plant.dynamics import (R, SIGMA, ModelInputError, PlantInputs, PlantParams, check_finite, propagate,
+                                  published_outputs)
+from orbit_plant.electromagnetics import check_separation
 from orbit_plant.formation import default_positions
 
 STATE_NAMES = ("r0", "v0", "sigma0", "omega0", "h0")
@@ -104,18 +104,13 @@ class OrbitPlant(EmffSlave):
         self._publish(self.clock.time)
 
     def _step(self, t, h):
-        self.inputs.validate()
         self.X[...] = propagate(t, self.X, self.inputs, self.params, h, max_step=self.max_step,
                                 steps_per_ac_period=self.steps_per_ac_period)
         self._publish(t + h)
 
     def _publish(self, t):
-        p, X, u = self.params, self.X, self.inputs
-        self.L[:] = angular_momentum(X, p)
-        self.P[:] = linear_momentum(X, p)
-        f, tau = averaged_force_torque(PairGeometry(X[R]), u.mu_sin, u.mu_cos, u.mu_dc)
-        self.f_em[...], self.tau_em[...] = f, tau
-        self.B_earth[:] = p.orbit.earth_field(t)
+        published_outputs(self.X, self.inputs, self.params, self.L, self.P, self.f_em, self.tau_em)
+        self.B_earth[:] = self.params.orbit.earth_field(t)
 
     # -- FMU state (rollback) ----------------------------------------------------------------
     def _internal_state(self):
