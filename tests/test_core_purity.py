@@ -5,7 +5,7 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 CORE = ["orbit_plant.attitude", "orbit_plant.electromagnetics", "orbit_plant.environment",
-        "orbit_plant.dynamics", "orbit_plant.formation"]
+        "orbit_plant.dynamics", "orbit_plant.formation", "orbit_plant.kernels"]
 
 
 def test_core_imports_no_fmi_package():
