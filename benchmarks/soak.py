@@ -37,7 +37,7 @@ def main() -> int:
     wall = time.perf_counter() - start
     run, period = result["run"], Orbit().period
     L_norm = np.linalg.norm(run["L"], axis=1)
-    deviation = np.abs(wheel_shares(run, 5)).max(axis=(1, 2)) / L_norm.max()
+    deviation = np.linalg.norm(wheel_shares(run, 5), axis=2).max(axis=1) / L_norm.max()
     position = np.abs(run["r"] - paper_targets()).max(axis=(1, 2))
     sigma = np.abs(run["sigma"]).max(axis=(1, 2))
     print(f"{args.orbits} orbits of maintenance in {wall:.0f} s wall; allocator failures: "

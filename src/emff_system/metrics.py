@@ -33,9 +33,10 @@ def wheel_shares(run: dict, m: int) -> np.ndarray:
 
 
 def summary(run: dict, targets: np.ndarray, m: int) -> dict[str, float]:
-    """The acceptance figures: wheel-share deviation relative to max |L|, position and MRP errors."""
+    """The acceptance figures: wheel-share deviation max_j |h_j − (1/m) C^{B_j/I} L| (Euclidean, like
+    |L|) relative to max_t |L|, largest position-error and MRP components."""
     L_norm = np.linalg.norm(run["L"], axis=1)
-    deviation = np.abs(wheel_shares(run, m)).max(axis=(1, 2))
+    deviation = np.linalg.norm(wheel_shares(run, m), axis=2).max(axis=1)
     position = np.abs(run["r"] - targets).max(axis=(1, 2))
     sigma = np.abs(run["sigma"]).max(axis=(1, 2))
     return {
