@@ -215,6 +215,15 @@ def tidal_acceleration_rows(r, o, mean_motion, out):
 
 # -- dipole interaction --------------------------------------------------------------------------
 @jit
+def pair_geometry(r, j, k):
+    """``r_jk = r_j − r_k`` as (R0, R1, R2) and its inverse powers 1/d², 1/d³, 1/d⁵."""
+    R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
+    i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
+    i3 = math.sqrt(i2) * i2
+    return R0, R1, R2, i2, i3, i3 * i2
+
+
+@jit
 def pair_force_torque(r, mu_k, mu_j, weights, f, tau):
     """Force and torque on each satellite j, ``Σ_s w_s Σ_{k≠j} F(μ_k^s, μ_j^s, r_jk)`` and
     ``Σ_s w_s Σ_{k≠j} μ_j^s × B(μ_k^s, r_jk)``, for S dipole sets (S, n, 3); into f, tau (n, 3)."""
@@ -225,10 +234,7 @@ def pair_force_torque(r, mu_k, mu_j, weights, f, tau):
         for k in range(n):
             if k == j:
                 continue
-            R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
-            i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
-            i3 = math.sqrt(i2) * i2
-            i5 = i3 * i2
+            R0, R1, R2, i2, i3, i5 = pair_geometry(r, j, k)
             for s in range(mu_k.shape[0]):
                 w = weights[s]
                 if w == 0.0:
@@ -286,14 +292,12 @@ def pair_forms(r, phi, gamma):
         for k in range(n):
             if k == j:
                 continue
-            R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
-            i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
-            i3 = math.sqrt(i2) * i2
-            phi_matrix(R0, R1, R2, i3, i3 * i2, phi[j, k])
+            R0, R1, R2, i2, i3, i5 = pair_geometry(r, j, k)
+            phi_matrix(R0, R1, R2, i3, i5, phi[j, k])
             for q in range(3):
                 e[:] = 0.0
                 e[q] = 1.0
-                gamma_times(R0, R1, R2, i2, i3 * i2, e, G)
+                gamma_times(R0, R1, R2, i2, i5, e, G)
                 gamma[j, k, :, :, q] = G
 
 
@@ -317,10 +321,7 @@ def set_jacobians(r, sets, Jf, Jt):
                 if k == j:
                     continue
                 a = sets[s, k]
-                R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
-                i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
-                i3 = math.sqrt(i2) * i2
-                i5 = i3 * i2
+                R0, R1, R2, i2, i3, i5 = pair_geometry(r, j, k)
                 gamma_times(R0, R1, R2, i2, i5, b, G)
                 Jf[s, j, :, k, :] = G
                 gamma_times(R0, R1, R2, i2, i5, a, G)
@@ -353,10 +354,7 @@ def set_hessian(r, alpha, beta, H):
         for k in range(n):
             if k == j:
                 continue
-            R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
-            i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
-            i3 = math.sqrt(i2) * i2
-            i5 = i3 * i2
+            R0, R1, R2, i2, i3, i5 = pair_geometry(r, j, k)
             gamma_times(R0, R1, R2, i2, i5, alpha[j], G)
             phi_matrix(R0, R1, R2, i3, i5, P)
             for p in range(3):   # W = G + P β~
