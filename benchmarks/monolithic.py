@@ -21,6 +21,7 @@ from emff_controller.conventional import ConventionalGains, conventional_control
 from emff_controller.kinematics import ControllerParams, control  # noqa: E402
 from emff_controller.unloading import unloading_dipole  # noqa: E402
 from emff_system.scenarios import SYSTEMS, scenarios  # noqa: E402
+from fmi_adapter.blas import limit_blas_threads  # noqa: E402
 from orbit_plant.dynamics import PlantInputs, PlantParams, propagate, published_outputs  # noqa: E402
 from orbit_plant.environment import Orbit, magnetic_torque  # noqa: E402
 from orbit_plant.formation import PAPER_INERTIA  # noqa: E402
@@ -33,6 +34,7 @@ def unpack(parameters, base, shape):
 def run(scenario: str, system: str = "EmffProposed", orbits: float | None = None, em_model: int = 0,
         record_every: int = 10):
     """Returns (times, records dict of arrays) for the scenario; records r, sigma, h, L, |mu|."""
+    limit_blas_threads()   # as the FMUs do
     case, sysdef = scenarios()[scenario], {s.name: s for s in SYSTEMS}[system]
     pp, cp = case.parameters["plant"], case.parameters["controller"]
     n, m = 5, int(pp["rw_count"])

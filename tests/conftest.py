@@ -12,6 +12,10 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))  # the monolithic reference loop
 
+from fmi_adapter.blas import limit_blas_threads  # noqa: E402
+
+limit_blas_threads()  # the core tests' solvers too (the FMUs set it when instantiated)
+
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:

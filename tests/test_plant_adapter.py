@@ -73,3 +73,25 @@ def test_wheels_must_be_absent_beyond_rw_count():
     slave.h0[4, 2] = 1.0
     slave.exit_initialization_mode()
     assert "h0[5,*] must be 0: satellite 5 carries no wheels" in slave.guard.error
+
+
+def test_slave_limits_blas_to_one_thread_unless_told_otherwise():
+    """Tiny matrices: BLAS worker threads only spin (fmi_adapter.blas); EMFF_BLAS_THREADS=0 opts out."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "src"
+    code = (f"import sys, json; sys.path.insert(0, {str(src)!r}); import threadpoolctl; "
+            "from orbit_plant.orbit_plant_fmu import OrbitPlant; OrbitPlant(instance_name='p', resources=None); "
+            "print(json.dumps([i['num_threads'] for i in threadpoolctl.threadpool_info() if i['user_api'] == 'blas']))")
+    threads = {}
+    for setting in ("1", "0"):
+        env = {**os.environ, "EMFF_BLAS_THREADS": setting, "OPENBLAS_NUM_THREADS": "2"}
+        result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+        assert result.returncode == 0, result.stderr
+        threads[setting] = json.loads(result.stdout.strip().splitlines()[-1])
+    assert threads["1"] and set(threads["1"]) == {1}
+    assert set(threads["0"]) == {2}   # left as the environment set it

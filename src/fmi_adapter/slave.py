@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from pythonfmu import Fmi2Slave
 
+from .blas import limit_blas_threads
 from .build_config import read_build_config
 from .lifecycle import Guard, StepClock
 from .variables import VariableTable
@@ -32,6 +33,7 @@ class EmffSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        limit_blas_threads()
         self.config = read_build_config(self.resources)
         self.n = int(self.config["satellites"])
         self.table = VariableTable(self)
