@@ -35,7 +35,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True,
-                        fmi2ValueReference)
+                       fmi2ValueReference)
 from fmpy.fmi1 import calloc, free
 from fmpy.logging import addLoggerProxy
 from fmpy.ssp.ssd import read_ssd, read_ssv
@@ -281,7 +281,7 @@ class Master:
             grouped.setdefault((c.startElement, c.endElement), []).append((a.valueReference, b.valueReference))
         links: dict[str, list[Link]] = {name: [] for name in self.components}
         for src in self.components:
-            pairs = [(dst, grouped[(a, dst)]) for a, dst in grouped if a == src]
+            pairs = [(dst, grouped[(source, dst)]) for source, dst in grouped if source == src]
             if not pairs:
                 continue
             outputs = Outputs(self.components[src], [[p[0] for p in group] for _, group in pairs])

@@ -10,7 +10,6 @@ import numpy as np
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS
 
-
 from .slave import EmffSlave
 from .variables import VariableTable
 
