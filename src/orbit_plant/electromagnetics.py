@@ -133,8 +133,9 @@ def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np
 def dipole_at(t: float, ac_frequency: float, mu_sin: np.ndarray, mu_cos: np.ndarray,
               mu_dc: np.ndarray) -> np.ndarray:
     """Instantaneous dipoles ``μ_j(t) = μs_j sin(ω_f t) + μc_j cos(ω_f t) + μdc_j`` (n, 3), frame I."""
-    wt = ac_frequency * t
-    return mu_sin * np.sin(wt) + mu_cos * np.cos(wt) + mu_dc
+    mu = [np.ascontiguousarray(m, dtype=float) for m in (mu_sin, mu_cos, mu_dc)]
+    sets, weights = np.empty((3,) + mu[0].shape), np.empty(3)
+    return kernels.dipole_sets(float(t), kernels.INSTANTANEOUS, float(ac_frequency), *mu, sets, weights).copy()
 
 
 def instantaneous_force_torque(geometry: PairGeometry, mu_N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -103,4 +103,7 @@ def gravity_gradient_torque(o_hat_B: np.ndarray, inertia: np.ndarray, mean_motio
 
 def magnetic_torque(mu_N: np.ndarray, B_N: np.ndarray) -> np.ndarray:
     """``τ_m = μ × B_e`` of dipoles ``mu_N`` (n, 3), A·m², in the field ``B_N`` (3,), T; N·m, frame I."""
-    return cross(mu_N, B_N)
+    mu = np.ascontiguousarray(mu_N, dtype=float)
+    out = np.empty(mu.shape)
+    kernels.magnetic_torque_rows(mu, np.ascontiguousarray(B_N, dtype=float), out)
+    return out

@@ -118,6 +118,14 @@ def gravity_gradient_torque1(o_B, J, mean_motion, out):
 
 
 @jit
+def magnetic_torque1(m, B, out):
+    """``τ_m = μ × B_e`` into out (3,), in the frame of μ and B_e."""
+    out[0] = m[1] * B[2] - m[2] * B[1]
+    out[1] = m[2] * B[0] - m[0] * B[2]
+    out[2] = m[0] * B[1] - m[1] * B[0]
+
+
+@jit
 def tidal_acceleration1(r, o, mean_motion, out):
     """``n² (3 ô ôᵀ − E) r`` into out (3,)."""
     n2 = mean_motion * mean_motion
@@ -205,6 +213,12 @@ def mrp_rate_rows(sigma, omega, out):
 def gravity_gradient_torque_rows(o_B, inertia, mean_motion, out):
     for j in range(o_B.shape[0]):
         gravity_gradient_torque1(o_B[j], inertia[j], mean_motion, out[j])
+
+
+@jit
+def magnetic_torque_rows(mu, B, out):
+    for j in range(mu.shape[0]):
+        magnetic_torque1(mu[j], B, out[j])
 
 
 @jit
@@ -471,10 +485,7 @@ def rates(t, X, mu_sin, mu_cos, mu_dc, hdot, mass, inertia, inertia_inv, wheels,
             for i in range(3):
                 tq[i] += v3[i]
         if geomagnetic:   # C (μ × B_e)
-            m = mu_now[j]
-            v3[0] = m[1] * B_N[2] - m[2] * B_N[1]
-            v3[1] = m[2] * B_N[0] - m[0] * B_N[2]
-            v3[2] = m[0] * B_N[1] - m[1] * B_N[0]
+            magnetic_torque1(mu_now[j], B_N, v3)
             for i in range(3):
                 tq[i] += C[i, 0] * v3[0] + C[i, 1] * v3[1] + C[i, 2] * v3[2]
         Ji = inertia_inv[j]
