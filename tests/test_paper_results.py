@@ -1,7 +1,9 @@
-"""The paper's results reproduced through the SSPs and the Gauss-Seidel master (slow: ~45 min).
+"""The paper's results reproduced through the SSPs and the Gauss-Seidel master (slow: ~11 min).
 
 Acceptance numbers (issue 4, averaged model, paper gains): maintenance over 2 orbits, proposed
-max_t,j |h_j − L/5| ≤ 1 % of max_t |L|, conventional ≥ 10 %, position error ≤ 1 mm and |σ| ≤ 1e-4;
+max_t,j |h_j − L/5| ≤ 1 % of max_t |L|, position error ≤ 1 mm and |σ| ≤ 1e-4; conventional (scenarios.md:
+"the h_j spread apart after one orbit while Σh_j ≈ the same periodic L") beyond the 1 % bound after one
+orbit, growing secularly (≥ 1.5× after two) and with L within 1 % of the proposed law's;
 reconfiguration (m = 3, seeded start) within 1 mm, |σ| ≤ 1e-4 and h_j within 1 % of L/3 at the end;
 unloading over 3 orbits, |L| growth with the chief's unloading ≤ 1/3 of the growth without, h_j
 uniform within 1 %. The same checks are printed by ``python -m emff_system paper``.
@@ -19,6 +21,6 @@ def test_paper_cases_meet_the_acceptance_numbers(ssp_dir, tmp_path):
         results[(system, scenario)] = run_case(ssp_dir / f"{system}.ssp", scenario, tmp_path,
                                                orbits=scenarios()[scenario].orbits, plot=False, progress=False)
     checks = acceptance(results)
-    assert len(checks) == 9
+    assert len(checks) == 11
     failed = [f"{name}: {measured}" for name, ok, measured in checks if not ok]
     assert not failed, failed

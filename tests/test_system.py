@@ -10,6 +10,7 @@ from fmpy.ssp.ssd import read_ssd
 from fmpy.validation import validate_fmu
 
 from emff_controller.kinematics import ControllerParams, control
+from emff_system.cli import main as cli_main, run_case
 from emff_system.master import Master, MasterError
 from emff_system.scenarios import SYSTEMS, reconfiguration_start, scenarios
 from emff_system.ssp import validate_ssp
@@ -205,3 +206,21 @@ def test_reset_rerun_is_identical_and_instances_share_nothing(ssp_dir):
             if abs(a.time % 1.0) < 1e-9 or abs(a.time % 1.0 - 1.0) < 1e-9:
                 a.sample(rec, readers)
     np.testing.assert_array_equal(rec.array(), first)
+
+
+def test_cli_instantaneous_runs_step_whole_ac_periods(ssp_dir, tmp_path, capsys):
+    """Instantaneous model: one AC period per step by default (2π/16π = 0.125 s in the
+    reconfiguration); ``--step-size ac`` gives the averaged model the same step; a bad step is refused."""
+    ssp = ssp_dir / "EmffProposed.ssp"
+    instantaneous = run_case(ssp, "reconfiguration", tmp_path, stop_time=1.0, em_model=1, output_interval=0.125,
+                             plot=False, progress=False)
+    assert instantaneous["summary"]["step_size"] == 0.125
+    assert instantaneous["stem"] == "EmffProposed_reconfiguration_instantaneous"
+    assert np.allclose(np.diff(instantaneous["run"]["t"]), 0.125, rtol=0, atol=1e-12)
+    averaged = run_case(ssp, "reconfiguration", tmp_path, stop_time=1.0, step_size="ac", plot=False, progress=False)
+    assert averaged["summary"]["step_size"] == 0.125 and averaged["stem"] == "EmffProposed_reconfiguration_ac"
+    assert run_case(ssp, "maintenance", tmp_path, stop_time=0.5, em_model=1, plot=False,
+                    progress=False)["summary"]["step_size"] == 0.25   # ω_f = 8π
+    with pytest.raises(SystemExit) as exit_info:
+        cli_main(["run", str(ssp), "--step-size", "fast"])
+    assert exit_info.value.code == 2 and "neither a step in s nor 'ac'" in capsys.readouterr().err

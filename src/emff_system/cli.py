@@ -38,18 +38,26 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
         case = scenarios()[scenario]
         if stop_time is None:
             stop_time = (orbits if orbits is not None else case.orbits) * Orbit().period
+        if step_size is None or step_size == "ac":
+            step_size = case.ac_period if step_size == "ac" else case.step_for(em_model)
+        if em_model and abs(step_size / case.ac_period - round(step_size / case.ac_period)) > 1e-9:
+            print(f"warning: step {step_size:g} s is not a whole number of AC periods ({case.ac_period:g} s): "
+                  "the controller samples the AC oscillation at a different phase every step", file=sys.stderr)
         start = time.perf_counter()
         recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD,
                                output_interval=output_interval, overrides={"plant": {"em_model": em_model}},
                                progress=progress)
         wall = time.perf_counter() - start
-    stem = f"{ssp.stem}_{scenario}" + ("_instantaneous" if em_model else "") + ("_jacobi" if jacobi else "")
+    stem = (f"{ssp.stem}_{scenario}" + ("_instantaneous" if em_model else "") + ("_jacobi" if jacobi else "")
+            + ("" if step_size == case.step_for(em_model) else "_ac" if step_size == case.ac_period
+               else f"_h{step_size:g}"))
     results.mkdir(parents=True, exist_ok=True)
     recording.write_csv(results / f"{stem}.csv")
     run = metrics.from_recording(recording)
     m = int(case.parameters["plant"]["rw_count"])
     summary = {"system": ssp.stem, "scenario": scenario, "em_model": em_model, "jacobi": jacobi,
-               "stop_time": stop_time, "wall_time": wall, **metrics.summary(run, targets_of(scenario), m),
+               "step_size": step_size, "stop_time": stop_time, "wall_time": wall,
+               **metrics.summary(run, targets_of(scenario), m),
                "allocator_failures": int(recording.column("allocator.failures")[-1])}   # every step, not samples
     if plot:
         plots.plot_run(run, targets_of(scenario), f"{ssp.stem}: {case.title}", results / f"{stem}.png")
@@ -82,16 +90,26 @@ def acceptance(results: dict) -> list[tuple[str, bool, str]]:
     def check(name, ok, measured):
         checks.append((name, bool(ok), measured))
 
-    p, c = s.get(("EmffProposed", "maintenance")), s.get(("EmffConventional", "maintenance"))
+    p = s.get(("EmffProposed", "maintenance"))
     if p:
         check("maintenance, proposed: max |h_j - L/5| <= 1% of max |L|", p["wheel_spread_max"] <= 0.01,
               f"{100 * p['wheel_spread_max']:.3g} %")
         check("maintenance, proposed: position error <= 1 mm", p["position_error_max"] <= 1e-3,
               f"{1e3 * p['position_error_max']:.3g} mm")
         check("maintenance, proposed: |sigma| <= 1e-4", p["sigma_max"] <= 1e-4, f"{p['sigma_max']:.3g}")
-    if c:
-        check("maintenance, conventional: max |h_j - L/5| >= 10% of max |L|", c["wheel_spread_max"] >= 0.10,
-              f"{100 * c['wheel_spread_max']:.3g} %")
+    conventional = results.get(("EmffConventional", "maintenance"))
+    if conventional:  # scenarios.md: the h_j spread apart after one orbit, while Σ h_j ≈ the same periodic L
+        run, orbit = conventional["run"], Orbit().period
+        if run["t"][-1] >= 2.0 * orbit * (1.0 - 1e-4):   # the last step may end short of it
+            one, two = np.interp([orbit, 2.0 * orbit], run["t"], metrics.wheel_spread(run, 5))
+            check("maintenance, conventional: max |h_j - L/5| after 1 orbit > the proposed law's 1% bound",
+                  one > 0.01, f"{100 * one:.3g} %")
+            check("maintenance, conventional: the spread grows secularly (after 2 orbits >= 1.5x after 1)",
+                  two >= 1.5 * one, f"{100 * two:.3g} % vs {100 * one:.3g} %")
+        if ("EmffProposed", "maintenance") in results:
+            difference = metrics.momentum_difference(run, results[("EmffProposed", "maintenance")]["run"])
+            check("maintenance, conventional: L within 1% of max |L| of the proposed law's L", difference <= 0.01,
+                  f"{100 * difference:.3g} %")
     r = s.get(("EmffProposed", "reconfiguration"))
     if r:
         check("reconfiguration: final position error <= 1 mm", r["position_error_final"] <= 1e-3,
@@ -116,20 +134,39 @@ def cmd_paper(args) -> int:
         orbits = scenarios()[scenario].orbits * args.orbits_scale
         print(f"{system} / {scenario}: {orbits:g} orbit(s)", file=sys.stderr)
         results[(system, scenario)] = run_case(ssp, scenario, args.results, orbits=orbits, em_model=args.em_model,
+                                               step_size=args.step_size,
                                                output_interval=args.output_interval, progress=not args.quiet)
         _print_summary(results[(system, scenario)]["summary"])
+    tag = results[("EmffProposed", "maintenance")]["stem"].removeprefix("EmffProposed_maintenance")
     plots.plot_momentum_comparison(results[("EmffProposed", "maintenance")]["run"],
                                    results[("EmffConventional", "maintenance")]["run"],
-                                   args.results / "maintenance_momentum_comparison.png")
+                                   args.results / f"maintenance_momentum_comparison{tag}.png")
     plots.plot_unloading(results[("EmffUnloading", "unloading")]["run"],
-                         results[("EmffProposed", "unloading")]["run"], args.results / "unloading_comparison.png")
+                         results[("EmffProposed", "unloading")]["run"], args.results / f"unloading_comparison{tag}.png")
     checks = acceptance(results)
     for name, ok, measured in checks:
         print(f"{'PASS' if ok else 'FAIL'}  {name}: {measured}")
-    (args.results / "summary.json").write_text(json.dumps(
+    (args.results / f"summary{tag}.json").write_text(json.dumps(
         {"cases": [r["summary"] for r in results.values()],
          "acceptance": [{"check": n, "passed": ok, "measured": m} for n, ok, m in checks]}, indent=2))
     return 0 if all(ok for _, ok, _ in checks) else 1
+
+
+STEP_HELP = ("communication step in s, or 'ac' for one AC period 2*pi/omega_f (default: 0.1 s in the averaged "
+             "model, one AC period in the instantaneous model)")
+
+
+def step_argument(text: str):
+    """A step in s, or "ac"."""
+    if text == "ac":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a step in s nor 'ac'") from None
+    if not (np.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"step {text} s must be finite and positive")
+    return value
 
 
 def main(argv=None) -> int:
@@ -141,7 +178,7 @@ def main(argv=None) -> int:
     run.add_argument("--scenario", help="maintenance, reconfiguration or unloading (default: the SSP's)")
     run.add_argument("--orbits", type=float, help="simulated orbits (default: the scenario's)")
     run.add_argument("--stop-time", type=float, help="simulated time in s (overrides --orbits)")
-    run.add_argument("--step-size", type=float, help="communication step in s (default: the SSP's, 0.1)")
+    run.add_argument("--step-size", type=step_argument, help=STEP_HELP)
     run.add_argument("--output-interval", type=float, default=10.0, help="recording interval in s (default 10)")
     run.add_argument("--em-model", type=int, choices=(0, 1), default=0, help="0 averaged, 1 instantaneous")
     run.add_argument("--jacobi", action="store_true", help="Jacobi instead of Gauss-Seidel stepping")
@@ -153,6 +190,7 @@ def main(argv=None) -> int:
     paper.add_argument("--ssp-dir", type=Path, default=ROOT / "ssp")
     paper.add_argument("--orbits-scale", type=float, default=1.0, help="fraction of each scenario's orbits")
     paper.add_argument("--em-model", type=int, choices=(0, 1), default=0)
+    paper.add_argument("--step-size", type=step_argument, help=STEP_HELP)
     paper.add_argument("--output-interval", type=float, default=10.0)
     paper.add_argument("--results", type=Path, default=ROOT / "results")
     paper.add_argument("--quiet", action="store_true")

@@ -32,18 +32,31 @@ def wheel_shares(run: dict, m: int) -> np.ndarray:
     return run["h"][:, :m] - np.einsum("tjkl,tl->tjk", C, run["L"]) / m
 
 
+def wheel_spread(run: dict, m: int) -> np.ndarray:
+    """Wheel-share deviation per sample, max_j |h_j − (1/m) C^{B_j/I} L| (Euclidean, like |L|)
+    relative to max_t |L| (t,)."""
+    return np.linalg.norm(wheel_shares(run, m), axis=2).max(axis=1) / np.linalg.norm(run["L"], axis=1).max()
+
+
+def momentum_difference(run: dict, reference: dict) -> float:
+    """max_t |L(t) − L_ref(t)| relative to max_t |L_ref| (``run`` interpolated to the reference's
+    sample times)."""
+    L = np.stack([np.interp(reference["t"], run["t"], run["L"][:, k]) for k in range(3)], axis=1)
+    return float(np.linalg.norm(L - reference["L"], axis=1).max() / np.linalg.norm(reference["L"], axis=1).max())
+
+
 def summary(run: dict, targets: np.ndarray, m: int) -> dict[str, float]:
-    """The acceptance figures: wheel-share deviation max_j |h_j − (1/m) C^{B_j/I} L| (Euclidean, like
-    |L|) relative to max_t |L|, largest position-error and MRP components."""
+    """The acceptance figures: wheel-share deviation (:func:`wheel_spread`), largest position-error
+    and MRP components."""
     L_norm = np.linalg.norm(run["L"], axis=1)
-    deviation = np.linalg.norm(wheel_shares(run, m), axis=2).max(axis=1)
+    spread = wheel_spread(run, m)
     position = np.abs(run["r"] - targets).max(axis=(1, 2))
     sigma = np.abs(run["sigma"]).max(axis=(1, 2))
     return {
         "max_L": float(L_norm.max()),
         "final_L": float(L_norm[-1]),
-        "wheel_spread_max": float(deviation.max() / L_norm.max()),
-        "wheel_spread_final": float(deviation[-1] / L_norm.max()),
+        "wheel_spread_max": float(spread.max()),
+        "wheel_spread_final": float(spread[-1]),
         "position_error_max": float(position.max()),
         "position_error_final": float(position[-1]),
         "sigma_max": float(sigma.max()),

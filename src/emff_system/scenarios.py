@@ -7,7 +7,8 @@ Each scenario gives, per component instance of the SSP (``plant``, ``controller`
 Choices the paper leaves open (documented here and in the README):
 
 * simulation length: whole orbits (maintenance 2, reconfiguration 2, unloading 3);
-* communication step 0.1 s (the attitude loop, poles near −5 rad/s, needs it);
+* communication step 0.1 s (the attitude loop, poles near −5 rad/s, needs it); one AC period in the
+  instantaneous model (:meth:`Scenario.step_for`);
 * the conventional run uses ω_f = 8π like the proposed one (the paper says both 4π and 8π);
 * reconfiguration start: seed 2026, positions r_d + U(−RECONFIG_POSITION_SPREAD, +…) per axis
   (centre of mass kept at the origin), attitudes σ0 ~ U(−RECONFIG_MRP_SPREAD, +…) per axis, at rest.
@@ -38,6 +39,20 @@ class Scenario:
     orbits: float
     parameters: dict[str, dict[str, float]] = field(default_factory=dict)
     step_size: float = 0.1
+
+    @property
+    def ac_period(self) -> float:
+        """2π/ω_f (s)."""
+        return 2.0 * np.pi / self.parameters["plant"]["ac_frequency"]
+
+    def step_for(self, em_model: int) -> float:
+        """Communication step: ``step_size`` in the averaged model; in the instantaneous model one AC
+        period, so that the dipole amplitudes are held over whole AC cycles (as the averaged model
+        and the allocation assume) and the controller samples the oscillating state at the same AC
+        phase every step. (At 0.1 s and ω_f = 16π the ω_f oscillation of μ×B_e aliases into the
+        commands: τ_cmd jumps between 0.05 and 0.37 N·m from step to step in the reconfiguration,
+        against 0.023 N·m in the averaged model.)"""
+        return self.ac_period if em_model else self.step_size
 
 
 def reconfiguration_start(targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
