@@ -148,3 +148,53 @@ def test_bad_parameters_are_named(change, message):
     base.update(change)
     with pytest.raises(ModelInputError, match=message):
         PlantParams(**base).validate()
+
+
+def test_step_mean_is_exact_for_motion_linear_in_time():
+    """Free drift and a constant wheel torque about a principal axis (ω ∥ h ∥ ż, so ω × (Jω + h) = 0):
+    r, h and ω are linear in t, and the step mean is their value at mid-step (trapezoidal rule)."""
+    p = formation_params(n=2)
+    u = PlantInputs.zeros(2)
+    u.hdot_cmd[0, 2] = 2e-3
+    X = np.zeros((5, 2, 3))
+    X[0] = [[5.0, 0.0, 0.0], [-5.0, 0.0, 0.0]]
+    X[1] = [[1e-3, 2e-3, 0.0], [-1e-3, -2e-3, 0.0]]
+    X[3, 0, 2], X[4, 0, 2] = 1e-3, 0.5
+    mean = np.empty_like(X)
+    T = 0.7
+    end = propagate(0.0, X, u, p, T, mean=mean)
+    np.testing.assert_allclose(mean[0], X[0] + 0.5 * T * X[1], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(mean[4, 0, 2], 0.5 + 0.5 * T * 2e-3, rtol=1e-15)
+    np.testing.assert_allclose(mean[3, 0, 2], 1e-3 - 0.5 * T * 2e-3 / PAPER_INERTIA[2, 2], rtol=1e-13)
+    np.testing.assert_allclose(end[3, 0, 2], 1e-3 - T * 2e-3 / PAPER_INERTIA[2, 2], rtol=1e-13)
+
+
+def test_step_mean_over_an_ac_period_holds_the_oscillation_offset():
+    """One AC dipole μs sin ω_f t in the Earth's field (model.md: τ = μ(t) × B_e), at rest at t = 0:
+    ω(t) = J⁻¹(μs × B)(1 − cos ω_f t)/ω_f, so after one period the end value is back at 0 while the
+    period's mean is J⁻¹(μs × B)/ω_f — the offset a once-per-period sample of the end state misses."""
+    omega_f = 16 * np.pi
+    p = formation_params(n=2, em_model=INSTANTANEOUS, ac_frequency=omega_f, geomagnetic_field=True)
+    u = PlantInputs.zeros(2)
+    u.mu_sin[0] = [2e4, -1e4, 5e3]
+    X = np.zeros((5, 2, 3))
+    X[0] = [[5.0, 0.0, 0.0], [-5.0, 0.0, 0.0]]
+    mean = np.empty_like(X)
+    end = propagate(0.0, X, u, p, 2 * np.pi / omega_f, mean=mean)
+    expected = np.linalg.solve(PAPER_INERTIA, np.cross(u.mu_sin[0], p.orbit.earth_field(0.0))) / omega_f
+    np.testing.assert_allclose(mean[3, 0], expected, rtol=2e-3)
+    assert np.abs(end[3, 0]).max() < 1e-3 * np.abs(expected).max()
+    np.testing.assert_array_equal(mean[3, 1], 0.0)
+
+
+def test_step_mean_of_an_mrp_that_switched_sets_is_its_end_value():
+    p = formation_params(n=2)
+    X = np.zeros((5, 2, 3))
+    X[0] = [[5.0, 0.0, 0.0], [-5.0, 0.0, 0.0]]
+    X[2, 0, 0], X[3, 0, 0] = 0.99, 0.2   # |σ| passes 1 within 0.1 s
+    X[2, 1, 1] = 0.3
+    mean = np.empty_like(X)
+    end = propagate(0.0, X, PlantInputs.zeros(2), p, 1.0, mean=mean)
+    assert end[2, 0, 0] < 0.0                      # switched to the shadow set
+    np.testing.assert_array_equal(mean[2, 0], end[2, 0])
+    np.testing.assert_allclose(mean[2, 1], X[2, 1], rtol=1e-15)   # at rest: the mean of a constant

@@ -95,3 +95,28 @@ def test_slave_limits_blas_to_one_thread_unless_told_otherwise():
         threads[setting] = json.loads(result.stdout.strip().splitlines()[-1])
     assert threads["1"] and set(threads["1"]) == {1}
     assert set(threads["0"]) == {2}   # left as the environment set it
+
+
+def test_step_mean_outputs_publish_the_core_step_mean_and_keep_end_momentum(rng):
+    slave = make_slave()
+    slave.em_model, slave.ac_frequency, slave.geomagnetic_field = 1, 16 * np.pi, True
+    slave.step_mean_outputs = True
+    slave.exit_initialization_mode()
+    u = PlantInputs(*rng.normal(scale=2e3, size=(3, 5, 3)), rng.normal(scale=1e-3, size=(5, 3)))
+    for name in ("mu_sin", "mu_cos", "mu_dc", "hdot_cmd"):
+        getattr(slave.inputs, name)[...] = getattr(u, name)
+    assert slave.do_step(0.0, 0.125) and slave.do_step(0.125, 0.125)
+    p = PlantParams(mass=np.full(5, 200.0), inertia=np.tile(PAPER_INERTIA, (5, 1, 1)), rw_count=5, orbit=Orbit(),
+                    em_model=1, ac_frequency=16 * np.pi, geomagnetic_field=True)
+    X, mean = np.zeros((5, 5, 3)), np.empty((5, 5, 3))
+    X[0] = default_positions(5)
+    for k in range(2):
+        X = propagate(k * 0.125, X, u, p, 0.125, mean=mean)
+    np.testing.assert_array_equal(slave.state_out, mean)
+    np.testing.assert_array_equal(slave.X, X)
+    assert np.abs(mean[3] - X[3]).max() > 1e-6     # the AC oscillation's offset, not the end value
+    np.testing.assert_array_equal(slave.L, angular_momentum(X, p))
+    state = slave._get_fmu_state()
+    assert slave.do_step(0.25, 0.125)
+    slave._set_fmu_state(state)
+    np.testing.assert_array_equal(slave.state_out, mean)   # rollback restores the published means

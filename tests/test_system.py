@@ -210,15 +210,21 @@ def test_reset_rerun_is_identical_and_instances_share_nothing(ssp_dir):
 
 def test_cli_instantaneous_runs_step_whole_ac_periods(ssp_dir, tmp_path, capsys):
     """Instantaneous model: one AC period per step by default (2π/16π = 0.125 s in the
-    reconfiguration); ``--step-size ac`` gives the averaged model the same step; a bad step is refused."""
+    reconfiguration); ``step_mean`` feeds the controller the plant's step means; ``--step-size ac``
+    gives the averaged model the same step; a bad step is refused."""
     ssp = ssp_dir / "EmffProposed.ssp"
     instantaneous = run_case(ssp, "reconfiguration", tmp_path, stop_time=1.0, em_model=1, output_interval=0.125,
                              plot=False, progress=False)
-    assert instantaneous["summary"]["step_size"] == 0.125
+    assert instantaneous["summary"]["step_size"] == 0.125 and not instantaneous["summary"]["step_mean"]
     assert instantaneous["stem"] == "EmffProposed_reconfiguration_instantaneous"
     assert np.allclose(np.diff(instantaneous["run"]["t"]), 0.125, rtol=0, atol=1e-12)
     averaged = run_case(ssp, "reconfiguration", tmp_path, stop_time=1.0, step_size="ac", plot=False, progress=False)
     assert averaged["summary"]["step_size"] == 0.125 and averaged["stem"] == "EmffProposed_reconfiguration_ac"
+    mean = run_case(ssp, "reconfiguration", tmp_path, stop_time=1.0, em_model=1, step_mean=True, plot=False,
+                    progress=False)
+    assert mean["stem"] == "EmffProposed_reconfiguration_instantaneous_mean"
+    # L is published from the end state either way: it differs because the controller saw another state
+    assert not np.array_equal(mean["run"]["L"][-1], instantaneous["run"]["L"][-1])
     assert run_case(ssp, "maintenance", tmp_path, stop_time=0.5, em_model=1, plot=False,
                     progress=False)["summary"]["step_size"] == 0.25   # ω_f = 8π
     with pytest.raises(SystemExit) as exit_info:

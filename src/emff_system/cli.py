@@ -31,8 +31,11 @@ def targets_of(scenario: str) -> np.ndarray:
 
 
 def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_time=None, step_size=None,
-             output_interval=10.0, em_model=0, jacobi=False, plot=True, progress=True) -> dict:
-    """Run one system and scenario; write CSV (+ PNG); return the run arrays and summary."""
+             output_interval=10.0, em_model=0, step_mean=False, jacobi=False, plot=True, progress=True) -> dict:
+    """Run one system and scenario; write CSV (+ PNG); return the run arrays and summary.
+
+    ``step_size`` in s, or "ac" for one AC period (default :meth:`Scenario.step_for`); ``step_mean``
+    feeds the controller the plant's state averaged over each step instead of its end value."""
     with Master(ssp, scenario=scenario, jacobi=jacobi) as master:
         scenario = master.scenario
         case = scenarios()[scenario]
@@ -45,23 +48,29 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
                   "the controller samples the AC oscillation at a different phase every step", file=sys.stderr)
         start = time.perf_counter()
         recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD,
-                               output_interval=output_interval, overrides={"plant": {"em_model": em_model}},
-                               progress=progress)
+                               output_interval=output_interval, progress=progress,
+                               overrides={"plant": {"em_model": em_model, "step_mean_outputs": step_mean}})
         wall = time.perf_counter() - start
-    stem = (f"{ssp.stem}_{scenario}" + ("_instantaneous" if em_model else "") + ("_jacobi" if jacobi else "")
-            + ("" if step_size == case.step_for(em_model) else "_ac" if step_size == case.ac_period
-               else f"_h{step_size:g}"))
+    stem = _stem(f"{ssp.stem}_{scenario}", case, em_model, jacobi, step_size, step_mean)
     results.mkdir(parents=True, exist_ok=True)
     recording.write_csv(results / f"{stem}.csv")
     run = metrics.from_recording(recording)
     m = int(case.parameters["plant"]["rw_count"])
     summary = {"system": ssp.stem, "scenario": scenario, "em_model": em_model, "jacobi": jacobi,
-               "step_size": step_size, "stop_time": stop_time, "wall_time": wall,
+               "step_size": step_size, "step_mean": step_mean, "stop_time": stop_time, "wall_time": wall,
                **metrics.summary(run, targets_of(scenario), m),
                "allocator_failures": int(recording.column("allocator.failures")[-1])}   # every step, not samples
     if plot:
         plots.plot_run(run, targets_of(scenario), f"{ssp.stem}: {case.title}", results / f"{stem}.png")
     return {"run": run, "summary": summary, "stem": stem}
+
+
+def _stem(base: str, case, em_model: int, jacobi: bool, step_size: float, step_mean: bool) -> str:
+    """Result file name: ``base`` plus what differs from the defaults of the EM model."""
+    step = ("" if step_size == case.step_for(em_model) else "_ac" if step_size == case.ac_period
+            else f"_h{step_size:g}")
+    mean = "_mean" if step_mean else ""
+    return base + ("_instantaneous" if em_model else "") + ("_jacobi" if jacobi else "") + step + mean
 
 
 def _print_summary(summary: dict) -> None:
@@ -72,6 +81,7 @@ def _print_summary(summary: dict) -> None:
 def cmd_run(args) -> int:
     result = run_case(args.ssp, args.scenario, args.results, orbits=args.orbits, stop_time=args.stop_time,
                       step_size=args.step_size, output_interval=args.output_interval, em_model=args.em_model,
+                      step_mean=args.step_mean,
                       jacobi=args.jacobi, plot=not args.no_plot, progress=not args.quiet)
     _print_summary(result["summary"])
     print(f"wrote {args.results / (result['stem'] + '.csv')}" + ("" if args.no_plot else " and .png"))
@@ -134,7 +144,7 @@ def cmd_paper(args) -> int:
         orbits = scenarios()[scenario].orbits * args.orbits_scale
         print(f"{system} / {scenario}: {orbits:g} orbit(s)", file=sys.stderr)
         results[(system, scenario)] = run_case(ssp, scenario, args.results, orbits=orbits, em_model=args.em_model,
-                                               step_size=args.step_size,
+                                               step_size=args.step_size, step_mean=args.step_mean,
                                                output_interval=args.output_interval, progress=not args.quiet)
         _print_summary(results[(system, scenario)]["summary"])
     tag = results[("EmffProposed", "maintenance")]["stem"].removeprefix("EmffProposed_maintenance")
@@ -152,6 +162,8 @@ def cmd_paper(args) -> int:
     return 0 if all(ok for _, ok, _ in checks) else 1
 
 
+STEP_MEAN_HELP = ("feed the controller the plant's state averaged over each step instead of its end value "
+                  "(the plant's step_mean_outputs)")
 STEP_HELP = ("communication step in s, or 'ac' for one AC period 2*pi/omega_f (default: 0.1 s in the averaged "
              "model, one AC period in the instantaneous model)")
 
@@ -181,6 +193,7 @@ def main(argv=None) -> int:
     run.add_argument("--step-size", type=step_argument, help=STEP_HELP)
     run.add_argument("--output-interval", type=float, default=10.0, help="recording interval in s (default 10)")
     run.add_argument("--em-model", type=int, choices=(0, 1), default=0, help="0 averaged, 1 instantaneous")
+    run.add_argument("--step-mean", action="store_true", help=STEP_MEAN_HELP)
     run.add_argument("--jacobi", action="store_true", help="Jacobi instead of Gauss-Seidel stepping")
     run.add_argument("--results", type=Path, default=ROOT / "results")
     run.add_argument("--no-plot", action="store_true")
@@ -191,6 +204,7 @@ def main(argv=None) -> int:
     paper.add_argument("--orbits-scale", type=float, default=1.0, help="fraction of each scenario's orbits")
     paper.add_argument("--em-model", type=int, choices=(0, 1), default=0)
     paper.add_argument("--step-size", type=step_argument, help=STEP_HELP)
+    paper.add_argument("--step-mean", action="store_true", help=STEP_MEAN_HELP)
     paper.add_argument("--output-interval", type=float, default=10.0)
     paper.add_argument("--results", type=Path, default=ROOT / "results")
     paper.add_argument("--quiet", action="store_true")

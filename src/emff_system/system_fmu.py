@@ -49,9 +49,12 @@ class EmffSystemFmu(EmffSlave):
             self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=float(self.config["stop_time"]),
                                                         step_size=1.0)
         self.em_model = 0
+        self.step_mean_outputs = False
         t.real("inner_step_size", "parameter", "s", "step of the inner Gauss-Seidel master (communication step "
                                                     "of the component FMUs)")
         t.integer("em_model", "parameter", "plant's electromagnetic model: 0 averaged, 1 instantaneous")
+        t.boolean("step_mean_outputs", "parameter", "plant publishes its state averaged over each inner step "
+                                                    "(for em_model = 1 with whole AC periods per inner step)")
         self.values = {}
         outputs = OUTPUTS + ((("unloader", "mu_dc", "A.m2", "DC dipole of satellite {j}, {axis}, frame I "
                                                             "(the chief's unloading)"),) if self.config.get("unloader") else ())
@@ -74,7 +77,8 @@ class EmffSystemFmu(EmffSlave):
         try:
             self.master = Master(Path(self.resources) / self.ssp_file, scenario=self.scenario, log_level=5,
                                  logger_proxy=False)   # the host's FMPy may use the proxy for this FMU
-            self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model}})
+            self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model,
+                                                                         "step_mean_outputs": self.step_mean_outputs}})
             self._readers = {key: self.master.components[key[0]] for key in self.values}
             self._vrs = {key: [inst.variables[name].valueReference for name in inst.names(key[1])]
                          for key, inst in self._readers.items()}

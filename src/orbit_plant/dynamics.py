@@ -158,11 +158,15 @@ def substeps(duration: float, p: PlantParams, max_step: float, steps_per_ac_peri
 
 
 def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration: float,
-              max_step: float = 0.1, steps_per_ac_period: int = 16, ideal=None) -> np.ndarray:
+              max_step: float = 0.1, steps_per_ac_period: int = 16, ideal=None,
+              mean: np.ndarray | None = None) -> np.ndarray:
     """Integrate from t0 over ``duration`` with classical RK4 in equal substeps ≤ ``max_step``.
 
     ``ideal`` as in :func:`derivative`, held over the step. Substep i starts at ``t0 + i·h`` (no
-    accumulated time). MRPs switch to the shadow set after each substep. Raises
+    accumulated time). MRPs switch to the shadow set after each substep. ``mean`` (5, n, 3), if
+    given, receives the state's mean over the step: the trapezoidal rule on the substeps' ends,
+    exact for the AC harmonics below ``steps_per_ac_period`` when the step is a whole number of AC
+    periods (σ_j its end value if it switched to the shadow set during the step). Raises
     :class:`~orbit_plant.electromagnetics.SeparationError` if two satellites come closer than
     ``p.min_distance``, and :class:`ModelInputError` if the state becomes non-finite.
     """
@@ -174,8 +178,9 @@ def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration
     else:
         B_stages = np.zeros((N, 3, 3))
     X = np.array(X, dtype=float)
+    X_mean = np.empty_like(X) if mean is None else mean
     status, j, k, d = kernels.rk4(float(t0), X, *_kernel_arguments(u, p, ideal), B_stages, h,
-                                  float(p.min_distance))
+                                  float(p.min_distance), X_mean)
     if status == kernels.TOO_CLOSE:
         raise SeparationError(int(j), int(k), float(d), p.min_distance)
     check_state(X)

@@ -503,17 +503,25 @@ def _stage(out, X, a, k):
 
 @jit
 def rk4(t0, X, mu_sin, mu_cos, mu_dc, hdot, mass, inertia, inertia_inv, wheels, em_mode, omega_f,
-        f_ideal, tau_ideal, gravity_gradient, mean_motion, phase0, geomagnetic, B_stages, h, min_distance):
+        f_ideal, tau_ideal, gravity_gradient, mean_motion, phase0, geomagnetic, B_stages, h, min_distance,
+        X_mean):
     """Classical RK4 in ``B_stages.shape[0]`` equal substeps h from t0, in place on X.
 
     Substep i starts at ``t0 + i·h``; ``B_stages[i]`` holds B_e at its start, middle and end.
-    MRPs switch to the shadow set after each substep. Returns (OK, 0, 0, 0.0), or
-    (TOO_CLOSE, j, k, distance) after the first substep that brings a pair below ``min_distance``.
+    MRPs switch to the shadow set after each substep. ``X_mean`` receives the state's mean over the
+    substeps (trapezoidal rule on their ends; σ_j its end value if it switched sets). Returns
+    (OK, 0, 0, 0.0), or (TOO_CLOSE, j, k, distance) after the first substep that brings a pair
+    below ``min_distance``.
     """
     k1, k2, k3, k4, Y = (np.empty_like(X), np.empty_like(X), np.empty_like(X), np.empty_like(X),
                          np.empty_like(X))
     x, d1, d2, d3, d4 = X.reshape(-1), k1.reshape(-1), k2.reshape(-1), k3.reshape(-1), k4.reshape(-1)
-    for i in range(B_stages.shape[0]):
+    N = B_stages.shape[0]
+    xm = X_mean.reshape(-1)
+    for e in range(x.shape[0]):
+        xm[e] = 0.5 * x[e]
+    switched = np.zeros(X.shape[1], dtype=np.bool_)
+    for i in range(N):
         t = t0 + i * h
         rates(t, X, mu_sin, mu_cos, mu_dc, hdot, mass, inertia, inertia_inv, wheels, em_mode, omega_f,
               f_ideal, tau_ideal, gravity_gradient, mean_motion, phase0, geomagnetic, B_stages[i, 0], k1)
@@ -532,9 +540,19 @@ def rk4(t0, X, mu_sin, mu_cos, mu_dc, hdot, mass, inertia, inertia_inv, wheels, 
             s = X[2, j]
             s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
             if s2 > 1.0:
+                switched[j] = True
                 for c in range(3):
                     s[c] = -s[c] / s2
+        weight = 0.5 if i == N - 1 else 1.0
+        for e in range(x.shape[0]):
+            xm[e] += weight * x[e]
         dist, j, k = closest_pair(X[0])
         if dist < min_distance:
             return TOO_CLOSE, j, k, dist
+    for e in range(x.shape[0]):
+        xm[e] /= N
+    for j in range(X.shape[1]):
+        if switched[j]:
+            for c in range(3):
+                X_mean[2, j, c] = X[2, j, c]
     return OK, 0, 0, 0.0

@@ -5,6 +5,8 @@ between communication points with classical RK4 in equal substeps of at most ``m
 instantaneous EM model the substep also resolves the AC period (``steps_per_ac_period`` per
 2π/ω_f). Inputs are held over a communication step. ``f_em``/``tau_em`` are the cycle-averaged
 electromagnetic force and torque of the current dipole inputs at the current configuration.
+With ``step_mean_outputs`` the state outputs are the means over the last step (for a controller
+that samples the instantaneous model once per AC period); L, P, f_em, tau_em stay end values.
 """
 from __future__ import annotations
 
@@ -36,11 +38,14 @@ class OrbitPlant(EmffSlave):
         self.min_distance = 1.0
         self.max_step = 0.1
         self.steps_per_ac_period = 16
+        self.step_mean_outputs = False
         self.r0 = default_positions(n)
         self.v0, self.sigma0, self.omega0, self.h0 = (np.zeros((n, 3)) for _ in range(4))
         # inputs and state
         self.inputs = PlantInputs.zeros(n)
         self.X = np.zeros((5, n, 3))
+        self.state_out = np.zeros((5, n, 3))     # published r, v, sigma, omega, h
+        self._mean = np.zeros((5, n, 3))
         self.L, self.P, self.B_earth = np.zeros(3), np.zeros(3), np.zeros(3)
         self.f_em, self.tau_em = np.zeros((n, 3)), np.zeros((n, 3))
         self.params: PlantParams | None = None
@@ -55,6 +60,9 @@ class OrbitPlant(EmffSlave):
         t.real("min_distance", "parameter", "m", "smallest separation allowed by the far-field dipole model")
         t.real("max_step", "parameter", "s", "largest RK4 substep")
         t.integer("steps_per_ac_period", "parameter", "RK4 substeps per AC period 2*pi/omega_f (instantaneous model)")
+        t.boolean("step_mean_outputs", "parameter", "publish r, v, sigma, omega, h as their means over the last "
+                                                    "communication step instead of their end values (L, P, f_em, "
+                                                    "tau_em stay end values)")
         t.array("r0", self.r0, "parameter", "m", "initial position of satellite {j}, {axis}, frame I")
         t.array("v0", self.v0, "parameter", "m/s", "initial velocity of satellite {j}, {axis}, frame I")
         t.array("sigma0", self.sigma0, "parameter", "1", "initial MRP of B_{j} relative to I, {axis}")
@@ -68,7 +76,7 @@ class OrbitPlant(EmffSlave):
         t.array("mu_dc", u.mu_dc, "input", "A.m2", "DC dipole of satellite {j}, {axis}, frame I")
         t.array("hdot_cmd", u.hdot_cmd, "input", "N.m",
                 "commanded wheel torque dh/dt of satellite {j}, {axis}, body frame B_{j} (ignored without wheels)")
-        add_state(t, "output", dict(zip(("r", "v", "sigma", "omega", "h"), self.X)))
+        add_state(t, "output", dict(zip(("r", "v", "sigma", "omega", "h"), self.state_out)))
         t.array("L", self.L, "output", "N.m.s", "system angular momentum, {axis}, frame I (paper eq. 3-3)")
         t.array("P", self.P, "output", "kg.m/s", "system linear momentum, {axis}, frame I")
         t.array("f_em", self.f_em, "output", "N", "cycle-averaged EM force on satellite {j}, {axis}, frame I")
@@ -101,23 +109,24 @@ class OrbitPlant(EmffSlave):
         check_separation(self.X[R], params.min_distance)
         self.X[SIGMA] = mrp_shadow(self.X[SIGMA])
         self.params = params
-        self._publish(self.clock.time)
+        self._publish(self.clock.time, self.X)
 
     def _step(self, t, h):
         self.X[...] = propagate(t, self.X, self.inputs, self.params, h, max_step=self.max_step,
-                                steps_per_ac_period=self.steps_per_ac_period)
-        self._publish(t + h)
+                                steps_per_ac_period=self.steps_per_ac_period, mean=self._mean)
+        self._publish(t + h, self._mean if self.step_mean_outputs else self.X)
 
-    def _publish(self, t):
+    def _publish(self, t, state):
+        self.state_out[...] = state
         published_outputs(self.X, self.inputs, self.params, self.L, self.P, self.f_em, self.tau_em)
         self.B_earth[:] = self.params.orbit.earth_field(t)
 
     # -- FMU state (rollback) ----------------------------------------------------------------
     def _internal_state(self):
-        return {"X": self.X.tolist()}
+        return {"X": self.X.tolist(), "state_out": self.state_out.tolist()}
 
     def _restore_internal(self, state):
         self.X[...] = np.asarray(state["X"])
         self.params = self._build_params() if self.initialised else None
         if self.params is not None:
-            self._publish(self.clock.time)
+            self._publish(self.clock.time, np.asarray(state["state_out"]))
