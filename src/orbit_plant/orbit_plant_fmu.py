@@ -129,4 +129,4 @@ class OrbitPlant(EmffSlave):
         self.X[...] = np.asarray(state["X"])
         self.params = self._build_params() if self.initialised else None
         if self.params is not None:
-            self._publish(self.clock.time, np.asarray(state["state_out"]))
+            self._publish(self.clock.time, np.asarray(state.get("state_out", state["X"])))   # older states: end values
