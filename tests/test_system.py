@@ -160,6 +160,21 @@ def test_scenario_fmu_rejects_a_step_that_is_not_a_multiple(fmu_dir):
         in messages
 
 
+def test_scenario_fmu_warns_when_an_instantaneous_step_is_not_whole_ac_periods(fmu_dir):
+    def run(inner_step_size):
+        messages = []
+
+        def logger(component, instance, status, category, message):
+            messages.append((status, message.decode()))
+
+        simulate_fmu(str(fmu_dir / "Reconfiguration.fmu"), stop_time=0.5, step_size=0.5, output_interval=0.5,
+                     start_values={"em_model": 1, "inner_step_size": inner_step_size}, logger=logger)
+        return [message for status, message in messages if status == 1 and "AC periods" in message]
+    assert run(0.1) == ["em_model = 1: inner_step_size = 0.1 s is not a whole number of AC periods (0.125 s): "
+                        "the controller samples the AC oscillation at a different phase every step"]
+    assert run(0.125) == []
+
+
 def test_master_rejects_a_controller_plant_mismatch_before_the_first_step(ssp_dir):
     with Master(ssp_dir / "EmffProposed.ssp") as master:
         with pytest.raises(MasterError, match=r"parameter mass\[2\] differs between components: controller = "

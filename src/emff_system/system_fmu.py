@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
 
 from emff_system.master import Master, MasterError
 from fmi_adapter.slave import EmffSlave
@@ -79,12 +80,26 @@ class EmffSystemFmu(EmffSlave):
                                  logger_proxy=False)   # the host's FMPy may use the proxy for this FMU
             self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model,
                                                                          "step_mean_outputs": self.step_mean_outputs}})
+            self._warn_if_not_ac_synchronous()
             self._readers = {key: self.master.components[key[0]] for key in self.values}
             self._vrs = {key: [inst.variables[name].valueReference for name in inst.names(key[1])]
                          for key, inst in self._readers.items()}
         except MasterError as exc:
             raise ModelInputError(str(exc)) from None
         self._publish()
+
+    def _warn_if_not_ac_synchronous(self):
+        """In the instantaneous model an inner step of whole AC periods keeps the sampled AC phase
+        fixed (README: "Why one AC period per step"); warn otherwise."""
+        if not self.em_model:
+            return
+        plant = self.master.components["plant"]
+        omega_f = plant.slave.getReal([plant.variables["ac_frequency"].valueReference])[0]
+        periods = self.inner_step_size * omega_f / (2.0 * np.pi)
+        if abs(periods - round(periods)) > 1e-9 * max(1.0, periods) or round(periods) < 1:
+            self.log(f"em_model = 1: inner_step_size = {self.inner_step_size:g} s is not a whole number of AC "
+                     f"periods ({2.0 * np.pi / omega_f:g} s): the controller samples the AC oscillation at a "
+                     f"different phase every step", Fmi2Status.warning)
 
     def _step(self, t, h):
         count = int(round(h / self.inner_step_size))
