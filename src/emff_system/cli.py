@@ -20,7 +20,7 @@ from orbit_plant.formation import paper_targets
 
 from . import metrics, plots
 from .master import Master, MasterError
-from .scenarios import scenarios
+from .scenarios import ac_phase_drift, scenarios
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORD = list(metrics.SERIES.values()) + ["allocator.residual", "allocator.status", "allocator.failures"]
@@ -43,9 +43,9 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
             stop_time = (orbits if orbits is not None else case.orbits) * Orbit().period
         if step_size is None or step_size == "ac":
             step_size = case.ac_period if step_size == "ac" else case.step_for(em_model)
-        if em_model and abs(step_size / case.ac_period - round(step_size / case.ac_period)) > 1e-9:
-            print(f"warning: step {step_size:g} s is not a whole number of AC periods ({case.ac_period:g} s): "
-                  "the controller samples the AC oscillation at a different phase every step", file=sys.stderr)
+        drift = ac_phase_drift(step_size, case.parameters["plant"]["ac_frequency"]) if em_model else None
+        if drift:
+            print(f"warning: step {step_size:g} s {drift}", file=sys.stderr)
         start = time.perf_counter()
         recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD,
                                output_interval=output_interval, progress=progress,

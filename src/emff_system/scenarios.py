@@ -32,6 +32,17 @@ def expand(name: str, array) -> dict[str, float]:
     return {f"{name}[{','.join(str(i + 1) for i in index)}]": float(array[index]) for index in np.ndindex(array.shape)}
 
 
+def ac_phase_drift(step: float, ac_frequency: float) -> str | None:
+    """Why a step of ``step`` s is not AC-synchronous at ω_f = ``ac_frequency`` (not a whole number
+    of AC periods, so the controller samples the oscillation at a moving phase), or None."""
+    period = 2.0 * np.pi / ac_frequency
+    periods = step / period
+    if abs(periods - round(periods)) <= 1e-9 * max(1.0, periods):
+        return None
+    return (f"is not a whole number of AC periods ({period:g} s): the controller samples the AC oscillation "
+            f"at a different phase every step")
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str

@@ -17,6 +17,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from emff_system.master import Master, MasterError
+from emff_system.scenarios import ac_phase_drift
 from fmi_adapter.slave import EmffSlave
 from orbit_plant.dynamics import ModelInputError
 
@@ -95,11 +96,9 @@ class EmffSystemFmu(EmffSlave):
             return
         plant = self.master.components["plant"]
         omega_f = plant.slave.getReal([plant.variables["ac_frequency"].valueReference])[0]
-        periods = self.inner_step_size * omega_f / (2.0 * np.pi)
-        if abs(periods - round(periods)) > 1e-9 * max(1.0, periods) or round(periods) < 1:
-            self.log(f"em_model = 1: inner_step_size = {self.inner_step_size:g} s is not a whole number of AC "
-                     f"periods ({2.0 * np.pi / omega_f:g} s): the controller samples the AC oscillation at a "
-                     f"different phase every step", Fmi2Status.warning)
+        drift = ac_phase_drift(self.inner_step_size, omega_f)
+        if drift:
+            self.log(f"em_model = 1: inner_step_size = {self.inner_step_size:g} s {drift}", Fmi2Status.warning)
 
     def _step(self, t, h):
         count = int(round(h / self.inner_step_size))
