@@ -44,17 +44,17 @@ class Component:
 
 
 INNER_SUFFIX = "_pythonfmu.so"  # pythonfmu's own binary, loaded by the shim
-PROJECT_PACKAGES = ("orbit_plant", "emff_controller", "dipole_allocator", "fmi_adapter", "emff_system")
+PROJECT_PACKAGES = ("orbit_plant", "emff_controller", "dipole_allocator", "fmi_adapter", "emff_fmus", "emff_system")
 PROJECT_IMPORT = re.compile(rf"^(\s*)from ({'|'.join(PROJECT_PACKAGES)})([.\s])", re.M)
 BARE_IMPORT = re.compile(rf"^\s*import ({'|'.join(PROJECT_PACKAGES)})\b", re.M)
-CONTROL_PACKAGES = ("emff_controller", "orbit_plant", "fmi_adapter")
+CONTROL_PACKAGES = ("emff_fmus", "emff_controller", "orbit_plant", "fmi_adapter")
 COMPONENTS = (
-    Component("OrbitPlant", "orbit_plant/orbit_plant_fmu.py", ("orbit_plant", "fmi_adapter")),
-    Component("EmffController", "emff_controller/emff_controller_fmu.py", CONTROL_PACKAGES),
-    Component("ConventionalController", "emff_controller/conventional_controller_fmu.py", CONTROL_PACKAGES),
-    Component("MomentumUnloader", "emff_controller/momentum_unloader_fmu.py", CONTROL_PACKAGES),
-    Component("DipoleAllocator", "dipole_allocator/dipole_allocator_fmu.py",
-              ("dipole_allocator", "orbit_plant", "fmi_adapter")),
+    Component("OrbitPlant", "emff_fmus/orbit_plant_fmu.py", ("emff_fmus", "orbit_plant", "fmi_adapter")),
+    Component("EmffController", "emff_fmus/emff_controller_fmu.py", CONTROL_PACKAGES),
+    Component("ConventionalController", "emff_fmus/conventional_controller_fmu.py", CONTROL_PACKAGES),
+    Component("MomentumUnloader", "emff_fmus/momentum_unloader_fmu.py", CONTROL_PACKAGES),
+    Component("DipoleAllocator", "emff_fmus/dipole_allocator_fmu.py",
+              ("emff_fmus", "dipole_allocator", "orbit_plant", "fmi_adapter")),
 )
 # (FMU name, SSP system, scenario): the whole-system FMUs, built from the SSPs
 SCENARIO_FMUS = (

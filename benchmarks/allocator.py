@@ -24,7 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from dipole_allocator.allocation import SOLVED, DipoleAllocator, set_force_torque  # noqa: E402
 from emff_controller.kinematics import ControllerParams, control  # noqa: E402
-from orbit_plant.dynamics import PlantInputs, PlantParams, propagate  # noqa: E402
+from orbit_plant.dynamics import PlantInputs, propagate  # noqa: E402
+from orbit_plant.parameters import PlantParams  # noqa: E402
 from orbit_plant.electromagnetics import PairGeometry  # noqa: E402
 from orbit_plant.kernels import MU0_OVER_4PI  # noqa: E402
 from orbit_plant.formation import PAPER_INERTIA, default_positions  # noqa: E402

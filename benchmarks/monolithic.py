@@ -22,7 +22,8 @@ from emff_controller.kinematics import ControllerParams, control  # noqa: E402
 from emff_controller.unloading import unloading_dipole  # noqa: E402
 from emff_system.scenarios import SYSTEMS, scenarios  # noqa: E402
 from fmi_adapter.blas import limit_blas_threads  # noqa: E402
-from orbit_plant.dynamics import PlantInputs, PlantParams, propagate, published_outputs  # noqa: E402
+from orbit_plant.dynamics import PlantInputs, propagate, published_outputs  # noqa: E402
+from orbit_plant.parameters import PlantParams  # noqa: E402
 from orbit_plant.environment import Orbit, magnetic_torque  # noqa: E402
 from orbit_plant.formation import PAPER_INERTIA  # noqa: E402
 

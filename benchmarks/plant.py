@@ -20,7 +20,8 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from fmu_driver import Driver  # noqa: E402
-from orbit_plant.dynamics import PlantInputs, PlantParams, angular_momentum, linear_momentum, propagate  # noqa: E402
+from orbit_plant.dynamics import PlantInputs, angular_momentum, linear_momentum, propagate  # noqa: E402
+from orbit_plant.parameters import PlantParams  # noqa: E402
 from orbit_plant.formation import PAPER_INERTIA, default_positions  # noqa: E402
 
 

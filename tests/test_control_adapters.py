@@ -2,12 +2,12 @@
 import numpy as np
 
 from dipole_allocator.allocation import DipoleAllocator as CoreAllocator
-from dipole_allocator.dipole_allocator_fmu import DipoleAllocator
+from emff_fmus.dipole_allocator_fmu import DipoleAllocator
 from emff_controller.conventional import ConventionalGains, conventional_control
-from emff_controller.conventional_controller_fmu import ConventionalController
-from emff_controller.emff_controller_fmu import EmffController
+from emff_fmus.conventional_controller_fmu import ConventionalController
+from emff_fmus.emff_controller_fmu import EmffController
 from emff_controller.kinematics import ControllerParams, control
-from emff_controller.momentum_unloader_fmu import MomentumUnloader
+from emff_fmus.momentum_unloader_fmu import MomentumUnloader
 from emff_controller.unloading import unloading_dipole
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 

@@ -4,7 +4,9 @@ import pytest
 
 from emff_controller.kinematics import (ControllerParams, constraint_matrix, control, null_space_basis, sizes)
 from orbit_plant.attitude import cross, dcm_from_mrp
-from orbit_plant.dynamics import ModelInputError, PlantInputs, PlantParams, angular_momentum, propagate
+from orbit_plant.dynamics import PlantInputs, angular_momentum, propagate
+from orbit_plant.errors import ModelInputError
+from orbit_plant.parameters import PlantParams
 from orbit_plant.formation import PAPER_INERTIA, default_positions, paper_targets
 
 

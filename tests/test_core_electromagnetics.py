@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
-from orbit_plant.electromagnetics import (PairGeometry, SeparationError, averaged_force_torque,
-                                          check_separation, dipole_at, instantaneous_force_torque)
+from orbit_plant.electromagnetics import (PairGeometry, averaged_force_torque, check_separation, dipole_at,
+                                          instantaneous_force_torque)
+from orbit_plant.errors import SeparationError
 
 
 def two_satellites(offset, mu):

@@ -5,7 +5,8 @@ from emff_controller.conventional import ConventionalGains, conventional_control
 from emff_controller.kinematics import ControllerParams
 from emff_controller.unloading import unloading_dipole
 from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error
-from orbit_plant.dynamics import PlantInputs, PlantParams, derivative
+from orbit_plant.dynamics import PlantInputs, derivative
+from orbit_plant.parameters import PlantParams
 from orbit_plant.environment import gravity_gradient_torque
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 

@@ -1,10 +1,11 @@
 """Adapter tier: the OrbitPlant slave class driven directly (no FMU binary), against the core."""
 import numpy as np
 
-from orbit_plant.dynamics import PlantInputs, PlantParams, angular_momentum, propagate
+from orbit_plant.dynamics import PlantInputs, angular_momentum, propagate
+from orbit_plant.parameters import PlantParams
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_INERTIA, default_positions
-from orbit_plant.orbit_plant_fmu import OrbitPlant
+from emff_fmus.orbit_plant_fmu import OrbitPlant
 
 
 def make_slave():
@@ -85,7 +86,7 @@ def test_slave_limits_blas_to_one_thread_unless_told_otherwise():
 
     src = Path(__file__).resolve().parents[1] / "src"
     code = (f"import sys, json; sys.path.insert(0, {str(src)!r}); import threadpoolctl; "
-            "from orbit_plant.orbit_plant_fmu import OrbitPlant; OrbitPlant(instance_name='p', resources=None); "
+            "from emff_fmus.orbit_plant_fmu import OrbitPlant; OrbitPlant(instance_name='p', resources=None); "
             "print(json.dumps([i['num_threads'] for i in threadpoolctl.threadpool_info() if i['user_api'] == 'blas']))")
     threads = {}
     for setting in ("1", "0"):

@@ -7,7 +7,8 @@ from fmpy.validation import validate_fmu
 from fmpy import read_model_description
 
 from fmu_driver import Driver
-from orbit_plant.dynamics import PlantInputs, PlantParams, propagate
+from orbit_plant.dynamics import PlantInputs, propagate
+from orbit_plant.parameters import PlantParams
 from orbit_plant.formation import PAPER_INERTIA, default_positions
 
 

@@ -1,2 +1,2 @@
 """AC dipole allocation (:mod:`allocation`) on the plant's dipole model; FMU adapter in
-:mod:`dipole_allocator_fmu`."""
+:mod:`emff_fmus.dipole_allocator_fmu`."""

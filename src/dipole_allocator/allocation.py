@@ -25,6 +25,7 @@ from scipy.optimize import minimize
 from orbit_plant.attitude import cross
 from orbit_plant import kernels
 from orbit_plant.electromagnetics import PairGeometry
+from orbit_plant.errors import ModelInputError
 from orbit_plant.kernels import MU0_OVER_4PI
 
 MIN_NORM, MIN_TORQUE = 0, 1
@@ -127,11 +128,11 @@ class DipoleAllocator:
     def __init__(self, n: int, objective: int = MIN_NORM, mu_max: float = 1e6, tolerance: float = 1e-9,
                  max_iterations: int = 30, restarts: int = 16, seed: int = 0):
         if objective not in (MIN_NORM, MIN_TORQUE):
-            raise ValueError(f"objective = {objective} must be 0 (minimum dipole norm) or 1 (minimum torque)")
+            raise ModelInputError(f"objective = {objective} must be 0 (minimum dipole norm) or 1 (minimum torque)")
         if not (np.isfinite(mu_max) and mu_max > 0.0):
-            raise ValueError(f"mu_max = {mu_max!r} A.m2 must be finite and positive")
+            raise ModelInputError(f"mu_max = {mu_max!r} A.m2 must be finite and positive")
         if not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
-            raise ValueError(f"tolerance = {tolerance!r} must lie in (0, 1)")
+            raise ModelInputError(f"tolerance = {tolerance!r} must lie in (0, 1)")
         self.n, self.objective, self.mu_max, self.tolerance = n, objective, mu_max, tolerance
         self.max_iterations, self.restarts, self.seed = max_iterations, restarts, seed
         self.last: Allocation | None = None

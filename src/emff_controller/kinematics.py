@@ -19,7 +19,9 @@ from functools import cached_property
 import numpy as np
 
 from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error, tilde
-from orbit_plant.dynamics import ModelInputError, angular_momentum, check_finite, validate_formation
+from orbit_plant.dynamics import angular_momentum
+from orbit_plant.errors import ModelInputError, check_finite
+from orbit_plant.parameters import validate_formation
 from orbit_plant.environment import Orbit, gravity_gradient_torque, tidal_acceleration
 
 

@@ -19,7 +19,7 @@ from pythonfmu.enums import Fmi2Status
 from emff_system.master import Master, MasterError
 from emff_system.scenarios import ac_phase_drift
 from fmi_adapter.slave import EmffSlave
-from orbit_plant.dynamics import ModelInputError
+from orbit_plant.errors import ModelInputError
 
 OUTPUTS = (  # (component, base name, unit, description)
     ("plant", "r", "m", "position of satellite {j}, {axis}, frame I"),

@@ -12,6 +12,8 @@ from typing import Callable
 
 from pythonfmu.enums import Fmi2Status
 
+from orbit_plant.errors import ModelError, ModelInputError
+
 
 class Guard:
     """Runs adapter work, turning exceptions into logged FMI errors."""
@@ -28,7 +30,7 @@ class Guard:
         try:
             work()
             return True
-        except ValueError as exc:  # model errors: ModelInputError, SeparationError, …
+        except ModelError as exc:  # bad parameters, inputs or states: the user-facing message
             self.error = str(exc)
         except Exception as exc:  # a defect: report it with its traceback, never crash the host
             self.error = f"internal error {type(exc).__name__}: {exc}\n{traceback.format_exc()}"
@@ -53,10 +55,10 @@ class StepClock:
     def begin(self, current_time: float, step_size: float) -> float:
         """Validate a doStep call and return the step's start time."""
         if not step_size > 0.0:
-            raise ValueError(f"communicationStepSize = {step_size!r} s must be positive")
+            raise ModelInputError(f"communicationStepSize = {step_size!r} s must be positive")
         t = self.time
         if abs(current_time - t) > 1e-9 * max(1.0, abs(t)) + 1e-12:
-            raise ValueError(f"doStep at currentCommunicationPoint = {current_time!r} s, "
+            raise ModelInputError(f"doStep at currentCommunicationPoint = {current_time!r} s, "
                              f"but the FMU is at t = {t!r} s (steps must be contiguous)")
         if step_size != self.h:
             self.base, self.k, self.h = t, 0, float(step_size)

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 from pythonfmu import Fmi2Slave
 
+from orbit_plant.errors import ModelInputError
+
 from .blas import limit_blas_threads
 from .build_config import read_build_config
 from .lifecycle import Guard, StepClock
@@ -75,7 +77,7 @@ class EmffSlave(Fmi2Slave):
 
     def _advance(self, current_time, step_size):
         if not self.initialised:
-            raise ValueError("doStep before a successful exitInitializationMode")
+            raise ModelInputError("doStep before a successful exitInitializationMode")
         t = self.clock.begin(current_time, step_size)
         self.table.check_inputs()
         self._step(t, step_size)

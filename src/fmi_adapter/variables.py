@@ -15,7 +15,7 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial
 
-from orbit_plant.dynamics import check_finite
+from orbit_plant.errors import check_finite
 
 AXES = "xyz"
 
@@ -71,7 +71,7 @@ class VariableTable:
         self._plans: dict[tuple, list | None] = {}
 
     def check_inputs(self) -> None:
-        """Raise :class:`~orbit_plant.dynamics.ModelInputError` naming the first non-finite input
+        """Raise :class:`~orbit_plant.errors.ModelInputError` naming the first non-finite input
         element (``name[j,k]``, satellite j)."""
         if not self.inputs or np.isfinite(np.concatenate(self._input_views)).all():
             return

@@ -3,5 +3,5 @@
 Modules: :mod:`attitude` (MRP kinematics), :mod:`electromagnetics` (far-field dipoles),
 :mod:`environment` (orbit, gravity gradient, geomagnetic field), :mod:`dynamics` (equations of
 motion, integrator, momentum), :mod:`formation` (the paper's satellites and formations).
-The FMU adapter is :mod:`orbit_plant_fmu`.
+The FMU adapter is :mod:`emff_fmus.orbit_plant_fmu`.
 """

@@ -15,99 +15,15 @@ Inputs (held over a step): ``mu_sin``, ``mu_cos``, ``mu_dc`` (n, 3) A·m² frame
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from functools import cached_property
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import kernels
-from .electromagnetics import SeparationError
-from .environment import Orbit
+from .errors import SeparationError, check_finite
+from .parameters import AVERAGED, INSTANTANEOUS, PlantParams
 
-AVERAGED, INSTANTANEOUS = kernels.AVERAGED, kernels.INSTANTANEOUS
 R, V, SIGMA, OMEGA, H = range(5)
-
-
-class ModelInputError(ValueError):
-    """A parameter, input or state is unusable; the message names the variable and satellite."""
-
-
-def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> None:
-    """Counts, masses, inertias and wheel count of a formation, as every FMU checks them."""
-    n = int(mass.shape[0])
-    if mass.shape != (n,) or inertia.shape != (n, 3, 3):
-        raise ModelInputError(f"inconsistent counts: mass has shape {mass.shape}, "
-                              f"inertia {inertia.shape}, expected ({n},) and ({n}, 3, 3)")
-    if n < 2:
-        raise ModelInputError(f"an EMFF formation needs at least 2 satellites, got {n}")
-    if not 1 <= rw_count <= n:
-        raise ModelInputError(f"rw_count = {rw_count} must lie in 1..{n}")
-    for j in range(n):
-        m = mass[j]
-        if not np.isfinite(m) or m <= 0.0:
-            raise ModelInputError(f"mass[{j + 1}] = {float(m)!r} kg of satellite {j + 1} must be finite and positive")
-        J = inertia[j]
-        if not np.all(np.isfinite(J)):
-            raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not finite")
-        if not np.allclose(J, J.T, rtol=1e-12, atol=1e-12 * np.abs(J).max()):
-            raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not symmetric")
-        if np.linalg.eigvalsh(J).min() <= 0.0:
-            raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not positive definite")
-
-
-@dataclass(frozen=True)
-class PlantParams:
-    """Physical parameters of the formation (SI units)."""
-
-    mass: np.ndarray                       # (n,) kg
-    inertia: np.ndarray                    # (n, 3, 3) kg·m², body frames, wheels' spin inertia excluded
-    rw_count: int                          # wheels on satellites 1..rw_count
-    orbit: Orbit = field(default_factory=Orbit)
-    em_model: int = AVERAGED               # 0 averaged, 1 instantaneous
-    ac_frequency: float = 8.0 * np.pi      # ω_f, rad/s
-    gravity_gradient: bool = True          # tidal force and gravity-gradient torque
-    geomagnetic_field: bool = False        # μ_j × B_e torque
-    min_distance: float = 1.0              # m, far-field validity limit
-
-    @property
-    def n(self) -> int:
-        return int(self.mass.shape[0])
-
-    @cached_property
-    def kernel_constants(self) -> tuple:
-        """(mass, inertia, inertia⁻¹, wheel flags) as contiguous float arrays for the kernels."""
-        mass = np.ascontiguousarray(self.mass, dtype=float)
-        inertia = np.ascontiguousarray(self.inertia, dtype=float)
-        wheels = (np.arange(self.n) < self.rw_count).astype(float)
-        return mass, inertia, np.linalg.inv(inertia), wheels
-
-    def validate(self) -> None:
-        """Raise :class:`ModelInputError` for unusable parameters (names follow interfaces.md)."""
-        validate_formation(self.mass, self.inertia, self.rw_count)
-        o = self.orbit
-        for name in ("altitude", "inclination", "raan", "arg_latitude0", "phase0", "greenwich0",
-                     "dipole_longitude"):
-            if not np.isfinite(getattr(o, name)):
-                raise ModelInputError(f"{name} = {getattr(o, name)!r} is not finite")
-        if o.altitude <= 0.0:
-            raise ModelInputError(f"altitude = {o.altitude!r} m must be positive")
-        if self.em_model not in (AVERAGED, INSTANTANEOUS):
-            raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged) or 1 (instantaneous)")
-        if not np.isfinite(self.ac_frequency) or self.ac_frequency <= 0.0:
-            raise ModelInputError(f"ac_frequency = {self.ac_frequency!r} rad/s must be finite and positive")
-        if not np.isfinite(self.min_distance) or self.min_distance <= 0.0:
-            raise ModelInputError(f"min_distance = {self.min_distance!r} m must be finite and positive")
-
-
-def check_finite(name: str, values: np.ndarray) -> None:
-    """Raise :class:`ModelInputError` naming the first non-finite element ``name[j,k]`` (1-based)."""
-    if np.isfinite(values).all():
-        return
-    bad = np.argwhere(~np.isfinite(values))
-    if bad.size:
-        idx = ",".join(str(i + 1) for i in bad[0])
-        raise ModelInputError(f"{name}[{idx}] = {float(values[tuple(bad[0])])!r} is not finite"
-                              f" (satellite {bad[0][0] + 1})")
 
 
 @dataclass
@@ -167,7 +83,7 @@ def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration
     given, receives the state's mean over the step: the trapezoidal rule on the substeps' ends,
     exact for the AC harmonics below ``steps_per_ac_period`` when the step is a whole number of AC
     periods (σ_j its end value if it switched to the shadow set during the step). Raises
-    :class:`~orbit_plant.electromagnetics.SeparationError` if two satellites come closer than
+    :class:`~orbit_plant.errors.SeparationError` if two satellites come closer than
     ``p.min_distance``, and :class:`ModelInputError` if the state becomes non-finite.
     """
     N = substeps(duration, p, max_step, steps_per_ac_period)

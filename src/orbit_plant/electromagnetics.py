@@ -22,16 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernels
-
-
-class SeparationError(ValueError):
-    """Two satellites are closer than the far-field model's minimum distance."""
-
-    def __init__(self, j: int, k: int, distance: float, min_distance: float):
-        self.pair = (j, k)
-        super().__init__(
-            f"satellites {j + 1} and {k + 1} are {distance:.6g} m apart, below min_distance = "
-            f"{min_distance:.6g} m where the far-field dipole model is invalid")
+from .errors import SeparationError
 
 
 def separations(r_N: np.ndarray) -> np.ndarray:

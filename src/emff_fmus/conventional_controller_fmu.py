@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from emff_controller.conventional import ConventionalGains, conventional_control
-from fmi_adapter.formation import ControllerSlave, controller_params
+from emff_fmus.formation import ControllerSlave, controller_params
 
 GAINS = {"lambda_p1": ("1/s", "position gain lambda_p1"), "lambda_p2": ("1/s", "position gain lambda_p2"),
          "lambda_a1": ("N.m", "attitude gain lambda_a1 on the MRP error"),

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from emff_controller.kinematics import Gains, control
-from fmi_adapter.formation import ControllerSlave, controller_params
+from emff_fmus.formation import ControllerSlave, controller_params
 from orbit_plant.environment import magnetic_torque
 
 GAIN_UNITS = {"k1_position": "N/m", "k1_attitude": "N.m", "k2_velocity": "N.s/m", "k2_rate": "N.m.s",

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from emff_controller.unloading import unloading_dipole
-from fmi_adapter.formation import add_state
+from emff_fmus.formation import add_state
 from fmi_adapter.slave import EmffSlave
-from orbit_plant.dynamics import ModelInputError
+from orbit_plant.errors import ModelInputError
 
 
 class MomentumUnloader(EmffSlave):

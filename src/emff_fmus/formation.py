@@ -10,8 +10,8 @@ import numpy as np
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS
 
-from .slave import EmffSlave
-from .variables import VariableTable
+from fmi_adapter.slave import EmffSlave
+from fmi_adapter.variables import VariableTable
 
 ORBIT_PARAMETERS = (
     ("altitude", 700e3, "m", "altitude of the circular reference orbit above R_E = 6378.137 km"),

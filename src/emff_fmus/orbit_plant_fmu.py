@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmi_adapter.formation import add_formation_parameters, add_state, orbit_of
+from emff_fmus.formation import add_formation_parameters, add_state, orbit_of
 from fmi_adapter.slave import EmffSlave
 from orbit_plant.attitude import mrp_shadow
-from orbit_plant.dynamics import (R, SIGMA, ModelInputError, PlantInputs, PlantParams, check_finite, propagate,
-                                  published_outputs)
+from orbit_plant.dynamics import R, SIGMA, PlantInputs, propagate, published_outputs
+from orbit_plant.errors import ModelInputError, check_finite
+from orbit_plant.parameters import PlantParams
 from orbit_plant.electromagnetics import check_separation
 from orbit_plant.formation import default_positions
 

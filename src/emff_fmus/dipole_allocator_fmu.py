@@ -12,7 +12,7 @@ from pythonfmu.enums import Fmi2Status
 
 from dipole_allocator.allocation import NO_SOLUTION, SOLVED, DipoleAllocator as Allocator
 from fmi_adapter.slave import EmffSlave
-from orbit_plant.dynamics import ModelInputError
+from orbit_plant.errors import ModelInputError
 from orbit_plant.electromagnetics import check_separation
 
 
@@ -49,11 +49,8 @@ class DipoleAllocator(EmffSlave):
         self.allocator = None
 
     def _make_allocator(self):
-        try:
-            return Allocator(self.n, objective=self.objective, mu_max=self.mu_max, tolerance=self.tolerance,
-                             restarts=self.restarts, seed=self.seed)
-        except ValueError as exc:
-            raise ModelInputError(str(exc)) from None
+        return Allocator(self.n, objective=self.objective, mu_max=self.mu_max, tolerance=self.tolerance,
+                         restarts=self.restarts, seed=self.seed)
 
     def _initialise(self):
         self.allocator = self._make_allocator()

@@ -1,0 +1,37 @@
+"""The project's model errors: the only exceptions an FMU reports as a user-facing ``fmi2Error``.
+
+Anything else raised inside an FMI call is an internal error and is logged with its traceback.
+Messages name the variable (``name[j,k]``, 1-based) and the satellite.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class ModelError(Exception):
+    """Base of the errors that bad parameters, inputs or states cause (not defects)."""
+
+
+class ModelInputError(ModelError):
+    """A parameter, input or state is unusable; the message names the variable and satellite."""
+
+
+class SeparationError(ModelError):
+    """Two satellites are closer than the far-field model's minimum distance."""
+
+    def __init__(self, j: int, k: int, distance: float, min_distance: float):
+        self.pair = (j, k)
+        super().__init__(
+            f"satellites {j + 1} and {k + 1} are {distance:.6g} m apart, below min_distance = "
+            f"{min_distance:.6g} m where the far-field dipole model is invalid")
+
+
+def check_finite(name: str, values: np.ndarray) -> None:
+    """Raise :class:`ModelInputError` naming the first non-finite element ``name[j,k]`` (1-based)."""
+    if np.isfinite(values).all():
+        return
+    bad = np.argwhere(~np.isfinite(values))
+    if bad.size:
+        idx = ",".join(str(i + 1) for i in bad[0])
+        raise ModelInputError(f"{name}[{idx}] = {float(values[tuple(bad[0])])!r} is not finite"
+                              f" (satellite {bad[0][0] + 1})")
