@@ -1,14 +1,17 @@
 """Adapter tier: the controller, allocator and unloader slaves driven directly, against their cores."""
 import numpy as np
+import pytest
 
 from dipole_allocator.allocation import DipoleAllocator as CoreAllocator
+from dipole_allocator.settings import AllocatorSettings
 from emff_fmus.dipole_allocator_fmu import DipoleAllocator
-from emff_controller.conventional import ConventionalGains, conventional_control
+from emff_controller.conventional import PAPER_CONVENTIONAL_GAINS, ConventionalGains, conventional_control
 from emff_fmus.conventional_controller_fmu import ConventionalController
 from emff_fmus.emff_controller_fmu import EmffController
-from emff_controller.kinematics import ControllerParams, control
+from emff_controller.kinematics import PAPER_GAINS, ControllerParams, Gains, control
 from emff_fmus.momentum_unloader_fmu import MomentumUnloader
-from emff_controller.unloading import unloading_dipole
+from emff_controller.unloading import PAPER_K_DC, UnloadingParams, unloading_dipole
+from orbit_plant.declared import declarations, default_for
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
 
@@ -73,7 +76,7 @@ def test_unloader_slave_equals_core(rng):
     slave.B_earth[...] = [1e-5, 2e-5, -3e-5]
     assert slave.do_step(0.0, 0.1)
     np.testing.assert_array_equal(slave.mu_dc, unloading_dipole(slave.state["h"], slave.state["sigma"],
-                                                                slave.B_earth, 4, 0.02))
+                                                                slave.B_earth, 4, PAPER_K_DC))
 
 
 def allocator_inputs():
@@ -126,3 +129,57 @@ def test_allocator_rejects_bad_parameters():
     slave.objective = 3
     slave.exit_initialization_mode()
     assert "objective = 3" in slave.guard.error
+
+
+@pytest.mark.parametrize("cls, name, value, message", [
+    (EmffController, "k1_attitude", -1.0, "k1_attitude = -1.0 must be finite and non-negative"),
+    (EmffController, "altitude", float("nan"), "altitude = nan is not finite"),
+    (ConventionalController, "lambda_a2", float("inf"), "lambda_a2 = inf must be finite and non-negative"),
+    (MomentumUnloader, "chief", 6, "chief = 6 must lie in 1..5"),
+    (MomentumUnloader, "k_dc", -0.1, "k_dc = -0.1 1/s must be finite and non-negative"),
+    (DipoleAllocator, "tolerance", 2.0, "tolerance = 2.0 must lie in (0, 1)"),
+])
+def test_bad_declared_parameter_is_a_model_error_naming_it(cls, name, value, message):
+    slave = start(cls(instance_name="s", resources=None))
+    setattr(slave, name, value)
+    slave.exit_initialization_mode()
+    assert slave.guard.error == message      # the core's validate(), no traceback
+    assert slave.do_step(0.0, 0.1) is False
+
+
+@pytest.mark.parametrize("cls, records", [
+    (EmffController, (ControllerParams,)), (ConventionalController, (ControllerParams, ConventionalGains)),
+    (MomentumUnloader, (UnloadingParams,)), (DipoleAllocator, (AllocatorSettings,)),
+])
+def test_fmu_parameters_are_the_core_declarations(cls, records):
+    """Every declared field (flattened groups) is an FMU parameter with the declared unit and description,
+    starting at the declared default; no description formats in a default as "the paper's"."""
+    slave = cls(instance_name="s", resources=None)
+    variables = {v.name: v for v in slave.vars.values()}
+    declared = [f for record in records for f in flat_declarations(record)]
+    assert declared
+    skip = {"dipole_longitude"} | ({"L_d", *vars(Gains())} if cls is ConventionalController else set())
+    for f in declared:
+        if f.name in skip:
+            continue
+        default = default_for(f, 5)
+        if f.metadata["shape"]:
+            element = f"{f.name}[{','.join('1' * len(f.metadata['shape']))}]"
+            assert variables[element].getter() == np.asarray(default).flat[0]
+            assert slave.table.units[element] == f.metadata["unit"]
+        else:
+            assert variables[f.name].getter() == default, f.name
+            assert variables[f.name].description == f.metadata["description"]
+            assert slave.table.units.get(f.name) == f.metadata["unit"]
+    assert not any("paper:" in v.description for v in variables.values())
+
+
+def test_paper_constants_are_the_defaults():
+    assert vars(Gains()) == PAPER_GAINS and vars(ConventionalGains()) == PAPER_CONVENTIONAL_GAINS
+    assert UnloadingParams(chief=5).k_dc == PAPER_K_DC == 0.02
+    assert PAPER_GAINS["k1_position"] == 150.0 and PAPER_CONVENTIONAL_GAINS["lambda_a2"] == 15.0
+
+
+def flat_declarations(cls):
+    for f in declarations(cls):
+        yield from flat_declarations(f.metadata["group"]) if "group" in f.metadata else (f,)

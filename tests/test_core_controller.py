@@ -1,4 +1,4 @@
-"""Core tier: the null-space kinematics controller (paper Sec. IV, Theorems 1–2; model.md)."""
+"""Core tier: the null-space kinematics controller (paper Sec. IV, Theorems 1–2; docs/model.md)."""
 import numpy as np
 import pytest
 
@@ -58,9 +58,9 @@ def test_constraint_restates_conservation_of_L(rng):
     np.testing.assert_allclose(constraint_matrix(r, C, p) @ zeta, 0.0, atol=1e-12 * np.abs(L).max())
 
 
-def closed_loop(p, X, duration, dt=0.1, tau_ext_N=None, feed_forward=True):
+def closed_loop(p, X, duration, dt=0.1, tau_ext_I=None, feed_forward=True):
     """Ideal actuation: the commanded forces and torques act on the plant core directly, plus an
-    optional external torque ``tau_ext_N`` (n, 3, frame I), fed to the law if ``feed_forward``.
+    optional external torque ``tau_ext_I`` (n, 3, frame I), fed to the law if ``feed_forward``.
 
     Returns the final state, the worst and the final relative wheel-share error
     max_j |h_j − (1/m) C^{B_j/I} L| / |L|, and the number of MRP shadow-set switches seen.
@@ -70,11 +70,11 @@ def closed_loop(p, X, duration, dt=0.1, tau_ext_N=None, feed_forward=True):
     worst, switches = 0.0, 0
     for k in range(int(round(duration / dt))):
         t = k * dt
-        out = control(t, *X, p, tau_ext_N=tau_ext_N if feed_forward else None)
+        out = control(t, *X, p, tau_ext_I=tau_ext_I if feed_forward else None)
         u = PlantInputs.zeros(p.n)
         u.hdot_cmd[:] = out.hdot_cmd
         sigma_before = X[2].copy()
-        tau = out.tau_cmd if tau_ext_N is None else out.tau_cmd + tau_ext_N
+        tau = out.tau_cmd if tau_ext_I is None else out.tau_cmd + tau_ext_I
         X = propagate(t, X, u, pp, dt, ideal=(out.f_cmd, tau))
         switches += int(np.sum(np.linalg.norm(X[2] - sigma_before, axis=1) > 0.5))
         L = angular_momentum(X, pp)
@@ -107,12 +107,12 @@ def test_known_external_torque_is_fed_forward():
     X0[0] = paper_targets()
     tau_ext = np.zeros((5, 3))
     tau_ext[4] = [0.05, -0.03, 0.02]
-    X, worst, _, _, L = closed_loop(p, X0, 200.0, tau_ext_N=tau_ext)
+    X, worst, _, _, L = closed_loop(p, X0, 200.0, tau_ext_I=tau_ext)
     np.testing.assert_allclose(L, 200.0 * np.linalg.norm(tau_ext[4]), rtol=1e-3)
     assert np.abs(X[0] - paper_targets()).max() < 1e-9
     assert np.abs(X[2]).max() < 1e-9
     assert worst < 1e-9
-    X, worst, *_ = closed_loop(p, X0, 200.0, tau_ext_N=tau_ext, feed_forward=False)
+    X, worst, *_ = closed_loop(p, X0, 200.0, tau_ext_I=tau_ext, feed_forward=False)
     assert np.abs(X[0] - paper_targets()).max() > 0.05 and worst > 0.05   # measured 0.23 m, 0.16
 
 

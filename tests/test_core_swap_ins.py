@@ -3,7 +3,7 @@ import numpy as np
 
 from emff_controller.conventional import ConventionalGains, conventional_control
 from emff_controller.kinematics import ControllerParams
-from emff_controller.unloading import unloading_dipole
+from emff_controller.unloading import PAPER_K_DC, unloading_dipole
 from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error
 from orbit_plant.dynamics import PlantInputs, derivative
 from orbit_plant.parameters import PlantParams
@@ -13,7 +13,7 @@ from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
 def test_conventional_law_gives_pd_attitude_and_position_dynamics(rng):
     """With the commanded force and wheel torque applied: m r̈ = m[λλ(r_d − r) − (λ+λ) ṙ] and
-    J ω̇ = −λ_a1 δσ − λ_a2 δω + τ_g for any generated EM torque (model.md)."""
+    J ω̇ = −λ_a1 δσ − λ_a2 δω + τ_g for any generated EM torque (docs/model.md)."""
     n = 5
     p = ControllerParams(mass=np.full(n, 200.0), inertia=np.tile(PAPER_INERTIA, (n, 1, 1)), rw_count=n,
                          r_d=paper_targets(), sigma_d=rng.uniform(-0.3, 0.3, size=(n, 3)))
@@ -46,8 +46,8 @@ def test_unloading_torque_opposes_the_chiefs_momentum(rng):
     h = rng.normal(size=(n, 3))
     sigma = rng.uniform(-0.5, 0.5, size=(n, 3))
     B = np.array([2e-5, -1e-5, 3e-5])
-    mu = unloading_dipole(h, sigma, B, chief=4, k_dc=0.02)
+    mu = unloading_dipole(h, sigma, B, chief=4, k_dc=PAPER_K_DC)
     assert not np.any(mu[:4])
     h_N = dcm_from_mrp(sigma[4]).T @ h[4]
     h_perp = h_N - B * (B @ h_N) / (B @ B)
-    np.testing.assert_allclose(cross(mu[4], B), -0.02 * h_perp, rtol=1e-12)
+    np.testing.assert_allclose(cross(mu[4], B), -PAPER_K_DC * h_perp, rtol=1e-12)

@@ -1,10 +1,11 @@
 """Adapter tier: the OrbitPlant slave class driven directly (no FMU binary), against the core."""
 import numpy as np
+import pytest
 
 from orbit_plant.dynamics import PlantInputs, angular_momentum, propagate
-from orbit_plant.parameters import PlantParams
+from orbit_plant.parameters import IntegratorSettings, PlantParams
 from orbit_plant.environment import Orbit
-from orbit_plant.formation import PAPER_INERTIA, default_positions
+from orbit_plant.formation import PAPER_AC_FREQUENCY, PAPER_INERTIA, PAPER_MASS, default_positions
 from emff_fmus.orbit_plant_fmu import OrbitPlant
 
 
@@ -121,3 +122,31 @@ def test_step_mean_outputs_publish_the_core_step_mean_and_keep_end_momentum(rng)
     assert slave.do_step(0.25, 0.125)
     slave._set_fmu_state(state)
     np.testing.assert_array_equal(slave.state_out, mean)   # rollback restores the published means
+
+
+@pytest.mark.parametrize("name, value, message", [
+    ("max_step", 0.0, "max_step = 0.0 s must be finite and positive"),
+    ("steps_per_ac_period", 2, "steps_per_ac_period = 2 must be at least 4"),
+    ("ac_frequency", -1.0, "ac_frequency = -1.0 rad/s must be finite and positive"),
+    ("em_model", 2, "em_model = 2 must be 0 (averaged) or 1 (instantaneous)"),
+    ("phase0", float("inf"), "phase0 = inf is not finite"),
+])
+def test_bad_declared_parameter_is_a_model_error_naming_it(name, value, message):
+    slave = make_slave()
+    setattr(slave, name, value)
+    slave.exit_initialization_mode()
+    assert slave.guard.error == message
+    assert slave.do_step(0.0, 0.1) is False
+
+
+def test_plant_parameters_build_the_core_records_at_their_declared_defaults():
+    slave = make_slave()
+    slave.exit_initialization_mode()
+    expected = PlantParams(mass=np.full(5, PAPER_MASS), inertia=np.tile(PAPER_INERTIA, (5, 1, 1)), rw_count=5)
+    for name in ("rw_count", "orbit", "ac_frequency", "em_model", "gravity_gradient", "geomagnetic_field",
+                 "min_distance"):
+        assert getattr(slave.params, name) == getattr(expected, name), name
+    assert slave.params.ac_frequency == PAPER_AC_FREQUENCY["maintenance"]
+    assert slave.integrator == IntegratorSettings()
+    np.testing.assert_array_equal(slave.X[0], default_positions(5))
+    assert slave.vars[0].description == "mass of satellite 1" and slave.table.units["inertia[5,3,3]"] == "kg.m2"

@@ -1,4 +1,4 @@
-"""The null-space kinematics controller (paper Sec. IV, Theorems 1–2; shared/spec/model.md).
+"""The null-space kinematics controller (paper Sec. IV, Theorems 1–2; docs/model.md).
 
 Sizes: n satellites, m wheel-carrying satellites (1..m), N = 6n + 3m − 3, K = N − 3.
 
@@ -13,43 +13,67 @@ Sizes: n satellites, m wheel-carrying satellites (1..m), N = 6n + 3m − 3, K = 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error, tilde
+from orbit_plant.declared import N, declared_as, group, parameter
 from orbit_plant.dynamics import angular_momentum
 from orbit_plant.errors import ModelInputError, check_finite
-from orbit_plant.parameters import validate_formation
+from orbit_plant.formation import default_positions
+from orbit_plant.parameters import PlantParams, validate_formation, validate_orbit
 from orbit_plant.environment import Orbit, gravity_gradient_torque, tidal_acceleration
 
+PAPER_GAINS = {"k1_position": 150.0, "k1_attitude": 620.0, "k2_velocity": 130.0, "k2_rate": 530.0, "k2_wheel": 0.01}
+"""The paper's gains of the null-space law (Sec. V), the defaults of :class:`Gains`."""
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, kw_only=True)
 class Gains:
     """Diagonal gains of K1 = blkdiag(k1_position E, k1_attitude E, 0) and
-    K2 = blkdiag(k2_velocity E, k2_rate E, k2_wheel E) (paper values by default)."""
+    K2 = blkdiag(k2_velocity E, k2_rate E, k2_wheel E)."""
 
-    k1_position: float = 150.0
-    k1_attitude: float = 620.0
-    k2_velocity: float = 130.0
-    k2_rate: float = 530.0
-    k2_wheel: float = 0.01
+    k1_position: float = parameter(PAPER_GAINS["k1_position"], "N/m",
+                                   "K1 gain on the position errors r_j - r_jd (frame I), j >= 2")
+    k1_attitude: float = parameter(PAPER_GAINS["k1_attitude"], "N.m",
+                                   "K1 gain on the attitude errors (MRP of B_j relative to its target D_j)")
+    k2_velocity: float = parameter(PAPER_GAINS["k2_velocity"], "N.s/m", "K2 gain on the velocities (frame I), j >= 2")
+    k2_rate: float = parameter(PAPER_GAINS["k2_rate"], "N.m.s", "K2 gain on the body rates omega_j (body frame B_j)")
+    k2_wheel: float = parameter(PAPER_GAINS["k2_wheel"], "1/s",
+                                "K2 gain on the wheel-momentum errors xi_j - xi_jd (body frame B_j), j < rw_count")
+
+    def validate(self) -> None:
+        """Raise :class:`ModelInputError` for a negative or non-finite gain."""
+        validate_gains(self)
 
 
-@dataclass(frozen=True)
+def validate_gains(gains) -> None:
+    """Every field of the gains record ``gains`` must be finite and non-negative."""
+    for name, value in vars(gains).items():
+        if not (np.isfinite(value) and value >= 0.0):
+            raise ModelInputError(f"{name} = {value!r} must be finite and non-negative")
+
+
+@dataclass(frozen=True, kw_only=True)
 class ControllerParams:
     """What the controller knows of the formation (SI units; targets fixed in frame I)."""
 
-    mass: np.ndarray                      # (n,) kg
-    inertia: np.ndarray                   # (n, 3, 3) kg·m², body frames
-    rw_count: int                         # m
-    r_d: np.ndarray                       # (n, 3) m, target positions in I (centre of mass at 0)
-    sigma_d: np.ndarray                   # (n, 3) target MRPs of B_j relative to I
-    L_d: np.ndarray = field(default_factory=lambda: np.zeros(3))   # N·m·s, frame I
-    gains: Gains = field(default_factory=Gains)
-    orbit: Orbit = field(default_factory=Orbit)
-    gravity_gradient: bool = True         # model f_g and τ_g in u_d and L̇
+    mass: np.ndarray = declared_as(PlantParams, "mass")
+    inertia: np.ndarray = declared_as(PlantParams, "inertia")
+    rw_count: int = declared_as(PlantParams, "rw_count")
+    orbit: Orbit = declared_as(PlantParams, "orbit")
+    r_d: np.ndarray = parameter(unit="m", description="target position of satellite {j}, {axis}, frame I "
+                                "(targets' centre of mass at the origin)", shape=(N, 3), default_for=default_positions)
+    sigma_d: np.ndarray = parameter(unit="1", description="target MRP of satellite {j} relative to I, {axis}",
+                                    shape=(N, 3), default_for=lambda n: np.zeros((n, 3)))
+    gravity_gradient: bool = parameter(True, None, "use the gravity-gradient force and torque in the commands "
+                                                   "(the null-space law feeds both forward, the conventional law "
+                                                   "cancels the force)")
+    L_d: np.ndarray = parameter(default_factory=lambda: np.zeros(3), unit="N.m.s",
+                                description="target system angular momentum, {axis}, frame I", shape=(3,))
+    gains: Gains = group(Gains, "gains of the null-space law")
 
     @property
     def n(self) -> int:
@@ -72,6 +96,7 @@ class ControllerParams:
     def validate(self) -> None:
         n = self.n
         validate_formation(self.mass, self.inertia, self.rw_count)
+        validate_orbit(self.orbit)
         if self.r_d.shape != (n, 3) or self.sigma_d.shape != (n, 3):
             raise ModelInputError(f"inconsistent counts: r_d {self.r_d.shape}, sigma_d {self.sigma_d.shape} "
                                   f"for n = {n}")
@@ -81,9 +106,7 @@ class ControllerParams:
         if np.linalg.norm(com) > 1e-6 * max(1.0, np.abs(self.r_d).max()):
             raise ModelInputError(f"the targets r_d have their centre of mass at {com} m; it must be the "
                                   f"origin of frame I (EM forces are internal)")
-        for name, value in vars(self.gains).items():
-            if not (np.isfinite(value) and value >= 0.0):
-                raise ModelInputError(f"{name} = {value!r} must be finite and non-negative")
+        self.gains.validate()
 
 
 def sizes(n: int, m: int) -> tuple[int, int]:
@@ -138,10 +161,10 @@ class ControlOutput:
 
 
 def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np.ndarray, h: np.ndarray,
-            p: ControllerParams, tau_ext_N: np.ndarray | None = None) -> ControlOutput:
+            p: ControllerParams, tau_ext_I: np.ndarray | None = None) -> ControlOutput:
     """The null-space law at time t for the state (frames as in :mod:`orbit_plant.dynamics`).
 
-    ``tau_ext_N`` (n, 3), N·m, frame I: known external torques besides τ_g (the chief's
+    ``tau_ext_I`` (n, 3), N·m, frame I: known external torques besides τ_g (the chief's
     magnetorquer torque μdc × B_e); they enter u_d and L̇ like τ_g.
     """
     n, m = p.n, p.rw_count
@@ -156,8 +179,8 @@ def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np
         o_hat = p.orbit.radial_unit(t)
         f_g = p.mass[:, None] * tidal_acceleration(r, o_hat, p.orbit.mean_motion)
         tau_known += gravity_gradient_torque(C @ o_hat, p.inertia, p.orbit.mean_motion)
-    if tau_ext_N is not None:
-        tau_known += np.einsum("jkl,jl->jk", C, tau_ext_N)
+    if tau_ext_I is not None:
+        tau_known += np.einsum("jkl,jl->jk", C, tau_ext_I)
     L_dot = cross(r, f_g).sum(0) + np.einsum("jkl,jl->k", C_IB, tau_known)
     CL = C[:m] @ L
     L_dot_b = C[:m] @ L_dot - cross(omega[:m], CL)

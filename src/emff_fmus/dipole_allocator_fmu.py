@@ -11,6 +11,8 @@ import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from dipole_allocator.allocation import NO_SOLUTION, SOLVED, DipoleAllocator as Allocator
+from dipole_allocator.settings import AllocatorSettings
+from emff_fmus.formation import add_signals
 from fmi_adapter.slave import EmffSlave
 from orbit_plant.errors import ModelInputError
 from orbit_plant.electromagnetics import check_separation
@@ -23,34 +25,25 @@ class DipoleAllocator(EmffSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         n, t = self.n, self.table
-        self.objective, self.mu_max, self.tolerance = 0, 1e6, 1e-9
-        self.restarts, self.seed, self.stop_on_failure = 16, 0, False
-        t.integer("objective", "parameter", "0: minimum dipole norm subject to forces and torques (proposed law); "
-                                            "1: minimum generated torque subject to forces (conventional law)")
-        t.real("mu_max", "parameter", "A.m2", "largest peak dipole of any coil axis, sqrt(mu_sin^2 + mu_cos^2)")
-        t.real("tolerance", "parameter", "1", "largest accepted relative constraint error")
-        t.integer("restarts", "parameter", "seeded random restarts tried after the warm start fails")
-        t.integer("seed", "parameter", "seed of the restarts' random number generator")
-        t.boolean("stop_on_failure", "parameter", "return fmi2Error instead of holding the last solution")
-        self.r = np.zeros((n, 3))
-        self.f_cmd, self.tau_cmd = np.zeros((n, 3)), np.zeros((n, 3))
-        t.array("r", self.r, "input", "m", "position of satellite {j}, {axis}, frame I")
-        t.array("f_cmd", self.f_cmd, "input", "N", "commanded EM force on satellite {j}, {axis}, frame I")
-        t.array("tau_cmd", self.tau_cmd, "input", "N.m", "commanded EM torque on satellite {j}, {axis}, frame I")
+        self.settings_parameters = t.parameters(AllocatorSettings, n)
+        self.r, self.f_cmd, self.tau_cmd = (np.zeros((n, 3)) for _ in range(3))
+        add_signals(t, "input", {"r": self.r, "f_cmd": self.f_cmd, "tau_cmd": self.tau_cmd})
         self.mu_sin, self.mu_cos = np.zeros((n, 3)), np.zeros((n, 3))
-        t.array("mu_sin", self.mu_sin, "output", "A.m2", "sine amplitude of the dipole of satellite {j}, {axis}, frame I")
-        t.array("mu_cos", self.mu_cos, "output", "A.m2", "cosine amplitude of the dipole of satellite {j}, {axis}, frame I")
+        add_signals(t, "output", {"mu_sin": self.mu_sin, "mu_cos": self.mu_cos})
         self.residual, self.status, self.iterations = 1.0, NO_SOLUTION, 0
         t.real("residual", "output", "1", "max relative error of the generated forces and torques, all satellites")
         t.integer("status", "output", "0 solved, 1 held the last solution, 2 no solution yet")
         t.integer("iterations", "output", "solver iterations of the last allocation")
         self.failures = 0
         t.integer("failures", "output", "allocations that failed (held or no solution) since initialisation")
+        self.settings: AllocatorSettings | None = None
         self.allocator = None
 
     def _make_allocator(self):
-        return Allocator(self.n, objective=self.objective, mu_max=self.mu_max, tolerance=self.tolerance,
-                         restarts=self.restarts, seed=self.seed)
+        settings = self.settings_parameters.build()
+        settings.validate()
+        self.settings = settings
+        return Allocator(self.n, settings)
 
     def _initialise(self):
         self.allocator = self._make_allocator()
@@ -74,7 +67,7 @@ class DipoleAllocator(EmffSlave):
             self.failures += 1
             message = f"t = {self.clock.time:g} s: allocation failed, {result.message}; " + (
                 "holding the last solution" if result.status != NO_SOLUTION else "dipoles set to zero")
-            if self.stop_on_failure:
+            if self.settings.stop_on_failure:
                 raise ModelInputError(message)
             self.log(message, Fmi2Status.warning)
 

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from emff_controller.unloading import unloading_dipole
-from emff_fmus.formation import add_state
+from emff_controller.unloading import UnloadingParams, unloading_dipole
+from emff_fmus.formation import add_signals
 from fmi_adapter.slave import EmffSlave
-from orbit_plant.errors import ModelInputError
 
 
 class MomentumUnloader(EmffSlave):
@@ -17,30 +16,26 @@ class MomentumUnloader(EmffSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         n, t = self.n, self.table
-        self.chief = n
-        self.k_dc = 0.02
-        t.integer("chief", "parameter", "satellite that unloads (1-based; default n, the paper's satellite 5)")
-        t.real("k_dc", "parameter", "1/s", "unloading gain k_DC (paper: 0.02)")
+        self.unloading_parameters = t.parameters(UnloadingParams, n)
         self.state = {name: np.zeros((n, 3)) for name in ("sigma", "h")}
-        add_state(t, "input", self.state, names=("sigma", "h"))
-        self.B_earth = np.zeros(3)
-        t.array("B_earth", self.B_earth, "input", "T", "geomagnetic field at the formation centre, {axis}, frame I")
-        self.mu_dc = np.zeros((n, 3))
-        t.array("mu_dc", self.mu_dc, "output", "A.m2",
-                "DC dipole of satellite {j}, {axis}, frame I (non-zero only for the chief)")
+        self.B_earth, self.mu_dc = np.zeros(3), np.zeros((n, 3))
+        add_signals(t, "input", {**self.state, "B_earth": self.B_earth})
+        add_signals(t, "output", {"mu_dc": self.mu_dc})
+        self.unloading: UnloadingParams | None = None
 
     def _initialise(self):
-        if not 1 <= self.chief <= self.n:
-            raise ModelInputError(f"chief = {self.chief} must lie in 1..{self.n}")
-        if not (np.isfinite(self.k_dc) and self.k_dc >= 0.0):
-            raise ModelInputError(f"k_dc = {self.k_dc!r} 1/s must be finite and non-negative")
+        unloading = self.unloading_parameters.build()
+        unloading.validate(self.n)
+        self.unloading = unloading
 
     def _step(self, t, h):
-        self.mu_dc[...] = unloading_dipole(self.state["h"], self.state["sigma"], self.B_earth,
-                                           self.chief - 1, self.k_dc)
+        u = self.unloading
+        self.mu_dc[...] = unloading_dipole(self.state["h"], self.state["sigma"], self.B_earth, u.chief - 1, u.k_dc)
 
     def _internal_state(self):
         return {"mu_dc": self.mu_dc.tolist()}
 
     def _restore_internal(self, state):
         self.mu_dc[...] = state["mu_dc"]
+        if self.initialised:
+            self._initialise()

@@ -2,7 +2,8 @@
 
 ``build.py`` writes it; a slave reads it from its resources folder both when pythonfmu builds the
 model description and when a host instantiates the FMU, so the variable set (n satellites) and
-the default wheel count are fixed when the FMU is built.
+the default wheel count (``rw_count``; without it the declared default, all satellites) are fixed
+when the FMU is built.
 """
 from __future__ import annotations
 
@@ -10,11 +11,11 @@ import json
 from pathlib import Path
 
 FILE_NAME = "emff_build.json"
-DEFAULTS = {"satellites": 5, "rw_count": 5}
+DEFAULTS = {"satellites": 5}
 
 
 def read_build_config(resources: str | None) -> dict:
-    """The build configuration, or the defaults (the paper's five satellites, all with wheels)."""
+    """The build configuration, or the defaults (the paper's five satellites)."""
     config = dict(DEFAULTS)
     if resources:
         path = Path(resources) / FILE_NAME

@@ -4,6 +4,8 @@ pythonfmu 0.7 writes no units, no ``<InitialUnknowns>`` and no output dependenci
 fail ``fmpy validate``. :class:`VariableTable` registers structured-name variables (``r[2,1]`` is
 component 1 of satellite 2, FMI 2.0 "structured" convention, 1-based) that read and write numpy
 arrays in place, remembers each variable's unit, and completes the model description XML.
+:meth:`VariableTable.parameters` registers the declared fields of a core parameter dataclass
+(:mod:`orbit_plant.declared`) and builds the dataclass back from the values a host set.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial
 
+from orbit_plant.declared import declarations, default_for, shape_for
 from orbit_plant.errors import check_finite
 
 AXES = "xyz"
@@ -137,6 +140,41 @@ class VariableTable:
     def boolean(self, name: str, kind: str, description: str) -> None:
         self._register(Boolean, name, kind, None, description, *_attribute_accessors(self.slave, name, bool))
 
+    def parameters(self, cls, n: int, *, only=None, exclude=(), defaults=None) -> "DeclaredParameters":
+        """Register every declared field of the dataclass ``cls`` as an FMI parameter, in declaration
+        order, with its unit and description; the fields of a nested :func:`~orbit_plant.declared.group`
+        take the group's place. Each value is an attribute of the slave of the field's name (an array
+        of the declared shape for n satellites), starting at its declared default or ``defaults[name]``.
+
+        ``only`` (top-level names) and ``exclude`` (names at any depth, left to the dataclass's
+        default) select fields. Returns what builds ``cls`` back from the slave's values.
+        """
+        defaults = defaults or {}
+        readers = {}
+        for field in declarations(cls):
+            name, metadata = field.name, field.metadata
+            if (only is not None and name not in only) or name in exclude:
+                continue
+            if "group" in metadata:
+                readers[name] = self.parameters(metadata["group"], n, exclude=exclude, defaults=defaults).build
+                continue
+            value = defaults.get(name, default_for(field, n))
+            unit, description = metadata["unit"], metadata["description"]
+            if metadata["shape"]:
+                setattr(self.slave, name, np.array(value, dtype=float).reshape(shape_for(field, n)))
+                self.array(name, getattr(self.slave, name), "parameter", unit, description)
+                readers[name] = _array_reader(self.slave, name)
+                continue
+            kind = field.type if isinstance(field.type, str) else field.type.__name__
+            cast = {"float": float, "int": int, "bool": bool}[kind]
+            setattr(self.slave, name, cast(value))
+            if cast is float:
+                self.real(name, "parameter", unit, description)
+            else:
+                (self.integer if cast is int else self.boolean)(name, "parameter", description)
+            readers[name] = _attribute_accessors(self.slave, name, cast)[0]
+        return DeclaredParameters(cls, readers)
+
     def complete_model_description(self, root: Element) -> Element:
         """Add units, ``<UnitDefinitions>`` and a full ``<ModelStructure>`` to pythonfmu's XML.
 
@@ -169,6 +207,25 @@ class VariableTable:
                            dependencies=" ".join(str(index_of[d]) for d in deps))
                 SubElement(initial, "Unknown", index=str(index_of[name]))
         return root
+
+
+class DeclaredParameters:
+    """The FMI parameters :meth:`VariableTable.parameters` registered for a dataclass."""
+
+    def __init__(self, cls, readers: dict[str, Callable]):
+        self.cls, self.readers = cls, readers
+
+    def values(self) -> dict:
+        """The registered fields' current values (arrays copied, nested groups built)."""
+        return {name: read() for name, read in self.readers.items()}
+
+    def build(self, **given):
+        """``cls`` from the current values and ``given`` further fields (not validated)."""
+        return self.cls(**self.values(), **given)
+
+
+def _array_reader(owner, name: str) -> Callable[[], np.ndarray]:
+    return lambda: getattr(owner, name).copy()
 
 
 def _element_getter(array: np.ndarray, index: tuple[int, ...]) -> Callable[[], float]:

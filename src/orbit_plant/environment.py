@@ -18,6 +18,7 @@ import numpy as np
 
 from . import kernels
 from .attitude import cross
+from .declared import parameter
 
 MU_EARTH = 3.986004418e14       # m³/s²
 R_EARTH = 6378.137e3            # m
@@ -30,13 +31,13 @@ EARTH_DIPOLE_TILT = np.radians(11.0)
 class Orbit:
     """Circular reference orbit and its orientation (SI units, angles in rad)."""
 
-    altitude: float = 700e3
-    inclination: float = np.radians(98.0)     # sun-synchronous-like default
-    raan: float = 0.0
-    arg_latitude0: float = 0.0                # argument of latitude of the centre at t = 0
-    phase0: float = 0.0                       # angle of ô from I's x axis at t = 0 (spec's u0)
-    greenwich0: float = 0.0                   # Greenwich sidereal angle at t = 0
-    dipole_longitude: float = np.radians(-72.0)  # east longitude of the geomagnetic north pole
+    altitude: float = parameter(700e3, "m", "altitude of the circular reference orbit above R_E = 6378.137 km")
+    inclination: float = parameter(np.radians(98.0), "rad", "orbit inclination (ECI)")
+    raan: float = parameter(0.0, "rad", "right ascension of the ascending node (ECI)")
+    arg_latitude0: float = parameter(0.0, "rad", "argument of latitude of the formation centre at t = 0")
+    phase0: float = parameter(0.0, "rad", "angle of the radial direction from frame I's x axis at t = 0")
+    greenwich0: float = parameter(0.0, "rad", "Greenwich sidereal angle at t = 0")
+    dipole_longitude: float = parameter(np.radians(-72.0), "rad", "east longitude of the geomagnetic north pole")
 
     @property
     def radius(self) -> float:

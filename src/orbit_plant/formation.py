@@ -1,10 +1,17 @@
-"""The paper's satellites and formations (Sec. V of the seed; shared/spec/scenarios.md)."""
+"""The paper's satellites, formations and coil frequencies (Sec. V), as named constants.
+
+The parameter defaults use them (:class:`~orbit_plant.parameters.PlantParams`) and the docs and
+the scenarios quote them.
+"""
 from __future__ import annotations
 
 import numpy as np
 
 PAPER_MASS = 200.0                                   # kg: 30 wheels + 70 payload + 100 coils
 PAPER_INERTIA = np.diag([107.0, 107.0, 134.0])       # kg·m², body frame
+PAPER_AC_FREQUENCY = {"maintenance": 8.0 * np.pi,     # ω_f of each case, rad/s
+                      "reconfiguration": 16.0 * np.pi,
+                      "unloading": 16.0 * np.pi}
 
 
 def paper_targets(case: str = "maintenance") -> np.ndarray:

@@ -1,14 +1,23 @@
-"""Parameters of the formation and the plant (SI units), with their validation."""
+"""Parameters of the formation and the plant (SI units), declared once with their validation.
+
+Each field carries its default, unit and description (:mod:`orbit_plant.declared`): the FMU
+adapters register their parameters from these declarations, the docs quote them. The paper's
+values are the named constants of :mod:`orbit_plant.formation`.
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 from . import kernels
+from .attitude import mrp_shadow
+from .declared import N, group, parameter
+from .electromagnetics import check_separation
 from .environment import Orbit
-from .errors import ModelInputError
+from .errors import ModelInputError, check_finite
+from .formation import PAPER_AC_FREQUENCY, PAPER_INERTIA, PAPER_MASS, default_positions
 
 AVERAGED, INSTANTANEOUS = kernels.AVERAGED, kernels.INSTANTANEOUS
 
@@ -36,19 +45,33 @@ def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> 
             raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not positive definite")
 
 
-@dataclass(frozen=True)
+def validate_orbit(o: Orbit) -> None:
+    """Finite orbit parameters and a positive altitude, as every FMU checks them."""
+    for name in ("altitude", "inclination", "raan", "arg_latitude0", "phase0", "greenwich0", "dipole_longitude"):
+        if not np.isfinite(getattr(o, name)):
+            raise ModelInputError(f"{name} = {getattr(o, name)!r} is not finite")
+    if o.altitude <= 0.0:
+        raise ModelInputError(f"altitude = {o.altitude!r} m must be positive")
+
+
+@dataclass(frozen=True, kw_only=True)
 class PlantParams:
     """Physical parameters of the formation (SI units)."""
 
-    mass: np.ndarray                       # (n,) kg
-    inertia: np.ndarray                    # (n, 3, 3) kg·m², body frames, wheels' spin inertia excluded
-    rw_count: int                          # wheels on satellites 1..rw_count
-    orbit: Orbit = field(default_factory=Orbit)
-    em_model: int = AVERAGED               # 0 averaged, 1 instantaneous
-    ac_frequency: float = 8.0 * np.pi      # ω_f, rad/s
-    gravity_gradient: bool = True          # tidal force and gravity-gradient torque
-    geomagnetic_field: bool = False        # μ_j × B_e torque
-    min_distance: float = 1.0              # m, far-field validity limit
+    mass: np.ndarray = parameter(unit="kg", description="mass of satellite {j}", shape=(N,),
+                                 default_for=lambda n: np.full(n, PAPER_MASS))
+    inertia: np.ndarray = parameter(unit="kg.m2", description="inertia of satellite {j} without the wheels' spin "
+                                    "inertia, element ({k},{l}), body frame B_{j}", shape=(N, 3, 3),
+                                    default_for=lambda n: np.tile(PAPER_INERTIA, (n, 1, 1)))
+    rw_count: int = parameter(unit=None, description="number of wheel-carrying satellites: 1..rw_count carry "
+                              "3-axis wheels", default_for=lambda n: n)
+    orbit: Orbit = group(Orbit, "circular reference orbit and its orientation")
+    ac_frequency: float = parameter(PAPER_AC_FREQUENCY["maintenance"], "rad/s",
+                                    "AC angular frequency omega_f of the coil dipoles")
+    em_model: int = parameter(AVERAGED, None, "electromagnetic model: 0 averaged over the AC period, 1 instantaneous")
+    gravity_gradient: bool = parameter(True, None, "include the gravity-gradient (tidal) force and torque")
+    geomagnetic_field: bool = parameter(False, None, "include the torque mu_j x B_e of the Earth's field")
+    min_distance: float = parameter(1.0, "m", "smallest separation allowed by the far-field dipole model")
 
     @property
     def n(self) -> int:
@@ -63,15 +86,9 @@ class PlantParams:
         return mass, inertia, np.linalg.inv(inertia), wheels
 
     def validate(self) -> None:
-        """Raise :class:`ModelInputError` for unusable parameters (names follow interfaces.md)."""
+        """Raise :class:`ModelInputError` naming the first unusable parameter (FMU variable names)."""
         validate_formation(self.mass, self.inertia, self.rw_count)
-        o = self.orbit
-        for name in ("altitude", "inclination", "raan", "arg_latitude0", "phase0", "greenwich0",
-                     "dipole_longitude"):
-            if not np.isfinite(getattr(o, name)):
-                raise ModelInputError(f"{name} = {getattr(o, name)!r} is not finite")
-        if o.altitude <= 0.0:
-            raise ModelInputError(f"altitude = {o.altitude!r} m must be positive")
+        validate_orbit(self.orbit)
         if self.em_model not in (AVERAGED, INSTANTANEOUS):
             raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged) or 1 (instantaneous)")
         if not np.isfinite(self.ac_frequency) or self.ac_frequency <= 0.0:
@@ -80,3 +97,51 @@ class PlantParams:
             raise ModelInputError(f"min_distance = {self.min_distance!r} m must be finite and positive")
 
 
+@dataclass(frozen=True, kw_only=True)
+class IntegratorSettings:
+    """How the plant integrates between communication points (RK4 substeps) and what it publishes."""
+
+    max_step: float = parameter(0.1, "s", "largest RK4 substep")
+    steps_per_ac_period: int = parameter(16, None, "RK4 substeps per AC period 2*pi/omega_f (instantaneous model)")
+    step_mean_outputs: bool = parameter(False, None, "publish r, v, sigma, omega, h as their means over the last "
+                                                     "communication step instead of their end values (L, P, f_em, "
+                                                     "tau_em stay end values)")
+
+    def validate(self) -> None:
+        """Raise :class:`ModelInputError` for unusable settings."""
+        if not (np.isfinite(self.max_step) and self.max_step > 0.0):
+            raise ModelInputError(f"max_step = {self.max_step!r} s must be finite and positive")
+        if self.steps_per_ac_period < 4:
+            raise ModelInputError(f"steps_per_ac_period = {self.steps_per_ac_period} must be at least 4")
+
+
+@dataclass(frozen=True, kw_only=True)
+class InitialState:
+    """The formation's state at the start time (frames as in :mod:`orbit_plant.dynamics`)."""
+
+    r0: np.ndarray = parameter(unit="m", description="initial position of satellite {j}, {axis}, frame I",
+                               shape=(N, 3), default_for=default_positions)
+    v0: np.ndarray = parameter(unit="m/s", description="initial velocity of satellite {j}, {axis}, frame I",
+                               shape=(N, 3), default_for=lambda n: np.zeros((n, 3)))
+    sigma0: np.ndarray = parameter(unit="1", description="initial MRP of B_{j} relative to I, {axis}",
+                                   shape=(N, 3), default_for=lambda n: np.zeros((n, 3)))
+    omega0: np.ndarray = parameter(unit="rad/s", description="initial angular velocity of B_{j} relative to I, "
+                                   "{axis}, body frame B_{j}", shape=(N, 3), default_for=lambda n: np.zeros((n, 3)))
+    h0: np.ndarray = parameter(unit="N.m.s", description="initial wheel angular momentum of satellite {j}, {axis}, "
+                               "body frame B_{j} (0 without wheels)", shape=(N, 3),
+                               default_for=lambda n: np.zeros((n, 3)))
+
+    def validate(self, p: PlantParams) -> None:
+        """Raise :class:`ModelInputError` (or :class:`~orbit_plant.errors.SeparationError`) for a
+        state the plant ``p`` cannot start from."""
+        for name in ("r0", "v0", "sigma0", "omega0", "h0"):
+            check_finite(name, getattr(self, name))
+        for j in range(p.rw_count, p.n):
+            if np.any(self.h0[j] != 0.0):
+                raise ModelInputError(f"h0[{j + 1},*] must be 0: satellite {j + 1} carries no wheels "
+                                      f"(rw_count = {p.rw_count})")
+        check_separation(self.r0, p.min_distance)
+
+    def state(self) -> np.ndarray:
+        """The state X (5, n, 3), MRPs switched to the shadow set where |σ| > 1."""
+        return np.array((self.r0, self.v0, mrp_shadow(self.sigma0), self.omega0, self.h0), dtype=float)

@@ -1,0 +1,48 @@
+"""The controller adapters' common part: the formation's parameters and targets, the state as
+inputs and the commands as outputs."""
+from __future__ import annotations
+
+import numpy as np
+
+from emff_controller.kinematics import ControllerParams
+from emff_fmus.formation import COMMANDS, STATE, UNEXPOSED, add_signals, configured_defaults
+from fmi_adapter.slave import EmffSlave
+
+
+class ControllerSlave(EmffSlave):
+    """Base of the controller adapters: the formation's parameters and targets
+    (:class:`~emff_controller.kinematics.ControllerParams` but its ``L_d`` and ``gains``), the
+    state as inputs and the commands as outputs. Subclasses register their own parameters and
+    implement ``_initialise`` (setting ``self.params``) and ``_commands(t)`` returning a ControlOutput."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        n, t = self.n, self.table
+        self.formation = t.parameters(ControllerParams, n, exclude=UNEXPOSED + ("L_d", "gains"),
+                                      defaults=configured_defaults(self))
+        self.state = {name: np.zeros((n, 3)) for name in STATE}
+        add_signals(t, "input", self.state)
+        self.f_cmd, self.tau_cmd, self.hdot_cmd = (np.zeros((n, 3)) for _ in COMMANDS)
+        add_signals(t, "output", {name: getattr(self, name) for name in COMMANDS})
+
+    def _controller_params(self, **given) -> ControllerParams:
+        """The validated :class:`ControllerParams` of the slave's values and ``given`` fields."""
+        params = self.formation.build(**given)
+        params.validate()
+        return params
+
+    def _step(self, t, h):
+        out = self._commands(t)
+        self.f_cmd[...], self.tau_cmd[...], self.hdot_cmd[...] = out.f_cmd, out.tau_cmd, out.hdot_cmd
+
+    def _commands(self, t: float):
+        raise NotImplementedError
+
+    def _internal_state(self):
+        return {"commands": [a.tolist() for a in (self.f_cmd, self.tau_cmd, self.hdot_cmd)]}
+
+    def _restore_internal(self, state):
+        for array, value in zip((self.f_cmd, self.tau_cmd, self.hdot_cmd), state["commands"]):
+            array[...] = value
+        if self.initialised:
+            self._initialise()
