@@ -48,6 +48,6 @@ def test_unloading_torque_opposes_the_chiefs_momentum(rng):
     B = np.array([2e-5, -1e-5, 3e-5])
     mu = unloading_dipole(h, sigma, B, chief=4, k_dc=PAPER_K_DC)
     assert not np.any(mu[:4])
-    h_N = dcm_from_mrp(sigma[4]).T @ h[4]
-    h_perp = h_N - B * (B @ h_N) / (B @ B)
+    h_I = dcm_from_mrp(sigma[4]).T @ h[4]
+    h_perp = h_I - B * (B @ h_I) / (B @ B)
     np.testing.assert_allclose(cross(mu[4], B), -PAPER_K_DC * h_perp, rtol=1e-12)
