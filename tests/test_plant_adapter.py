@@ -150,3 +150,13 @@ def test_plant_parameters_build_the_core_records_at_their_declared_defaults():
     assert slave.integrator == IntegratorSettings()
     np.testing.assert_array_equal(slave.X[0], default_positions(5))
     assert slave.vars[0].description == "mass of satellite 1" and slave.table.units["inertia[5,3,3]"] == "kg.m2"
+
+
+def test_declared_shapes_and_wheel_default_follow_the_build_configuration(tmp_path):
+    (tmp_path / "emff_build.json").write_text('{"satellites": 3, "rw_count": 1}')
+    slave = OrbitPlant(instance_name="p", resources=str(tmp_path))
+    assert slave.mass.shape == (3,) and slave.inertia.shape == (3, 3, 3) and slave.r0.shape == (3, 3)
+    assert slave.rw_count == 1
+    np.testing.assert_array_equal(slave.r0, default_positions(3))
+    names = {v.name for v in slave.vars.values()}
+    assert "inertia[3,3,3]" in names and "mass[4]" not in names

@@ -2,11 +2,13 @@
 
 Subclass contract:
 
-1. ``__init__``: call ``super().__init__(**kwargs)``, then create arrays and register them on
-   ``self.table`` (a :class:`~fmi_adapter.variables.VariableTable`); ``self.n`` and
-   ``self.config`` come from the build configuration.
-2. ``_initialise()``: validate the parameters and compute the initial outputs
-   (``exitInitializationMode``).
+1. ``__init__``: call ``super().__init__(**kwargs)``, then register the parameters from the
+   core's declarations (``self.table.parameters(SomeParams, self.n)``) and create and register
+   the input and output arrays on ``self.table`` (a :class:`~fmi_adapter.variables.VariableTable`);
+   ``self.n`` and ``self.config`` come from the build configuration.
+2. ``_initialise()``: build the core's parameter records from the values the host set, validate
+   them (their ``validate()`` raises the :class:`~orbit_plant.errors.ModelInputError` naming the
+   parameter) and compute the initial outputs (``exitInitializationMode``).
 3. ``_step(t, h)``: advance from communication point ``t`` (the FMU's own ``t0 + k·h``) by ``h``;
    every input array is finite by then (checked for all of them at once).
 4. Optionally ``_internal_state()`` / ``_restore_internal(state)``: JSON-serialisable internal
