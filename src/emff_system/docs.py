@@ -91,15 +91,15 @@ def generalise(descriptions: dict[tuple[int, ...], str]) -> tuple[str, tuple[str
 
 
 def _start(values: list) -> str:
+    """The start value shared by all elements ("" for none, "…" when they differ)."""
     if all(v is None for v in values):
         return ""
     if len(set(values)) > 1:
         return "…"
-    value = values[0]
     try:
-        return f"{float(value):.10g}" if not isinstance(value, bool) and str(value) not in ("true", "false") else str(value)
-    except (TypeError, ValueError):
-        return str(value)
+        return f"{float(values[0]):.10g}"
+    except (TypeError, ValueError):   # "true", "false", strings
+        return str(values[0])
 
 
 def variable_rows(model_description) -> list[Row]:
@@ -170,7 +170,7 @@ def replace_table(page: str, table: str) -> str:
     start, end = page.find(BEGIN), page.find(END)
     if start < 0 or end < start:
         raise ValueError(f"the page has no {BEGIN!r} … {END!r} block")
-    return page[:start + len(BEGIN)] + "\n" + table + "\n" + page[end:]
+    return page[:start + len(BEGIN)] + "\n\n" + table + "\n\n" + page[end:]
 
 
 def tables(fmus: Path, docs: Path) -> dict[Path, str]:
