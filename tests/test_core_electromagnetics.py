@@ -1,9 +1,11 @@
-"""Core tier: far-field dipole force and torque (paper eqs. 8–10, 13–15; model.md check values)."""
+"""Core tier: far-field dipole force and torque (paper eqs. 8–10, 13–15), against hand check values
+and the numpy forms Φ, Γ of :mod:`oracles`."""
 import numpy as np
 import pytest
 
+import oracles
 from orbit_plant.electromagnetics import (PairGeometry, averaged_force_torque, check_separation, dipole_at,
-                                          instantaneous_force_torque)
+                                          gamma_times, instantaneous_force_torque, pair_geometry, phi_matrix)
 from orbit_plant.errors import SeparationError
 
 
@@ -27,8 +29,7 @@ def test_side_by_side_parallel_dipoles_repel_with_3e3_newton():
 
 def test_field_of_a_dipole_on_its_axis():
     """B on the axis at distance d is 2 (μ0/4π) μ / d³."""
-    g = PairGeometry(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 5.0]]))
-    B = g.field(np.array([[0.0, 0.0, 1e4], [0.0, 0.0, 0.0]]))
+    B = oracles.field(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 5.0]]), np.array([[0.0, 0.0, 1e4], [0.0, 0.0, 0.0]]))
     np.testing.assert_allclose(B[1, 0], [0.0, 0.0, 2e-7 * 1e4 / 125.0], rtol=1e-14)
 
 
@@ -41,7 +42,7 @@ def random_formation(rng, n):
 
 @pytest.mark.parametrize("n", [2, 3, 5, 10])
 def test_conservation_identities_for_random_dipoles(rng, n):
-    """Σ f_j = 0 and Σ (r_j × f_j + τ_j) = 0 to rounding (model.md), but Σ τ_j ≠ 0."""
+    """Σ f_j = 0 and Σ (r_j × f_j + τ_j) = 0 to rounding, but Σ τ_j ≠ 0."""
     for _ in range(20):
         r = random_formation(rng, n)
         mu = rng.normal(scale=1e4, size=(n, 3))
@@ -58,16 +59,35 @@ def test_force_is_symmetric_bilinear_and_torque_is_b_cross_field(rng):
     a, b = rng.normal(scale=1e4, size=(2, 4, 3))
     f_ab, _ = g.force_torque(a, b)
     f_ba, _ = g.force_torque(b, a)
-    np.testing.assert_allclose(np.einsum("jkipq->jkiqp", g.gamma), g.gamma, atol=0)
-    np.testing.assert_allclose(np.einsum("jkipq->jkpiq", g.gamma), g.gamma, atol=1e-30)
+    gamma = oracles.gamma(r)
+    np.testing.assert_allclose(np.einsum("jkipq->jkiqp", gamma), gamma, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(np.einsum("jkipq->jkpiq", gamma), gamma, rtol=1e-14, atol=1e-30)
     f_sum, _ = g.force_torque(a + b, a + b)
     f_aa, _ = g.force_torque(a, a)
     f_bb, _ = g.force_torque(b, b)
     np.testing.assert_allclose(f_sum, f_aa + f_bb + f_ab + f_ba, rtol=1e-10, atol=1e-16)
     _, tau = g.force_torque(a, b)
-    np.testing.assert_allclose(tau, np.cross(b, g.field(a).sum(axis=1)), rtol=1e-12, atol=1e-20)
+    np.testing.assert_allclose(tau, np.cross(b, oracles.field(r, a).sum(axis=1)), rtol=1e-12, atol=1e-20)
     # the bilinear forms Φ and Γ are the same equations as the direct evaluation
-    np.testing.assert_allclose(np.einsum("jkipq,kp,jq->ji", g.gamma, a, b), f_ab, rtol=1e-12, atol=1e-16)
+    np.testing.assert_allclose(np.einsum("jkipq,kp,jq->ji", gamma, a, b), f_ab, rtol=1e-12, atol=1e-16)
+
+
+def test_compiled_forms_equal_the_numpy_forms(rng):
+    """phi_matrix and gamma_times (the allocator's derivatives use them) are Φ and Γ[·, ·, b]."""
+    n = 4
+    r = random_formation(rng, n)
+    b = rng.normal(scale=1e4, size=3)
+    phi, gamma = oracles.phi(r), oracles.gamma(r)
+    P, G = np.empty((3, 3)), np.empty((3, 3))
+    for j in range(n):
+        for k in range(n):
+            if k == j:
+                continue
+            R0, R1, R2, i2, i3, i5 = pair_geometry(r, j, k)
+            phi_matrix(R0, R1, R2, i3, i5, P)
+            gamma_times(R0, R1, R2, i2, i5, b, G)
+            np.testing.assert_allclose(P, phi[j, k], rtol=1e-13, atol=1e-13 * np.abs(phi[j, k]).max())
+            np.testing.assert_allclose(G, gamma[j, k] @ b, rtol=1e-13, atol=1e-13 * np.abs(G).max())
 
 
 def test_averaged_model_equals_mean_of_instantaneous_over_an_ac_period(rng):

@@ -1,5 +1,6 @@
-"""Core tier: the compiled kernels' cache is keyed by module name and content, not by path, so an
-FMU's freshly extracted copy of the kernels reuses the code compiled by an earlier process."""
+"""Core tier: the compiled loops' cache (orbit_plant.compiled) is keyed by module name and content,
+not by path, so an FMU's freshly extracted copy of the packages reuses the code compiled by an
+earlier process; and a compiled module's key covers the compiled modules it imports."""
 import json
 import os
 import shutil
@@ -7,37 +8,79 @@ import subprocess
 import sys
 from pathlib import Path
 
-KERNELS = Path(__file__).resolve().parents[1] / "src" / "orbit_plant" / "kernels.py"
+PLANT = Path(__file__).resolve().parents[1] / "src" / "orbit_plant"
 
 PROBE = """
-import json, sys
+import importlib, json, sys
 import numpy as np
 sys.path.insert(0, sys.argv[1])
-from copied import kernels
-kernels.closest_pair(np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [10.0, 0.0, 0.0]]))
-stats = kernels.closest_pair.stats
-print(json.dumps({"directory": kernels.cache_directory(), "hits": sum(stats.cache_hits.values()),
-                  "misses": sum(stats.cache_misses.values())}))
+module = importlib.import_module(sys.argv[2])
+function = getattr(module, sys.argv[3])
+value = function(np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [10.0, 0.0, 0.0]]))
+stats = function.stats
+print(json.dumps({"value": float(value[0]) if isinstance(value, tuple) else float(value),
+                  "hits": sum(stats.cache_hits.values()), "misses": sum(stats.cache_misses.values())}))
 """
 
 
-def probe(folder: Path, cache: Path) -> dict:
+def probe(folder: Path, cache: Path, module: str, function: str) -> dict:
     env = {**os.environ, "EMFF_CACHE_DIR": str(cache)}
-    result = subprocess.run([sys.executable, "-c", PROBE, str(folder)], capture_output=True, text=True, env=env,
-                            timeout=300)
+    result = subprocess.run([sys.executable, "-c", PROBE, str(folder), module, function], capture_output=True,
+                            text=True, env=env, timeout=300)
     assert result.returncode == 0, result.stderr
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-def test_a_copy_in_another_folder_reuses_the_compiled_kernels(tmp_path):
+def test_a_copy_in_another_folder_reuses_the_compiled_loops(tmp_path):
     for name in ("first", "second"):   # two extractions of the same FMU: same package name, new path
         (tmp_path / name / "copied").mkdir(parents=True)
-        shutil.copy(KERNELS, tmp_path / name / "copied" / "kernels.py")
+        for source in ("compiled.py", "electromagnetics.py", "errors.py"):
+            shutil.copy(PLANT / source, tmp_path / name / "copied" / source)
     cache = tmp_path / "cache"
-    first = probe(tmp_path / "first", cache)
-    second = probe(tmp_path / "second", cache)
+    first = probe(tmp_path / "first", cache, "copied.electromagnetics", "closest_pair")
+    folders = sorted(os.listdir(cache))
+    second = probe(tmp_path / "second", cache, "copied.electromagnetics", "closest_pair")
     assert first["misses"] == 1 and first["hits"] == 0      # compiled, then stored
     assert second["hits"] == 1 and second["misses"] == 0    # loaded, not compiled
-    assert Path(first["directory"]).parent == cache
-    assert Path(first["directory"]).name.startswith("copied.kernels-")
-    assert first["directory"] == second["directory"]
+    assert len(folders) == 1 and folders[0].startswith("copied.electromagnetics-")
+    assert sorted(os.listdir(cache)) == folders
+
+
+BASE = """from .compiled import jit
+
+SCALE = {scale}
+
+
+@jit
+def scaled(r):
+    return SCALE * r[1, 0]
+"""
+
+USER = """from .base import scaled
+from .compiled import jit
+
+
+@jit
+def twice_scaled(r):
+    return 2.0 * scaled(r)
+"""
+
+
+def test_editing_an_imported_compiled_module_invalidates_the_importer(tmp_path):
+    """Numba compiles ``scaled`` (and SCALE) into ``twice_scaled``: user.py's cache folder must change
+    when base.py does, although user.py itself does not."""
+    for name, scale in (("first", 1.0), ("second", 5.0)):
+        package = tmp_path / name / "copied"
+        package.mkdir(parents=True)
+        shutil.copy(PLANT / "compiled.py", package / "compiled.py")
+        (package / "base.py").write_text(BASE.format(scale=scale))
+        (package / "user.py").write_text(USER)
+    cache = tmp_path / "cache"
+    first = probe(tmp_path / "first", cache, "copied.user", "twice_scaled")
+    again = probe(tmp_path / "first", cache, "copied.user", "twice_scaled")
+    second = probe(tmp_path / "second", cache, "copied.user", "twice_scaled")
+    assert (first["value"], first["misses"]) == (6.0, 1)
+    assert (again["value"], again["hits"], again["misses"]) == (6.0, 1, 0)
+    assert (second["value"], second["hits"], second["misses"]) == (30.0, 0, 1)
+    users = [folder for folder in os.listdir(cache) if folder.startswith("copied.user-")]
+    assert len(users) == 2

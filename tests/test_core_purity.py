@@ -5,7 +5,7 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 CORE = ["orbit_plant.attitude", "orbit_plant.electromagnetics", "orbit_plant.environment",
-        "orbit_plant.dynamics", "orbit_plant.formation", "orbit_plant.kernels", "orbit_plant.errors",
+        "orbit_plant.dynamics", "orbit_plant.formation", "orbit_plant.compiled", "orbit_plant.errors",
         "orbit_plant.parameters", "emff_controller.kinematics", "emff_controller.conventional",
         "emff_controller.unloading", "dipole_allocator.allocation"]
 

@@ -1,15 +1,61 @@
 """Attitude kinematics with modified Rodrigues parameters (MRP).
 
-All functions are vectorised over a leading satellite axis: ``sigma`` has shape (..., 3).
-Conventions follow Schaub & Junkins, *Analytical Mechanics of Space Systems*, ch. 3, and
-shared/spec/model.md ("Frames", "Attitude"): ``sigma_BI`` is the MRP of body frame B relative
-to frame I and ``dcm_BI = C^{B/I}`` maps I components to B components (``x_B = C^{B/I} x_I``).
+The numpy functions are vectorised over a leading satellite axis: ``sigma`` has shape (..., 3).
+Conventions follow Schaub & Junkins, *Analytical Mechanics of Space Systems*, ch. 3:
+``sigma_BI`` is the MRP of body frame B relative to frame I and ``dcm_BI = C^{B/I}`` maps I
+components to B components (``x_B = C^{B/I} x_I``); ``omega_BI_B`` is the angular velocity of B
+relative to I in B components (rad/s). The compiled loops (``*1`` for one satellite, used by the
+equations of motion) hold the one implementation of the DCM and of the MRP rate.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from . import kernels
+from .compiled import jit
+
+
+# -- compiled loops ------------------------------------------------------------------------------
+@jit
+def dcm_from_mrp1(s, C):
+    """``C^{B/I} = E + (8 σ~² − 4 (1 − σᵀσ) σ~) / (1 + σᵀσ)²`` into C (3, 3)."""
+    s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    a = 8.0 / (1.0 + s2) ** 2
+    b = 4.0 * (1.0 - s2) / (1.0 + s2) ** 2
+    for i in range(3):
+        for k in range(3):
+            C[i, k] = a * s[i] * s[k]
+        C[i, i] += 1.0 - a * s2
+    C[0, 1] += b * s[2]
+    C[0, 2] -= b * s[1]
+    C[1, 0] -= b * s[2]
+    C[1, 2] += b * s[0]
+    C[2, 0] += b * s[1]
+    C[2, 1] -= b * s[0]
+
+
+@jit
+def mrp_rate1(s, w, out):
+    """``σ̇ = ¼ [(1 − σᵀσ) ω + 2 σ × ω + 2 σ (σᵀω)]`` into out (3,)."""
+    s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    sw = s[0] * w[0] + s[1] * w[1] + s[2] * w[2]
+    out[0] = 0.25 * ((1.0 - s2) * w[0] + 2.0 * (s[1] * w[2] - s[2] * w[1]) + 2.0 * sw * s[0])
+    out[1] = 0.25 * ((1.0 - s2) * w[1] + 2.0 * (s[2] * w[0] - s[0] * w[2]) + 2.0 * sw * s[1])
+    out[2] = 0.25 * ((1.0 - s2) * w[2] + 2.0 * (s[0] * w[1] - s[1] * w[0]) + 2.0 * sw * s[2])
+
+
+@jit
+def _dcm_from_mrp_rows(sigma, out):
+    for j in range(sigma.shape[0]):
+        dcm_from_mrp1(sigma[j], out[j])
+
+
+@jit
+def _mrp_rate_rows(sigma, omega, out):
+    for j in range(sigma.shape[0]):
+        mrp_rate1(sigma[j], omega[j], out[j])
+
+
+# -- numpy functions -----------------------------------------------------------------------------
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -39,7 +85,7 @@ def dcm_from_mrp(sigma_BI: np.ndarray) -> np.ndarray:
     s = np.ascontiguousarray(sigma_BI, dtype=float)
     rows = s.reshape(-1, 3)
     out = np.empty((rows.shape[0], 3, 3))
-    kernels.dcm_from_mrp_rows(rows, out)
+    _dcm_from_mrp_rows(rows, out)
     return out.reshape(s.shape[:-1] + (3, 3))
 
 
@@ -91,8 +137,8 @@ def mrp_rate(sigma_BI: np.ndarray, omega_BI_B: np.ndarray) -> np.ndarray:
     """``σ̇ = Z(σ) ω = ¼ [(1 − σᵀσ) ω + 2 σ × ω + 2 σ (σᵀω)]`` without forming Z (paper eq. 3)."""
     s, w = np.broadcast_arrays(np.asarray(sigma_BI, dtype=float), np.asarray(omega_BI_B, dtype=float))
     out = np.empty(s.shape)
-    kernels.mrp_rate_rows(np.ascontiguousarray(s.reshape(-1, 3)), np.ascontiguousarray(w.reshape(-1, 3)),
-                          out.reshape(-1, 3))
+    _mrp_rate_rows(np.ascontiguousarray(s.reshape(-1, 3)), np.ascontiguousarray(w.reshape(-1, 3)),
+                   out.reshape(-1, 3))
     return out
 
 

@@ -10,20 +10,30 @@ State ``X`` is one array of shape (5, n, 3): ``X[0] = r_j`` (m, frame I), ``X[1]
     σ̇_j = Z(σ_j) ω_j
     J_j ω̇_j = τ_j − ḣ_j − ω_j × (J_j ω_j + h_j) + τ_g,j + τ_m,j,    ḣ_j = u_h,j
 
-Inputs (held over a step): ``mu_sin``, ``mu_cos``, ``mu_dc`` (n, 3) A·m² frame I; ``hdot_cmd``
-(n, 3) N·m body frames.
+with τ_j = C^{B_j/I} τ_j,I the EM torque in the body frame. Inputs (held over a step): ``mu_sin``,
+``mu_cos``, ``mu_dc`` (n, 3) A·m² frame I; ``hdot_cmd`` (n, 3) N·m body frames.
+
+The compiled loops :func:`rates` and :func:`rk4` (one communication step) take the parameters as
+one record, :class:`~orbit_plant.parameters.PlantConstants` (``PlantParams.constants``), and the
+step's inputs as another, :class:`Actuation`.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from . import kernels
+from .attitude import dcm_from_mrp1, mrp_rate1
+from .compiled import jit
+from .electromagnetics import AVERAGED, INSTANTANEOUS, closest_pair, dipole_sets, pair_force_torque
+from .environment import gravity_gradient_torque1, magnetic_torque1, tidal_acceleration1
 from .errors import SeparationError, check_finite
-from .parameters import AVERAGED, INSTANTANEOUS, PlantParams
+from .parameters import PlantParams
 
 R, V, SIGMA, OMEGA, H = range(5)
+OK, TOO_CLOSE = 0, 1   # status of rk4
 
 
 @dataclass
@@ -40,28 +50,199 @@ class PlantInputs:
         return cls(*(np.zeros((n, 3)) for _ in range(4)))
 
 
-def _kernel_arguments(u: PlantInputs, p: PlantParams, ideal) -> tuple:
-    """Arguments of :func:`~orbit_plant.kernels.rates` after t and X, before B_N."""
-    em_mode, f_ideal, tau_ideal = p.em_model, np.zeros((p.n, 3)), np.zeros((p.n, 3))
-    if ideal is not None:
-        em_mode = kernels.IDEAL
-        f_ideal, tau_ideal = (np.ascontiguousarray(a, dtype=float) for a in ideal)
-    inputs = (np.ascontiguousarray(a, dtype=float) for a in (u.mu_sin, u.mu_cos, u.mu_dc, u.hdot_cmd))
-    return (*inputs, *p.kernel_constants, em_mode, float(p.ac_frequency), f_ideal, tau_ideal,
-            bool(p.gravity_gradient), p.orbit.mean_motion, float(p.orbit.phase0), bool(p.geomagnetic_field))
+class Actuation(NamedTuple):
+    """A step's inputs as the compiled loops take them (one numba record), held over the step."""
+
+    mu_sin: np.ndarray     # (n, 3) A·m², frame I
+    mu_cos: np.ndarray     # (n, 3) A·m², frame I
+    mu_dc: np.ndarray      # (n, 3) A·m², frame I
+    hdot: np.ndarray       # (n, 3) N·m, body frames (applied on satellites with wheels)
+    ideal: bool            # apply f_ideal, tau_ideal instead of the dipole model
+    f_ideal: np.ndarray    # (n, 3) N, frame I
+    tau_ideal: np.ndarray  # (n, 3) N·m, frame I
 
 
+def _actuation(u: PlantInputs, p: PlantParams, ideal) -> Actuation:
+    """The record of u, and of ``ideal = (f_I, tau_I)`` if given."""
+    mu_sin, mu_cos, mu_dc, hdot = (np.ascontiguousarray(a, dtype=float) for a in (u.mu_sin, u.mu_cos, u.mu_dc,
+                                                                                  u.hdot_cmd))
+    if ideal is None:
+        return Actuation(mu_sin, mu_cos, mu_dc, hdot, False, np.zeros((p.n, 3)), np.zeros((p.n, 3)))
+    f_ideal, tau_ideal = (np.ascontiguousarray(a, dtype=float) for a in ideal)
+    return Actuation(mu_sin, mu_cos, mu_dc, hdot, True, f_ideal, tau_ideal)
+
+
+# -- compiled loops ------------------------------------------------------------------------------
+@jit
+def rates(t, X, c, u, B_I, dX):
+    """Time derivative dX (5, n, 3) of X = (r, ṙ, σ, ω, h) at t (paper eqs. 1, 3, 5; module docstring).
+
+    ``c`` the plant's :class:`~orbit_plant.parameters.PlantConstants`, ``u`` the step's
+    :class:`Actuation`; ``B_I`` (3,) the geomagnetic field at t, T, frame I, used if
+    ``c.geomagnetic``.
+    """
+    n = X.shape[1]
+    f = np.empty((n, 3))
+    tau = np.empty((n, 3))
+    sets = np.empty((3, n, 3))
+    weights = np.empty(3)
+    if u.ideal:
+        f[:] = u.f_ideal
+        tau[:] = u.tau_ideal
+        mu_now = u.mu_dc
+    else:
+        mu_now = dipole_sets(t, c.em_mode, c.omega_f, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
+        pair_force_torque(X[0], sets, sets, weights, f, tau)
+    mass, inertia, mean_motion = c.mass, c.inertia, c.mean_motion
+    a = mean_motion * t + c.phase0
+    o = np.empty(3)
+    o[0], o[1], o[2] = math.cos(a), math.sin(a), 0.0
+    C = np.empty((3, 3))
+    v3 = np.empty(3)
+    tq = np.empty(3)
+    o_B = np.empty(3)
+    for j in range(n):
+        r, v, s, w, h = X[0, j], X[1, j], X[2, j], X[3, j], X[4, j]
+        dcm_from_mrp1(s, C)
+        for i in range(3):
+            dX[0, j, i] = v[i]
+            dX[1, j, i] = f[j, i] / mass[j]
+        if c.gravity_gradient:
+            tidal_acceleration1(r, o, mean_motion, v3)
+            for i in range(3):
+                dX[1, j, i] += v3[i]
+        mrp_rate1(s, w, dX[2, j])
+        J = inertia[j]
+        for i in range(3):   # τ_B − ḣ − ω × (J ω + h)
+            dX[4, j, i] = u.hdot[j, i] * c.wheels[j]
+            v3[i] = J[i, 0] * w[0] + J[i, 1] * w[1] + J[i, 2] * w[2] + h[i]
+        for i in range(3):
+            tq[i] = C[i, 0] * tau[j, 0] + C[i, 1] * tau[j, 1] + C[i, 2] * tau[j, 2] - dX[4, j, i]
+        tq[0] -= w[1] * v3[2] - w[2] * v3[1]
+        tq[1] -= w[2] * v3[0] - w[0] * v3[2]
+        tq[2] -= w[0] * v3[1] - w[1] * v3[0]
+        if c.gravity_gradient:
+            for i in range(3):
+                o_B[i] = C[i, 0] * o[0] + C[i, 1] * o[1] + C[i, 2] * o[2]
+            gravity_gradient_torque1(o_B, J, mean_motion, v3)
+            for i in range(3):
+                tq[i] += v3[i]
+        if c.geomagnetic:   # C (μ × B_e)
+            magnetic_torque1(mu_now[j], B_I, v3)
+            for i in range(3):
+                tq[i] += C[i, 0] * v3[0] + C[i, 1] * v3[1] + C[i, 2] * v3[2]
+        Ji = c.inertia_inv[j]
+        for i in range(3):
+            dX[3, j, i] = Ji[i, 0] * tq[0] + Ji[i, 1] * tq[1] + Ji[i, 2] * tq[2]
+
+
+@jit
+def _stage(out, X, a, k):
+    """out = X + a·k over all elements."""
+    o, x, d = out.reshape(-1), X.reshape(-1), k.reshape(-1)
+    for i in range(o.shape[0]):
+        o[i] = x[i] + a * d[i]
+
+
+@jit
+def rk4(t0, X, c, u, B_stages, h, X_mean):
+    """Classical RK4 of :func:`rates` in ``B_stages.shape[0]`` equal substeps h from t0, in place on X.
+
+    Substep i starts at ``t0 + i·h``; ``B_stages[i]`` holds B_e at its start, middle and end (T,
+    frame I). MRPs switch to the shadow set after each substep. ``X_mean`` receives the state's
+    mean over the substeps (trapezoidal rule on their ends; σ_j its end value if it switched sets).
+    Returns (OK, 0, 0, 0.0), or (TOO_CLOSE, j, k, distance) after the first substep that brings a
+    pair below ``c.min_distance``.
+    """
+    k1, k2, k3, k4, Y = (np.empty_like(X), np.empty_like(X), np.empty_like(X), np.empty_like(X),
+                         np.empty_like(X))
+    x, d1, d2, d3, d4 = X.reshape(-1), k1.reshape(-1), k2.reshape(-1), k3.reshape(-1), k4.reshape(-1)
+    N = B_stages.shape[0]
+    xm = X_mean.reshape(-1)
+    for e in range(x.shape[0]):
+        xm[e] = 0.5 * x[e]
+    switched = np.zeros(X.shape[1], dtype=np.bool_)
+    for i in range(N):
+        t = t0 + i * h
+        rates(t, X, c, u, B_stages[i, 0], k1)
+        _stage(Y, X, 0.5 * h, k1)
+        rates(t + 0.5 * h, Y, c, u, B_stages[i, 1], k2)
+        _stage(Y, X, 0.5 * h, k2)
+        rates(t + 0.5 * h, Y, c, u, B_stages[i, 1], k3)
+        _stage(Y, X, h, k3)
+        rates(t + h, Y, c, u, B_stages[i, 2], k4)
+        for e in range(x.shape[0]):
+            x[e] += (h / 6.0) * (d1[e] + 2.0 * d2[e] + 2.0 * d3[e] + d4[e])
+        for j in range(X.shape[1]):
+            s = X[2, j]
+            s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+            if s2 > 1.0:
+                switched[j] = True
+                for m in range(3):
+                    s[m] = -s[m] / s2
+        weight = 0.5 if i == N - 1 else 1.0
+        for e in range(x.shape[0]):
+            xm[e] += weight * x[e]
+        dist, j, k = closest_pair(X[0])
+        if dist < c.min_distance:
+            return TOO_CLOSE, j, k, dist
+    for e in range(x.shape[0]):
+        xm[e] /= N
+    for j in range(X.shape[1]):
+        if switched[j]:
+            for m in range(3):
+                X_mean[2, j, m] = X[2, j, m]
+    return OK, 0, 0, 0.0
+
+
+@jit
+def _angular_momentum(X, mass, inertia):
+    """``L = Σ_j [m_j r_j × ṙ_j + C^{I/B_j} (J_j ω_j + h_j)]`` (paper eq. 3-3), frame I."""
+    L = np.zeros(3)
+    C = np.empty((3, 3))
+    b = np.empty(3)
+    for j in range(X.shape[1]):
+        r, v, w, h = X[0, j], X[1, j], X[3, j], X[4, j]
+        L[0] += mass[j] * (r[1] * v[2] - r[2] * v[1])
+        L[1] += mass[j] * (r[2] * v[0] - r[0] * v[2])
+        L[2] += mass[j] * (r[0] * v[1] - r[1] * v[0])
+        dcm_from_mrp1(X[2, j], C)
+        J = inertia[j]
+        for i in range(3):
+            b[i] = J[i, 0] * w[0] + J[i, 1] * w[1] + J[i, 2] * w[2] + h[i]
+        for i in range(3):
+            L[i] += C[0, i] * b[0] + C[1, i] * b[1] + C[2, i] * b[2]
+    return L
+
+
+@jit
+def _plant_outputs(X, c, u, L, P, f, tau):
+    """The plant's published quantities, in place: L (:func:`_angular_momentum`), P = Σ m_j ṙ_j and
+    the cycle-averaged EM force and torque f, tau (n, 3), frame I."""
+    L[:] = _angular_momentum(X, c.mass, c.inertia)
+    P[:] = 0.0
+    for j in range(X.shape[1]):
+        for i in range(3):
+            P[i] += c.mass[j] * X[1, j, i]
+    n = X.shape[1]
+    sets = np.empty((3, n, 3))
+    weights = np.empty(3)
+    dipole_sets(0.0, AVERAGED, 0.0, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
+    pair_force_torque(X[0], sets, sets, weights, f, tau)
+
+
+# -- numpy front end -----------------------------------------------------------------------------
 def derivative(t: float, X: np.ndarray, u: PlantInputs, p: PlantParams, ideal=None) -> np.ndarray:
     """Time derivative of the state X (5, n, 3) at time t (paper eqs. 1, 3, 5).
 
-    The EM force and torque come from the dipole model of ``p.em_model``; ``ideal = (f_N, tau_N)``
-    (n, 3) each, frame I, applies those instead (ideal actuation). The modelled external torques
-    are the gravity gradient (``p.gravity_gradient``) and ``μ × B_e`` (``p.geomagnetic_field``).
+    The EM force and torque come from the dipole model of ``p.em_model``; ``ideal = (f_I, tau_I)``
+    (n, 3) each, N and N·m, frame I, applies those instead (ideal actuation). The modelled external
+    torques are the gravity gradient (``p.gravity_gradient``) and ``μ × B_e`` (``p.geomagnetic_field``).
     """
     X = np.ascontiguousarray(X, dtype=float)
-    B_N = p.orbit.earth_field(t) if p.geomagnetic_field else np.zeros(3)
+    B_I = p.orbit.earth_field(t) if p.geomagnetic_field else np.zeros(3)
     dX = np.empty_like(X)
-    kernels.rates(float(t), X, *_kernel_arguments(u, p, ideal), B_N, dX)
+    rates(float(t), X, p.constants, _actuation(u, p, ideal), B_I, dX)
     return dX
 
 
@@ -95,9 +276,8 @@ def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration
         B_stages = np.zeros((N, 3, 3))
     X = np.array(X, dtype=float)
     X_mean = np.empty_like(X) if mean is None else mean
-    status, j, k, d = kernels.rk4(float(t0), X, *_kernel_arguments(u, p, ideal), B_stages, h,
-                                  float(p.min_distance), X_mean)
-    if status == kernels.TOO_CLOSE:
+    status, j, k, d = rk4(float(t0), X, p.constants, _actuation(u, p, ideal), B_stages, h, X_mean)
+    if status == TOO_CLOSE:
         raise SeparationError(int(j), int(k), float(d), p.min_distance)
     check_state(X)
     return X
@@ -116,18 +296,15 @@ def angular_momentum(X: np.ndarray, p) -> np.ndarray:
 
     ``p`` has the formation's ``mass`` (n,) and ``inertia`` (n, 3, 3) (plant or controller parameters).
     """
-    return kernels.angular_momentum(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(p.mass, dtype=float),
-                                    np.ascontiguousarray(p.inertia, dtype=float))
+    return _angular_momentum(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(p.mass, dtype=float),
+                             np.ascontiguousarray(p.inertia, dtype=float))
 
 
 def published_outputs(X: np.ndarray, u: PlantInputs, p: PlantParams, L: np.ndarray, P: np.ndarray,
                       f_em: np.ndarray, tau_em: np.ndarray) -> None:
     """In place: L (:func:`angular_momentum`), P (:func:`linear_momentum`) and the cycle-averaged
     EM force and torque (n, 3) of the inputs u at the state X, frame I (one compiled call)."""
-    mass, inertia, _, _ = p.kernel_constants
-    kernels.plant_outputs(np.ascontiguousarray(X, dtype=float),
-                          *(np.ascontiguousarray(a, dtype=float) for a in (u.mu_sin, u.mu_cos, u.mu_dc)),
-                          mass, inertia, L, P, f_em, tau_em)
+    _plant_outputs(np.ascontiguousarray(X, dtype=float), p.constants, _actuation(u, p, None), L, P, f_em, tau_em)
 
 
 def linear_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:

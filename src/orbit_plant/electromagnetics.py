@@ -1,4 +1,4 @@
-"""Far-field magnetic dipole interaction between satellites (paper eqs. 8–10, 13–15).
+"""Far-field magnetic dipole interaction between satellites (paper eqs. 8–10, 13–15): the force law.
 
 For a dipole ``a`` at satellite k and ``b`` at satellite j, with ``r = r_j − r_k`` and ``d = |r|``:
 
@@ -7,128 +7,213 @@ For a dipole ``a`` at satellite k and ``b`` at satellite j, with ``r = r_j − r
     T(a, b, r) = b × B(a, r)
 
 with Φ(r) = (μ0/4π)(3 r rᵀ/d⁵ − E/d³) and Γ_ipq = (3μ0/4π)/d⁵ (r_i δ_pq + r_p δ_iq + r_q δ_ip
-− 5 r_i r_p r_q/d²), the same equations written as linear and bilinear forms.
+− 5 r_i r_p r_q/d²), the same equations written as linear and bilinear forms (:func:`phi_matrix`,
+:func:`gamma_times`, used by the allocator's derivatives).
 
 F is the force and T the torque on b. Γ is fully symmetric, so F(a, b, r) = F(b, a, r) and, being
 odd in r, Newton's third law holds pairwise: Σ_j f_j = 0. The torques do not cancel pairwise;
-only Σ_j (r_j × f_j + τ_j) = 0 (shared/spec/model.md, "Electromagnetic interaction").
+only Σ_j (r_j × f_j + τ_j) = 0.
 
-All vectors are in frame I, SI units (A·m², m, N, N·m, T). Arrays are indexed ``[j, k]`` for the
-pair "field of k acting on j"; the diagonal (j = k) is zero. The sums over pairs run in the
-compiled loops of :mod:`~orbit_plant.kernels`.
+EM models of the plant: averaged (first-order averaging over the AC cycle, paper eqs. 13–15) or
+instantaneous (``μ(t) = μs sin ω_f t + μc cos ω_f t + μdc``).
+
+All vectors are in frame I, SI units (A·m², m, N, N·m, T). The sums over pairs run in compiled
+loops (arrays C-contiguous float64); the functions without a compiled body take numpy arrays.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from . import kernels
+from .compiled import jit
 from .errors import SeparationError
 
+MU0_OVER_4PI = 1e-7  # T·m/A
 
-def separations(r_N: np.ndarray) -> np.ndarray:
-    """Relative positions ``R[j, k] = r_j − r_k`` (n, n, 3), frame I."""
-    return r_N[:, None, :] - r_N[None, :, :]
+AVERAGED, INSTANTANEOUS = 0, 1   # the plant's EM models (PlantParams.em_model)
 
 
-def check_separation(r_N: np.ndarray, min_distance: float) -> None:
-    """Raise :class:`SeparationError` naming the closest offending pair (1-based in the message)."""
-    d, j, k = kernels.closest_pair(np.ascontiguousarray(r_N, dtype=float))
+# -- compiled loops ------------------------------------------------------------------------------
+@jit
+def pair_geometry(r, j, k):
+    """``r_jk = r_j − r_k`` as (R0, R1, R2) and its inverse powers 1/d², 1/d³, 1/d⁵."""
+    R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
+    i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
+    i3 = math.sqrt(i2) * i2
+    return R0, R1, R2, i2, i3, i3 * i2
+
+
+@jit
+def pair_force_torque(r, mu_k, mu_j, weights, f, tau):
+    """Force and torque on each satellite j, ``Σ_s w_s Σ_{k≠j} F(μ_k^s, μ_j^s, r_jk)`` and
+    ``Σ_s w_s Σ_{k≠j} μ_j^s × B(μ_k^s, r_jk)``, for S dipole sets (S, n, 3); into f, tau (n, 3)."""
+    n = r.shape[0]
+    f[:] = 0.0
+    tau[:] = 0.0
+    for j in range(n):
+        for k in range(n):
+            if k == j:
+                continue
+            R0, R1, R2, i2, i3, i5 = pair_geometry(r, j, k)
+            for s in range(mu_k.shape[0]):
+                w = weights[s]
+                if w == 0.0:
+                    continue
+                a0, a1, a2 = mu_k[s, k, 0], mu_k[s, k, 1], mu_k[s, k, 2]
+                b0, b1, b2 = mu_j[s, j, 0], mu_j[s, j, 1], mu_j[s, j, 2]
+                ar = a0 * R0 + a1 * R1 + a2 * R2
+                br = b0 * R0 + b1 * R1 + b2 * R2
+                ab = a0 * b0 + a1 * b1 + a2 * b2
+                cf = w * 3.0 * MU0_OVER_4PI * i5
+                cr = ab - 5.0 * ar * br * i2
+                f[j, 0] += cf * (cr * R0 + ar * b0 + br * a0)
+                f[j, 1] += cf * (cr * R1 + ar * b1 + br * a1)
+                f[j, 2] += cf * (cr * R2 + ar * b2 + br * a2)
+                B0 = MU0_OVER_4PI * (3.0 * ar * i5 * R0 - i3 * a0)
+                B1 = MU0_OVER_4PI * (3.0 * ar * i5 * R1 - i3 * a1)
+                B2 = MU0_OVER_4PI * (3.0 * ar * i5 * R2 - i3 * a2)
+                tau[j, 0] += w * (b1 * B2 - b2 * B1)
+                tau[j, 1] += w * (b2 * B0 - b0 * B2)
+                tau[j, 2] += w * (b0 * B1 - b1 * B0)
+
+
+@jit
+def phi_matrix(R0, R1, R2, i3, i5, out):
+    """Φ(r) = (μ0/4π)(3 r rᵀ/d⁵ − E/d³) into out (3, 3): the field B = Φ(r) a."""
+    R = (R0, R1, R2)
+    for i in range(3):
+        for p in range(3):
+            out[i, p] = MU0_OVER_4PI * 3.0 * R[i] * R[p] * i5
+        out[i, i] -= MU0_OVER_4PI * i3
+
+
+@jit
+def gamma_times(R0, R1, R2, i2, i5, b, out):
+    """Γ(r)[·, ·, b] into out (3, 3), Γ_ipq = (3μ0/4π)/d⁵ (r_i δ_pq + r_p δ_iq + r_q δ_ip
+    − 5 r_i r_p r_q/d²), fully symmetric, so that F(a, b, r) = Γ(r)[·, ·, b] a."""
+    R = (R0, R1, R2)
+    rb = R0 * b[0] + R1 * b[1] + R2 * b[2]
+    c = 3.0 * MU0_OVER_4PI * i5
+    for i in range(3):
+        for p in range(3):
+            out[i, p] = c * (R[i] * b[p] + R[p] * b[i] - 5.0 * R[i] * R[p] * rb * i2)
+        out[i, i] += c * rb
+
+
+@jit
+def pair_force_torque_sets(r, mu_k, mu_j, f, tau):
+    """:func:`pair_force_torque` of each set separately: f, tau (S, n, 3)."""
+    one = np.ones(1)
+    for s in range(mu_k.shape[0]):
+        pair_force_torque(r, mu_k[s:s + 1], mu_j[s:s + 1], one, f[s], tau[s])
+
+
+@jit
+def closest_pair(r):
+    """(distance, j, k) of the closest pair, j < k."""
+    best, bj, bk = np.inf, 0, 1
+    n = r.shape[0]
+    for j in range(n):
+        for k in range(j + 1, n):
+            d = math.sqrt((r[j, 0] - r[k, 0]) ** 2 + (r[j, 1] - r[k, 1]) ** 2 + (r[j, 2] - r[k, 2]) ** 2)
+            if d < best:
+                best, bj, bk = d, j, k
+    return best, bj, bk
+
+
+@jit
+def dipole_sets(t, em_mode, omega_f, mu_sin, mu_cos, mu_dc, sets, weights):
+    """Dipole sets and weights of the EM model at time t; returns the dipoles acting on B_e.
+
+    Averaged: sets (μs, μc, μdc) with weights (½, ½, 1); instantaneous: the single set
+    ``μ(t) = μs sin ω_f t + μc cos ω_f t + μdc``. All-zero sets get weight 0 (skipped, exactly).
+    """
+    if em_mode == INSTANTANEOUS:
+        st, ct = math.sin(omega_f * t), math.cos(omega_f * t)
+        for j in range(mu_sin.shape[0]):
+            for i in range(3):
+                sets[0, j, i] = mu_sin[j, i] * st + mu_cos[j, i] * ct + mu_dc[j, i]
+        weights[0], weights[1], weights[2] = 1.0, 0.0, 0.0
+        return sets[0]
+    weights[0], weights[1], weights[2] = 0.0, 0.0, 0.0
+    for j in range(mu_sin.shape[0]):
+        for i in range(3):
+            sets[0, j, i], sets[1, j, i], sets[2, j, i] = mu_sin[j, i], mu_cos[j, i], mu_dc[j, i]
+            if mu_sin[j, i] != 0.0:
+                weights[0] = 0.5
+            if mu_cos[j, i] != 0.0:
+                weights[1] = 0.5
+            if mu_dc[j, i] != 0.0:
+                weights[2] = 1.0
+    return sets[2]
+
+
+# -- numpy front end -----------------------------------------------------------------------------
+def check_separation(r_I: np.ndarray, min_distance: float) -> None:
+    """Raise :class:`SeparationError` naming the closest pair of positions ``r_I`` (n, 3), m, closer
+    than ``min_distance`` (1-based in the message)."""
+    d, j, k = closest_pair(np.ascontiguousarray(r_I, dtype=float))
     if d < min_distance:
         raise SeparationError(int(j), int(k), float(d), min_distance)
 
 
 class PairGeometry:
-    """Pair geometry of one configuration: positions, ``R[j, k] = r_j − r_k`` and the forms Φ, Γ.
+    """One configuration of the formation: positions ``r_N`` (n, 3), m, frame I."""
 
-    :meth:`force_torque` evaluates F and T directly from dot products in compiled loops (the
-    plant's hot path, which needs none of the arrays below).
-    :attr:`phi` (n, n, 3, 3) and :attr:`gamma` (n, n, 3, 3, 3), zero on the diagonal, are the same
-    equations as linear and bilinear forms, built on first use for the allocator's Jacobians.
-    """
-
-    def __init__(self, r_N: np.ndarray):
-        self.r_N = np.ascontiguousarray(r_N, dtype=float)
-        self._R = self._phi = self._gamma = self._mean_separation = None
-
-    @property
-    def R(self) -> np.ndarray:
-        """``R[j, k] = r_j − r_k`` (n, n, 3)."""
-        if self._R is None:
-            self._R = separations(self.r_N)
-        return self._R
+    def __init__(self, r_I: np.ndarray):
+        self.r_N = np.ascontiguousarray(r_I, dtype=float)
+        self._mean_separation = None
 
     @property
     def mean_separation(self) -> float:
         """Mean distance between distinct satellites (m)."""
         if self._mean_separation is None:
             n = self.r_N.shape[0]
-            d = np.linalg.norm(self.R, axis=-1)
+            d = np.linalg.norm(self.r_N[:, None, :] - self.r_N[None, :, :], axis=-1)
             self._mean_separation = float(d[~np.eye(n, dtype=bool)].mean())
         return self._mean_separation
-
-    @property
-    def phi(self) -> np.ndarray:
-        """Φ(r_jk) with ``B[j, k] = Φ(r_jk) μ_k``."""
-        if self._phi is None:
-            self._forms()
-        return self._phi
-
-    @property
-    def gamma(self) -> np.ndarray:
-        """Γ(r_jk), fully symmetric, with ``F(μ_k, μ_j, r_jk) = Γ(r_jk)[μ_k, μ_j]``."""
-        if self._gamma is None:
-            self._forms()
-        return self._gamma
-
-    def _forms(self) -> None:
-        n = self.r_N.shape[0]
-        self._phi, self._gamma = np.empty((n, n, 3, 3)), np.empty((n, n, 3, 3, 3))
-        kernels.pair_forms(self.r_N, self._phi, self._gamma)
-
-    def field(self, mu_N: np.ndarray) -> np.ndarray:
-        """Field at satellite j from satellite k's dipole, ``B[j, k] = Φ(r_jk) μ_k`` (n, n, 3)."""
-        return np.einsum("jkpq,kq->jkp", self.phi, mu_N)
 
     def force_torque(self, mu_k: np.ndarray, mu_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force and torque on each satellite j, ``Σ_k F(μ_k, μ'_j)`` and ``Σ_k μ'_j × B(μ_k)``.
 
-        ``mu_k`` supplies the source dipoles and ``mu_j`` the dipoles acted on, shape (..., n, 3)
-        (a leading axis evaluates several dipole sets in one call); for a physical dipole set they
-        are the same array. Returns (f_N, tau_N) of the same shape, frame I.
+        ``mu_k`` supplies the source dipoles and ``mu_j`` the dipoles acted on, shape (..., n, 3),
+        A·m² (a leading axis evaluates several dipole sets in one call); for a physical dipole set
+        they are the same array. Returns (f_I, tau_I) of the same shape, N and N·m, frame I.
         """
         mu_k, mu_j = np.broadcast_arrays(np.asarray(mu_k, dtype=float), np.asarray(mu_j, dtype=float))
         shape = mu_k.shape
         a = np.ascontiguousarray(mu_k.reshape((-1,) + shape[-2:]))
         b = np.ascontiguousarray(mu_j.reshape((-1,) + shape[-2:]))
         f, tau = np.empty_like(a), np.empty_like(a)
-        kernels.pair_force_torque_sets(self.r_N, a, b, f, tau)
+        pair_force_torque_sets(self.r_N, a, b, f, tau)
         return f.reshape(shape), tau.reshape(shape)
 
 
 def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np.ndarray,
                           mu_dc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First-order averaged force and torque (paper eqs. 13–15), frame I.
+    """First-order averaged force and torque (paper eqs. 13–15), N and N·m (n, 3), frame I.
 
     ``f_j = Σ_k [½ F(μs_k, μs_j) + ½ F(μc_k, μc_j) + F(μdc_k, μdc_j)]``; AC×DC and sin×cos
     products average to zero over a multiple of π/ω_f. Torque likewise.
     """
     n = geometry.r_N.shape[0]
     sets, weights = np.empty((3, n, 3)), np.empty(3)
-    kernels.dipole_sets(0.0, kernels.AVERAGED, 0.0, *(np.ascontiguousarray(m, dtype=float)
-                                                       for m in (mu_sin, mu_cos, mu_dc)), sets, weights)
+    dipole_sets(0.0, AVERAGED, 0.0, *(np.ascontiguousarray(m, dtype=float) for m in (mu_sin, mu_cos, mu_dc)),
+                sets, weights)
     f, tau = np.empty((n, 3)), np.empty((n, 3))
-    kernels.pair_force_torque(geometry.r_N, sets, sets, weights, f, tau)
+    pair_force_torque(geometry.r_N, sets, sets, weights, f, tau)
     return f, tau
 
 
 def dipole_at(t: float, ac_frequency: float, mu_sin: np.ndarray, mu_cos: np.ndarray,
               mu_dc: np.ndarray) -> np.ndarray:
-    """Instantaneous dipoles ``μ_j(t) = μs_j sin(ω_f t) + μc_j cos(ω_f t) + μdc_j`` (n, 3), frame I."""
+    """Instantaneous dipoles ``μ_j(t) = μs_j sin(ω_f t) + μc_j cos(ω_f t) + μdc_j`` (n, 3), A·m², frame I."""
     mu = [np.ascontiguousarray(m, dtype=float) for m in (mu_sin, mu_cos, mu_dc)]
     sets, weights = np.empty((3,) + mu[0].shape), np.empty(3)
-    return kernels.dipole_sets(float(t), kernels.INSTANTANEOUS, float(ac_frequency), *mu, sets, weights).copy()
+    return dipole_sets(float(t), INSTANTANEOUS, float(ac_frequency), *mu, sets, weights).copy()
 
 
-def instantaneous_force_torque(geometry: PairGeometry, mu_N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Force and torque on each satellite for instantaneous dipoles ``mu_N`` (n, 3), frame I."""
-    return geometry.force_torque(mu_N, mu_N)
+def instantaneous_force_torque(geometry: PairGeometry, mu_I: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Force and torque on each satellite for instantaneous dipoles ``mu_I`` (n, 3), frame I."""
+    return geometry.force_torque(mu_I, mu_I)

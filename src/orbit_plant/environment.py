@@ -1,29 +1,115 @@
 """Orbit environment: circular reference orbit, gravity gradient and the geomagnetic field.
 
-Frame I (shared/spec/model.md, "Frames"): origin at the formation's centre of mass, x along the
-orbit radial direction at t = 0 (rotated by ``phase0`` from it in general), z along the orbit
-normal; it does not rotate with respect to ECI. The radial unit vector in I is
-``ô(t) = [cos(n t + phase0), sin(n t + phase0), 0]``.
+Frame I: origin at the formation's centre of mass, x along the orbit radial direction at t = 0
+(rotated by ``phase0`` from it in general), z along the orbit normal; it does not rotate with
+respect to ECI. The radial unit vector in I is ``ô(t) = [cos(n t + phase0), sin(n t + phase0), 0]``
+with the mean motion n (rad/s).
+
+    tidal acceleration (paper eq. 1)      a_g,j = n² (3 ô ôᵀ − E) r_j                 m/s², frame I
+    gravity-gradient torque               τ_g,j = 3 n² ô_B × (J_j ô_B)                N·m, body B_j
+    geomagnetic torque                    τ_m,j = μ_j × B_e                           N·m, frame of μ, B_e
+    geomagnetic field (paper eq. 6-2)     B_e = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)  T
 
 Orbit orientation in ECI (the paper gives none; defaults in :class:`Orbit`): inclination ``i``,
 right ascension of the ascending node ``Ω`` and argument of latitude ``u_epoch`` of the formation
 centre at t = 0. The Earth rotates at ``OMEGA_EARTH`` from Greenwich angle ``greenwich0`` at t = 0.
+The compiled loops (``*1`` for one satellite, used by the equations of motion) hold the one
+implementation of each of these equations.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
-from . import kernels
 from .attitude import cross
+from .compiled import jit
+from .electromagnetics import MU0_OVER_4PI
 
 MU_EARTH = 3.986004418e14       # m³/s²
 R_EARTH = 6378.137e3            # m
 OMEGA_EARTH = 7.2921159e-5      # rad/s
 EARTH_DIPOLE = 8.1e22           # A·m² (paper eq. 6-2)
 EARTH_DIPOLE_TILT = np.radians(11.0)
+
+
+# -- compiled loops ------------------------------------------------------------------------------
+@jit
+def gravity_gradient_torque1(o_B, J, mean_motion, out):
+    """``τ_g = 3 n² ô_b × (J ô_b)`` into out (3,), body frame."""
+    c = 3.0 * mean_motion * mean_motion
+    Jo0 = J[0, 0] * o_B[0] + J[0, 1] * o_B[1] + J[0, 2] * o_B[2]
+    Jo1 = J[1, 0] * o_B[0] + J[1, 1] * o_B[1] + J[1, 2] * o_B[2]
+    Jo2 = J[2, 0] * o_B[0] + J[2, 1] * o_B[1] + J[2, 2] * o_B[2]
+    out[0] = c * (o_B[1] * Jo2 - o_B[2] * Jo1)
+    out[1] = c * (o_B[2] * Jo0 - o_B[0] * Jo2)
+    out[2] = c * (o_B[0] * Jo1 - o_B[1] * Jo0)
+
+
+@jit
+def magnetic_torque1(m, B, out):
+    """``τ_m = μ × B_e`` into out (3,), in the frame of μ and B_e."""
+    out[0] = m[1] * B[2] - m[2] * B[1]
+    out[1] = m[2] * B[0] - m[0] * B[2]
+    out[2] = m[0] * B[1] - m[1] * B[0]
+
+
+@jit
+def tidal_acceleration1(r, o, mean_motion, out):
+    """``n² (3 ô ôᵀ − E) r`` into out (3,)."""
+    n2 = mean_motion * mean_motion
+    ro = 3.0 * (r[0] * o[0] + r[1] * o[1] + r[2] * o[2])
+    for i in range(3):
+        out[i] = n2 * (ro * o[i] - r[i])
+
+
+@jit
+def earth_field_at(times, C_eci_I, radius, mean_motion, phase0, greenwich0, dipole_longitude,
+                   earth_dipole, tilt, omega_earth, out):
+    """Geomagnetic field of a tilted dipole rotating with the Earth at the centre of the
+    formation, frame I, for each time: ``B_e = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)`` (paper
+    eq. 6-2), R = radius · C ô(t) in ECI, m_e pointing south; into out (T, 3)."""
+    st, ct = math.sin(tilt), math.cos(tilt)
+    R = np.empty(3)
+    m = np.empty(3)
+    B = np.empty(3)
+    i3, i5 = 1.0 / radius ** 3, 1.0 / radius ** 5
+    for i in range(times.shape[0]):
+        t = times[i]
+        a = mean_motion * t + phase0
+        ca, sa = math.cos(a), math.sin(a)
+        for k in range(3):
+            R[k] = radius * (C_eci_I[k, 0] * ca + C_eci_I[k, 1] * sa)
+        lon = greenwich0 + omega_earth * t + dipole_longitude
+        m[0], m[1], m[2] = -earth_dipole * st * math.cos(lon), -earth_dipole * st * math.sin(lon), -earth_dipole * ct
+        mR = m[0] * R[0] + m[1] * R[1] + m[2] * R[2]
+        for k in range(3):
+            B[k] = MU0_OVER_4PI * (3.0 * R[k] * mR * i5 - m[k] * i3)
+        for k in range(3):   # back to frame I: C^T B
+            out[i, k] = C_eci_I[0, k] * B[0] + C_eci_I[1, k] * B[1] + C_eci_I[2, k] * B[2]
+
+
+@jit
+def _gravity_gradient_torque_rows(o_B, inertia, mean_motion, out):
+    for j in range(o_B.shape[0]):
+        gravity_gradient_torque1(o_B[j], inertia[j], mean_motion, out[j])
+
+
+@jit
+def _magnetic_torque_rows(mu, B, out):
+    for j in range(mu.shape[0]):
+        magnetic_torque1(mu[j], B, out[j])
+
+
+@jit
+def _tidal_acceleration_rows(r, o, mean_motion, out):
+    for j in range(r.shape[0]):
+        tidal_acceleration1(r[j], o, mean_motion, out[j])
+
+
+# -- numpy functions -----------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -79,31 +165,33 @@ class Orbit:
         t = np.asarray(t, dtype=float)
         times = np.ascontiguousarray(t.reshape(-1))
         out = np.empty((times.shape[0], 3))
-        kernels.earth_field_at(times, self.dcm_eci_from_I, self.radius, self.mean_motion, float(self.phase0),
-                               float(self.greenwich0), float(self.dipole_longitude), EARTH_DIPOLE,
-                               EARTH_DIPOLE_TILT, OMEGA_EARTH, out)
+        earth_field_at(times, self.dcm_eci_from_I, self.radius, self.mean_motion, float(self.phase0),
+                       float(self.greenwich0), float(self.dipole_longitude), EARTH_DIPOLE, EARTH_DIPOLE_TILT,
+                       OMEGA_EARTH, out)
         return out.reshape(t.shape + (3,))
 
 
-def tidal_acceleration(r_N: np.ndarray, o_hat: np.ndarray, mean_motion: float) -> np.ndarray:
-    """Gravity-gradient relative acceleration ``n² (3 ô ôᵀ − E) r_j`` (paper eq. 1), (n, 3), frame I."""
-    r = np.ascontiguousarray(r_N, dtype=float)
+def tidal_acceleration(r_I: np.ndarray, o_hat: np.ndarray, mean_motion: float) -> np.ndarray:
+    """Gravity-gradient relative acceleration ``n² (3 ô ôᵀ − E) r_j`` (paper eq. 1), m/s² (n, 3),
+    frame I, of positions ``r_I`` (n, 3), m, with ô in frame I and n in rad/s."""
+    r = np.ascontiguousarray(r_I, dtype=float)
     out = np.empty(r.shape)
-    kernels.tidal_acceleration_rows(r, np.ascontiguousarray(o_hat, dtype=float), float(mean_motion), out)
+    _tidal_acceleration_rows(r, np.ascontiguousarray(o_hat, dtype=float), float(mean_motion), out)
     return out
 
 
 def gravity_gradient_torque(o_hat_B: np.ndarray, inertia: np.ndarray, mean_motion: float) -> np.ndarray:
-    """``τ_g = 3 n² ô_b × (J ô_b)`` per satellite, body frames; ``o_hat_B`` (n, 3), inertia (n, 3, 3)."""
+    """``τ_g = 3 n² ô_b × (J ô_b)`` per satellite, N·m, body frames; ``o_hat_B`` (n, 3), inertia
+    (n, 3, 3) kg·m², n in rad/s."""
     o = np.ascontiguousarray(o_hat_B, dtype=float)
     out = np.empty(o.shape)
-    kernels.gravity_gradient_torque_rows(o, np.ascontiguousarray(inertia, dtype=float), float(mean_motion), out)
+    _gravity_gradient_torque_rows(o, np.ascontiguousarray(inertia, dtype=float), float(mean_motion), out)
     return out
 
 
-def magnetic_torque(mu_N: np.ndarray, B_N: np.ndarray) -> np.ndarray:
-    """``τ_m = μ × B_e`` of dipoles ``mu_N`` (n, 3), A·m², in the field ``B_N`` (3,), T; N·m, frame I."""
-    mu = np.ascontiguousarray(mu_N, dtype=float)
+def magnetic_torque(mu_I: np.ndarray, B_I: np.ndarray) -> np.ndarray:
+    """``τ_m = μ × B_e`` of dipoles ``mu_I`` (n, 3), A·m², in the field ``B_I`` (3,), T; N·m, frame I."""
+    mu = np.ascontiguousarray(mu_I, dtype=float)
     out = np.empty(mu.shape)
-    kernels.magnetic_torque_rows(mu, np.ascontiguousarray(B_N, dtype=float), out)
+    _magnetic_torque_rows(mu, np.ascontiguousarray(B_I, dtype=float), out)
     return out

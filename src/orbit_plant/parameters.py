@@ -3,14 +3,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
-from . import kernels
+from .electromagnetics import AVERAGED, INSTANTANEOUS
 from .environment import Orbit
 from .errors import ModelInputError
-
-AVERAGED, INSTANTANEOUS = kernels.AVERAGED, kernels.INSTANTANEOUS
 
 
 def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> None:
@@ -36,6 +35,22 @@ def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> 
             raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not positive definite")
 
 
+class PlantConstants(NamedTuple):
+    """:class:`PlantParams` as the compiled equations of motion take them (one numba record)."""
+
+    mass: np.ndarray          # (n,) kg
+    inertia: np.ndarray       # (n, 3, 3) kg·m², body frames
+    inertia_inv: np.ndarray   # (n, 3, 3) 1/(kg·m²), body frames
+    wheels: np.ndarray        # (n,) 1.0 for satellites with wheels, else 0.0
+    em_mode: int              # AVERAGED or INSTANTANEOUS
+    omega_f: float            # AC frequency ω_f, rad/s
+    gravity_gradient: bool    # tidal force and gravity-gradient torque
+    mean_motion: float        # n, rad/s
+    phase0: float             # angle of ô from I's x axis at t = 0, rad
+    geomagnetic: bool         # μ_j × B_e torque
+    min_distance: float       # m
+
+
 @dataclass(frozen=True)
 class PlantParams:
     """Physical parameters of the formation (SI units)."""
@@ -55,12 +70,15 @@ class PlantParams:
         return int(self.mass.shape[0])
 
     @cached_property
-    def kernel_constants(self) -> tuple:
-        """(mass, inertia, inertia⁻¹, wheel flags) as contiguous float arrays for the kernels."""
-        mass = np.ascontiguousarray(self.mass, dtype=float)
+    def constants(self) -> PlantConstants:
+        """These parameters as one record for the compiled loops, built once."""
         inertia = np.ascontiguousarray(self.inertia, dtype=float)
-        wheels = (np.arange(self.n) < self.rw_count).astype(float)
-        return mass, inertia, np.linalg.inv(inertia), wheels
+        return PlantConstants(
+            mass=np.ascontiguousarray(self.mass, dtype=float), inertia=inertia, inertia_inv=np.linalg.inv(inertia),
+            wheels=(np.arange(self.n) < self.rw_count).astype(float), em_mode=int(self.em_model),
+            omega_f=float(self.ac_frequency), gravity_gradient=bool(self.gravity_gradient),
+            mean_motion=float(self.orbit.mean_motion), phase0=float(self.orbit.phase0),
+            geomagnetic=bool(self.geomagnetic_field), min_distance=float(self.min_distance))
 
     def validate(self) -> None:
         """Raise :class:`ModelInputError` for unusable parameters (names follow interfaces.md)."""
