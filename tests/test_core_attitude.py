@@ -1,4 +1,4 @@
-"""Core tier: MRP kinematics (Schaub & Junkins ch. 3; shared/spec/model.md "Frames")."""
+"""Core tier: MRP kinematics (Schaub & Junkins ch. 3)."""
 import numpy as np
 
 from orbit_plant.attitude import dcm_from_mrp, mrp_error, mrp_from_dcm, mrp_rate, mrp_rate_matrix, mrp_shadow, tilde

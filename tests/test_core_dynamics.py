@@ -170,7 +170,7 @@ def test_step_mean_is_exact_for_motion_linear_in_time():
 
 
 def test_step_mean_over_an_ac_period_holds_the_oscillation_offset():
-    """One AC dipole μs sin ω_f t in the Earth's field (model.md: τ = μ(t) × B_e), at rest at t = 0:
+    """One AC dipole μs sin ω_f t in the Earth's field (τ = μ(t) × B_e), at rest at t = 0:
     ω(t) = J⁻¹(μs × B)(1 − cos ω_f t)/ω_f, so after one period the end value is back at 0 while the
     period's mean is J⁻¹(μs × B)/ω_f — the offset a once-per-period sample of the end state misses."""
     omega_f = 16 * np.pi
