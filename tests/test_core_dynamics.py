@@ -5,7 +5,8 @@ import pytest
 from orbit_plant.attitude import dcm_from_mrp
 from orbit_plant.dynamics import PlantInputs, angular_momentum, kinetic_energy, linear_momentum, propagate
 from orbit_plant.errors import ModelInputError, SeparationError
-from orbit_plant.parameters import AVERAGED, INSTANTANEOUS, PlantParams
+from orbit_plant.electromagnetics import AVERAGED, INSTANTANEOUS
+from orbit_plant.parameters import PlantParams
 from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS, paper_targets
 
 
