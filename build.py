@@ -11,6 +11,7 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import ast
 import atexit
 import hashlib
 import json
@@ -32,54 +33,84 @@ sys.path.insert(0, str(SRC))
 
 @dataclass(frozen=True)
 class Component:
-    """One FMU: its pythonfmu script, the project packages it ships in resources/, extra build
-    configuration and files (the system FMUs' SSP), and whether it supports FMU state."""
+    """One FMU: its pythonfmu script (relative to src/), extra build configuration and files (the
+    system FMUs' SSP), and whether it supports FMU state. It ships the project packages the
+    script imports, transitively (:func:`packages_of`)."""
 
     name: str
     script: str
-    packages: tuple[str, ...]
     config: tuple = ()
     files: tuple[str, ...] = ()
     state: bool = True
 
 
 INNER_SUFFIX = "_pythonfmu.so"  # pythonfmu's own binary, loaded by the shim
-PROJECT_PACKAGES = ("orbit_plant", "emff_controller", "dipole_allocator", "fmi_adapter", "emff_fmus", "emff_system")
+PROJECT_PACKAGES = tuple(sorted(p.name for p in SRC.iterdir() if p.is_dir() and any(p.glob("*.py"))))
 PROJECT_IMPORT = re.compile(rf"^(\s*)from ({'|'.join(PROJECT_PACKAGES)})([.\s])", re.M)
 BARE_IMPORT = re.compile(rf"^\s*import ({'|'.join(PROJECT_PACKAGES)})\b", re.M)
-CONTROL_PACKAGES = ("emff_fmus", "emff_controller", "orbit_plant", "fmi_adapter")
-COMPONENTS = (
-    Component("OrbitPlant", "emff_fmus/orbit_plant_fmu.py", ("emff_fmus", "orbit_plant", "fmi_adapter")),
-    Component("EmffController", "emff_fmus/emff_controller_fmu.py", CONTROL_PACKAGES),
-    Component("ConventionalController", "emff_fmus/conventional_controller_fmu.py", CONTROL_PACKAGES),
-    Component("MomentumUnloader", "emff_fmus/momentum_unloader_fmu.py", CONTROL_PACKAGES),
-    Component("DipoleAllocator", "emff_fmus/dipole_allocator_fmu.py",
-              ("emff_fmus", "dipole_allocator", "orbit_plant", "fmi_adapter")),
-)
-# (FMU name, SSP system, scenario): the whole-system FMUs, built from the SSPs
-SCENARIO_FMUS = (
-    ("Maintenance", "EmffProposed", "maintenance"),
-    ("MaintenanceConventional", "EmffConventional", "maintenance"),
-    ("Reconfiguration", "EmffProposed", "reconfiguration"),
-    ("Unloading", "EmffUnloading", "unloading"),
-    ("UnloadingOff", "EmffProposed", "unloading"),
-)
+
+
+def script_of(model: str) -> str:
+    """The adapter of an FMU model: ``OrbitPlant`` → ``emff_fmus/orbit_plant_fmu.py``."""
+    return f"emff_fmus/{re.sub(r'(?<!^)(?=[A-Z])', '_', model).lower()}_fmu.py"
+
+
+def components() -> list[Component]:
+    """The FMUs of every model the systems of :mod:`emff_system.systems` use."""
+    from emff_system.systems import models
+
+    result = []
+    for model in models():
+        if not (SRC / script_of(model)).is_file():
+            raise SystemExit(f"build.py: FMU model {model} (emff_system/systems.py) has no adapter "
+                             f"src/{script_of(model)}")
+        result.append(Component(model, script_of(model)))
+    return result
 
 
 def scenario_components(ssp_dir: Path) -> list[Component]:
-    from emff_system.scenarios import SYSTEMS, scenarios
-    from orbit_plant.environment import Orbit
+    """The whole-system FMUs of every scenario's ``fmus`` (:mod:`emff_system.scenarios`)."""
+    from emff_system.scenarios import scenarios
+    from emff_system.systems import SYSTEMS
 
-    systems, cases = {s.name: s for s in SYSTEMS}, scenarios()
     result = []
-    for name, system, scenario in SCENARIO_FMUS:
-        case = cases[scenario]
-        config = {"model_name": name, "ssp": f"{system}.ssp", "scenario": scenario, "step_size": case.step_size,
-                  "stop_time": case.orbits * Orbit().period, "unloader": systems[system].unloader,
-                  "title": f"{case.title}; {systems[system].title}"}
-        result.append(Component(name, "emff_system/system_fmu.py", ("emff_system", "fmi_adapter", "orbit_plant"),
-                                config=tuple(config.items()), files=(str(ssp_dir / f"{system}.ssp"),), state=False))
+    for case in scenarios().values():
+        for name, system in case.fmus.items():
+            config = {"model_name": name, "ssp": f"{system}.ssp", "scenario": case.name, "step_size": case.step_size,
+                      "stop_time": case.stop_time, "unloader": "unloader" in SYSTEMS[system].instances,
+                      "title": f"{case.title}; {SYSTEMS[system].title}"}
+            result.append(Component(name, "emff_system/system_fmu.py", config=tuple(config.items()),
+                                    files=(str(ssp_dir / f"{system}.ssp"),), state=False))
     return result
+
+
+def _imported_modules(path: Path) -> list[Path]:
+    """The project modules (files under src/) that the module ``path`` (under src/) imports,
+    anywhere in it."""
+    package = path.relative_to(SRC).parent.parts
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if not isinstance(node, ast.ImportFrom):   # bare project imports are refused (:func:`vendored`)
+            continue
+        parts = (list(package[:len(package) - node.level + 1]) if node.level else []) + \
+            (node.module.split(".") if node.module else [])
+        if not parts or parts[0] not in PROJECT_PACKAGES:
+            continue
+        base = SRC.joinpath(*parts)
+        candidates = [base.with_suffix(".py"), base / "__init__.py"] + [base / f"{a.name}.py" for a in node.names]
+        found += [c for c in candidates if c.is_file()]
+    return found
+
+
+def packages_of(script: Path) -> tuple[str, ...]:
+    """The project packages holding the modules ``script`` imports, transitively."""
+    seen, todo = set(), [script]
+    while todo:
+        path = todo.pop()
+        if path not in seen:
+            seen.add(path)
+            todo += _imported_modules(path)
+    return tuple(sorted({p.relative_to(SRC).parts[0] for p in seen}))
 
 
 def compile_shim(model_identifier: str, out: Path) -> None:
@@ -175,7 +206,7 @@ def build_component(component: Component, dest: Path, config: dict, staged: Path
     with tempfile.TemporaryDirectory(prefix="emff_build_") as tmp:
         shipped = Path(tmp) / ns
         shipped.mkdir()
-        for name in component.packages:
+        for name in packages_of(SRC / component.script):
             shutil.copytree(staged / name, shipped / name, ignore=shutil.ignore_patterns("__pycache__"))
         script = staged.parent / f"{ns}_{Path(component.script).stem}.py"
         script.write_text(vendored(SRC / component.script, ns))
@@ -207,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="default number of wheel-carrying satellites 1..n (default n); "
                              "a parameter of the FMUs, so it can also be changed at run time")
     parser.add_argument("--dest", type=Path, default=ROOT / "fmus", help="output folder (default fmus/)")
-    parser.add_argument("--only", action="append", choices=[c.name for c in COMPONENTS],
+    fmus = components()
+    parser.add_argument("--only", action="append", choices=[c.name for c in fmus],
                         help="build only this component FMU (repeatable; no SSPs, no scenario FMUs)")
     parser.add_argument("--ssp-dest", type=Path, default=ROOT / "ssp", help="SSP output folder (default ssp/)")
     parser.add_argument("--no-scenarios", action="store_true", help="skip the whole-system scenario FMUs")
@@ -223,12 +255,12 @@ def main(argv: list[str] | None = None) -> int:
 
     args.dest.mkdir(parents=True, exist_ok=True)
     ok = True
-    for component in COMPONENTS:
+    for component in fmus:
         if not args.only or component.name in args.only:
             ok &= validate(build_component(component, args.dest, config, staged))
     if args.only:
         return 0 if ok else 1
-    from emff_system.ssp import validate_ssp, write_all
+    from emff_system.ssp.write import validate_ssp, write_all
 
     for path in write_all(args.dest, args.ssp_dest):
         problems = validate_ssp(path)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,30 +24,22 @@ from scipy.optimize import minimize
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from dipole_allocator.allocation import SOLVED, DipoleAllocator, set_force_torque  # noqa: E402
-from emff_controller.kinematics import ControllerParams, control  # noqa: E402
-from orbit_plant.dynamics import PlantInputs, propagate  # noqa: E402
-from orbit_plant.parameters import PlantParams  # noqa: E402
+from dipole_allocator.settings import AllocatorSettings  # noqa: E402
+from emff_system.reference_loop import steps  # noqa: E402
+from emff_system.scenarios import scenarios  # noqa: E402
+from emff_system.systems import SYSTEMS  # noqa: E402
 from orbit_plant.electromagnetics import PairGeometry  # noqa: E402
+from orbit_plant.environment import Orbit  # noqa: E402
 from orbit_plant.kernels import MU0_OVER_4PI  # noqa: E402
-from orbit_plant.formation import PAPER_INERTIA, default_positions  # noqa: E402
+from orbit_plant.formation import default_positions  # noqa: E402
 
 
-def record(n: int, duration: float, dt: float = 0.1):
-    """(r, f_cmd, tau_cmd) of every step of the closed maintenance loop."""
-    r_d = default_positions(n)
-    plant = PlantParams(mass=np.full(n, 200.0), inertia=np.tile(PAPER_INERTIA, (n, 1, 1)), rw_count=n)
-    ctl = ControllerParams(mass=plant.mass, inertia=plant.inertia, rw_count=n, r_d=r_d, sigma_d=np.zeros((n, 3)))
-    alloc = DipoleAllocator(n)
-    X = np.zeros((5, n, 3))
-    X[0] = r_d
-    stream = []
-    for k in range(int(round(duration / dt))):
-        t = k * dt
-        out = control(t, *X, ctl)
-        stream.append((X[0].copy(), out.f_cmd, out.tau_cmd))
-        a = alloc.solve(X[0], out.f_cmd, out.tau_cmd)
-        X = propagate(t, X, PlantInputs(a.mu_sin, a.mu_cos, np.zeros((n, 3)), out.hdot_cmd), plant, dt)
-    return stream
+def record(n: int, duration: float):
+    """(r, f_cmd, tau_cmd) of every step of the closed maintenance loop (reference loop) for n
+    satellites in :func:`~orbit_plant.formation.default_positions`, wheels on all."""
+    case = replace(scenarios()["maintenance"], targets=default_positions(n), formation={"rw_count": n})
+    return [(step.r.copy(), step.commands.f_cmd, step.commands.tau_cmd)
+            for step in steps(case, SYSTEMS["EmffProposed"], orbits=duration / Orbit().period)]
 
 
 def replay(n, stream):
@@ -56,7 +49,7 @@ def replay(n, stream):
         start = time.perf_counter()
         a = alloc.solve(r, f, tau)
         times.append(time.perf_counter() - start)
-        ok += a.status == SOLVED and a.residual <= alloc.tolerance
+        ok += a.status == SOLVED and a.residual <= AllocatorSettings().tolerance
     return np.array(times), ok
 
 
@@ -100,7 +93,7 @@ def main():
     parser.add_argument("--baseline", type=int, default=600, help="commands given to the SLSQP baseline")
     parser.add_argument("--scaling-time", type=float, default=60.0)
     args = parser.parse_args()
-    period = 2 * np.pi / PlantParams(mass=np.ones(2), inertia=np.tile(np.eye(3), (2, 1, 1)), rw_count=1).orbit.mean_motion
+    period = Orbit().period
     header = f"{'':<34}{'solves':>7}{'median ms':>10}{'p99 ms':>10}{'max ms':>10}{'ok %':>10}"
     start = time.perf_counter()
     stream = record(5, args.orbits * period)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Closed-loop system benchmark: one orbit of maintenance (averaged plant, 0.1 s step), side by side
 in one run: the Gauss-Seidel master on the SSP, the whole-system scenario FMU through FMPy, and the
-same computation in-process without FMI (benchmarks/monolithic.py). The three run in turn,
+same computation in-process without FMI (emff_system.reference_loop). The three run in turn,
 ``--repeats`` rounds; the summary takes each one's fastest round (the least disturbed by other work
 on a shared machine) and also prints every round. Then the instantaneous model through the master.
 
@@ -16,12 +16,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
-sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from fmpy import simulate_fmu  # noqa: E402
 
 from emff_system.master import Master  # noqa: E402
-from monolithic import run  # noqa: E402
+from emff_system.reference_loop import run  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402
 
 
@@ -48,7 +47,7 @@ def main():
                   overrides={"plant": {"em_model": em_model, "ac_frequency": 16 * 3.141592653589793}})
 
     legs = {
-        "in-process, no FMI (monolithic core loop)":
+        "in-process, no FMI (reference loop)":
             lambda: run("maintenance", orbits=args.orbits, record_every=1000),
         "Gauss-Seidel master on ssp/EmffProposed.ssp": lambda: master(0, stop),
         "scenario FMU fmus/Maintenance.fmu via fmpy.simulate_fmu":

@@ -9,8 +9,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))  # the monolithic reference loop
+sys.path.insert(0, str(ROOT))   # build.py
 
 from fmi_adapter.blas import limit_blas_threads  # noqa: E402
 

@@ -1,20 +1,21 @@
-"""Integration tier: the control FMUs built by build.py, validated, and run in closed loop with the
-plant FMU through FMPy (a fixed-step Gauss-Seidel loop: controller → allocator → plant)."""
+"""Integration tier: the component FMUs built by build.py, validated, run in closed loop by the
+master and fed the in-process reference loop's commands."""
 import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
+from emff_system.master import Master
+from emff_system.reference_loop import steps
+from emff_system.scenarios import scenarios
+from emff_system.ssp.write import connections
+from emff_system.systems import SYSTEMS, models
 from fmu_driver import Driver
 from orbit_plant.formation import paper_targets
 
-CONTROL_FMUS = ("EmffController", "ConventionalController", "MomentumUnloader", "DipoleAllocator")
-STATE = ("r", "v", "sigma", "omega", "h")
-
-
-@pytest.mark.parametrize("name", CONTROL_FMUS)
-def test_control_fmus_validate_with_units_and_descriptions(fmu_dir, name):
+@pytest.mark.parametrize("name", models())
+def test_fmus_validate_with_units_and_descriptions(fmu_dir, name):
     fmu = fmu_dir / f"{name}.fmu"
     assert validate_fmu(str(fmu)) == []
     md = read_model_description(str(fmu))
@@ -24,69 +25,38 @@ def test_control_fmus_validate_with_units_and_descriptions(fmu_dir, name):
             assert v.unit, v.name
 
 
-def test_interface_names_match_across_fmus(fmu_dir):
-    """Same name for the same quantity on both ends of every connection (interfaces.md)."""
-    names = {n: {v.name: v for v in read_model_description(str(fmu_dir / f"{n}.fmu")).modelVariables}
-             for n in ("OrbitPlant",) + CONTROL_FMUS}
-    plant, ctl, conv, alloc, unl = (names[n] for n in ("OrbitPlant", "EmffController", "ConventionalController",
-                                                       "DipoleAllocator", "MomentumUnloader"))
-    for base in STATE:
-        for c in (ctl, conv):
-            assert plant[f"{base}[5,3]"].causality == "output" and c[f"{base}[5,3]"].causality == "input"
-            assert plant[f"{base}[5,3]"].unit == c[f"{base}[5,3]"].unit
-    for base in ("f_cmd", "tau_cmd"):
-        assert ctl[f"{base}[1,1]"].causality == "output" and alloc[f"{base}[1,1]"].causality == "input"
-    for base in ("mu_sin", "mu_cos"):
-        assert alloc[f"{base}[2,2]"].causality == "output" and plant[f"{base}[2,2]"].causality == "input"
-    assert ctl["hdot_cmd[3,1]"].causality == "output" and plant["hdot_cmd[3,1]"].causality == "input"
-    assert unl["mu_dc[5,1]"].causality == "output" and plant["mu_dc[5,1]"].causality == "input"
-    assert plant["tau_em[1,1]"].causality == "output" and conv["tau_em[1,1]"].causality == "input"
-    assert plant["B_earth[1]"].causality == "output" and unl["B_earth[1]"].causality == "input"
+@pytest.mark.parametrize("system", list(SYSTEMS))
+def test_every_connection_joins_an_output_to_an_input_of_the_same_name_and_unit(fmu_dir, system):
+    """Same name for the same quantity on both ends of every connection, every element connected."""
+    descriptions = {element: read_model_description(str(fmu_dir / f"{model}.fmu"))
+                    for element, model in SYSTEMS[system].instances.items()}
+    variables = {element: {v.name: v for v in md.modelVariables} for element, md in descriptions.items()}
+    expanded = connections(SYSTEMS[system], descriptions)
+    for source, output, target, input_ in expanded:
+        a, b = variables[source][output], variables[target][input_]
+        assert (a.causality, b.causality, output) == ("output", "input", input_)
+        assert a.unit == b.unit, (output, a.unit, b.unit)
+    for source, target in SYSTEMS[system].connections:
+        element, base = target.split(".")
+        assert sum(name.split("[")[0] == base for name in variables[element]) == \
+            sum(end == element and name.split("[")[0] == base for _, _, end, name in expanded)
 
 
-def closed_loop(fmu_dir, duration, dt=0.1, controller="EmffController", objective=0):
-    plant = Driver(fmu_dir / "OrbitPlant.fmu", "plant")
-    ctl = Driver(fmu_dir / f"{controller}.fmu", "controller")
-    alloc = Driver(fmu_dir / "DipoleAllocator.fmu", "allocator")
-    for d in (plant, ctl, alloc):
-        d.slave.setupExperiment(startTime=0.0)
-        d.slave.enterInitializationMode()
-    ctl.set_array("r_d", paper_targets())
-    alloc.set({"objective": objective})
-    for d in (plant, ctl, alloc):
-        d.slave.exitInitializationMode()
-    L_max = 0.0
-    for k in range(int(round(duration / dt))):
-        t = k * dt
-        for name in STATE:
-            ctl.set_array(name, plant.get_array(name, (5, 3)))
-        if controller == "ConventionalController":
-            ctl.set_array("tau_em", plant.get_array("tau_em", (5, 3)))
-        ctl.slave.doStep(t, dt)
-        alloc.set_array("r", plant.get_array("r", (5, 3)))
-        alloc.set_array("f_cmd", ctl.get_array("f_cmd", (5, 3)))
-        alloc.set_array("tau_cmd", ctl.get_array("tau_cmd", (5, 3)))
-        alloc.slave.doStep(t, dt)
-        assert alloc.get("status") == 0, alloc.messages
-        plant.set_array("mu_sin", alloc.get_array("mu_sin", (5, 3)))
-        plant.set_array("mu_cos", alloc.get_array("mu_cos", (5, 3)))
-        plant.set_array("hdot_cmd", ctl.get_array("hdot_cmd", (5, 3)))
-        plant.slave.doStep(t, dt)
-        L = plant.get_array("L", (3,))
-        L_max = max(L_max, np.linalg.norm(L))
-    return plant, ctl, alloc, L_max
-
-
-def test_closed_loop_through_fmus_holds_the_formation_with_uniform_wheels(fmu_dir):
+def test_closed_loop_through_fmus_holds_the_formation_with_uniform_wheels(ssp_dir):
     """Maintenance (paper Sec. V-A), 100 s at 0.1 s through the FMUs: formation held to 1 mm, every
     wheel at L/5 (σ stays ≈ 0, so body and frame I coincide to 1e-4)."""
-    plant, _, alloc, L_max = closed_loop(fmu_dir, 100.0)
-    assert np.abs(plant.get_array("r", (5, 3)) - paper_targets()).max() < 1e-3
-    assert np.abs(plant.get_array("sigma", (5, 3))).max() < 1e-4
-    h, L = plant.get_array("h", (5, 3)), plant.get_array("L", (3,))
+    with Master(ssp_dir / "EmffProposed.ssp") as master:
+        rec = master.run(stop_time=100.0, record=["plant.r", "plant.sigma", "plant.h", "plant.L", "allocator.status",
+                                                  "allocator.residual"], output_interval=0.1)
+    data = rec.array()
+    r, sigma, h = (data[-1, 1 + 15 * k:16 + 15 * k].reshape(5, 3) for k in range(3))
+    L, status, residual = data[:, 46:49], data[1:, 49], data[-1, 50]
+    L_max = np.linalg.norm(L, axis=1).max()
+    assert np.abs(r - paper_targets()).max() < 1e-3
+    assert np.abs(sigma).max() < 1e-4
     assert L_max > 1.0
-    assert np.abs(h - L / 5).max() < 1e-3 * L_max
-    assert alloc.get("residual") <= 1e-9
+    assert np.abs(h - L[-1] / 5).max() < 1e-3 * L_max
+    assert (status == 0).all() and residual <= 1e-9
 
 
 def test_allocator_fmu_failure_status_and_rollback(fmu_dir):
@@ -115,10 +85,19 @@ def test_allocator_fmu_failure_status_and_rollback(fmu_dir):
 
 
 def test_allocator_fmu_state_round_trip(fmu_dir):
-    _, ctl, alloc, _ = closed_loop(fmu_dir, 1.0)
+    """Warmed up on the reference loop's first second of commands, the allocator's FMU state
+    restores its warm start: the next step repeats bitwise."""
+    alloc = Driver(fmu_dir / "DipoleAllocator.fmu", "allocator")
+    alloc.initialise()
+    for step in steps(scenarios()["maintenance"], SYSTEMS["EmffProposed"], orbits=1.0 / 5926.0):
+        alloc.set_array("r", step.r)
+        alloc.set_array("f_cmd", step.commands.f_cmd)
+        alloc.set_array("tau_cmd", step.commands.tau_cmd)
+        alloc.slave.doStep(step.t, 0.1)
     state = alloc.slave.getFMUstate()
     alloc.slave.doStep(1.0, 0.1)
     first = alloc.get_array("mu_sin", (5, 3))
     alloc.slave.setFMUstate(state)
     alloc.slave.doStep(1.0, 0.1)
     np.testing.assert_array_equal(alloc.get_array("mu_sin", (5, 3)), first)
+    alloc.free()

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from emff_system.master import Master
-from emff_system.ssp import DEFAULT_SCENARIO
+from emff_system.scenarios import DEFAULT_SCENARIO
 from orbit_plant.formation import paper_targets
 
 HERE = Path(__file__).resolve().parent
@@ -58,8 +58,7 @@ def test_libcosim_runs_the_ssp_like_our_jacobi_master(ssp_dir, tmp_path, scenari
         master.initialise(0.0)
         for _ in range(int(round(STOP / STEP))):
             master.step(STEP)
-        plant = master.components["plant"]
-        ours = dict(zip(theirs, plant.slave.getReal([plant.variables[name].valueReference for name in theirs])))
+        ours = dict(zip(theirs, master.probe([f"plant.{name}" for name in theirs]).read()))
     finally:
         master.close()
     for base, scale in (("r", 10.0), ("sigma", 1e-6), ("omega", 1e-6), ("h", 1.0), ("L", 1.0), ("v", 1e-4)):

@@ -1,8 +1,8 @@
 """The acceptance figures of a run (emff_system.metrics), on hand-made runs with known answers."""
 import numpy as np
 
-from emff_system.cli import acceptance
 from emff_system.metrics import momentum_difference, summary, wheel_spread
+from emff_system.scenarios import scenarios
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import paper_targets
 
@@ -41,12 +41,11 @@ def _maintenance_run(drift_per_orbit: float, swing: float = 0.0, orbits: float =
             "L": L, "mu": np.zeros((samples, 5))}
 
 
-def _results(conventional: dict) -> dict:
+def _runs(conventional: dict) -> dict:
     targets = paper_targets("maintenance")
     proposed = _maintenance_run(0.0)
-    return {key: {"run": run, "summary": summary(run, targets, 5)}
-            for key, run in ((("EmffProposed", "maintenance"), proposed),
-                             (("EmffConventional", "maintenance"), conventional))}
+    return {system: {"run": run, "summary": summary(run, targets, 5)}
+            for system, run in (("EmffProposed", proposed), ("EmffConventional", conventional))}
 
 
 def test_wheel_spread_per_sample_and_momentum_difference():
@@ -62,7 +61,7 @@ def test_conventional_acceptance_needs_a_secular_spread_beyond_one_percent_and_t
     A drift of 4 %/orbit passes; a periodic swing of the same size (back after every orbit) fails
     the growth check; a drift of 0.5 %/orbit fails the one-orbit check; a different L fails the last."""
     def verdicts(conventional):
-        return {name.split(": ")[1]: ok for name, ok, _ in acceptance(_results(conventional))
+        return {name.split(": ")[1]: ok for name, ok, _ in scenarios()["maintenance"].acceptance(_runs(conventional))
                 if "conventional" in name}
     assert all(verdicts(_maintenance_run(0.04)).values()) and len(verdicts(_maintenance_run(0.04))) == 3
     swing = verdicts(_maintenance_run(0.0, swing=0.04))   # 4 % at every whole orbit

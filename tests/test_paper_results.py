@@ -10,17 +10,17 @@ uniform within 1 %. The same checks are printed by ``python -m emff_system paper
 """
 import pytest
 
-from emff_system.cli import PAPER_CASES, acceptance, run_case
+from emff_system.cli import run_case
 from emff_system.scenarios import scenarios
 
 
 @pytest.mark.slow
 def test_paper_cases_meet_the_acceptance_numbers(ssp_dir, tmp_path):
-    results = {}
-    for system, scenario in PAPER_CASES:
-        results[(system, scenario)] = run_case(ssp_dir / f"{system}.ssp", scenario, tmp_path,
-                                               orbits=scenarios()[scenario].orbits, plot=False, progress=False)
-    checks = acceptance(results)
+    checks = []
+    for case in scenarios().values():
+        runs = {system: run_case(ssp_dir / f"{system}.ssp", case.name, tmp_path, orbits=case.orbits, plot=False,
+                                 progress=False) for system in case.systems}
+        checks += case.acceptance(runs)
     assert len(checks) == 11
     failed = [f"{name}: {measured}" for name, ok, measured in checks if not ok]
     assert not failed, failed

@@ -10,14 +10,19 @@ from fmpy.ssp.ssd import read_ssd
 from fmpy.validation import validate_fmu
 
 from emff_controller.kinematics import ControllerParams, control
+from emff_system import reference_loop
 from emff_system.cli import main as cli_main, run_case
-from emff_system.master import Master, MasterError
-from emff_system.scenarios import SYSTEMS, reconfiguration_start, scenarios
-from emff_system.ssp import validate_ssp
+from emff_system.errors import MasterError
+from emff_system.master import Master
+from emff_system.recording import Recording
+from emff_system.scenarios import reconfiguration_start, scenarios
+from emff_system.ssp.write import validate_ssp
+from emff_system.systems import SYSTEMS
+from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
 
-@pytest.mark.parametrize("system", [s.name for s in SYSTEMS])
+@pytest.mark.parametrize("system", list(SYSTEMS))
 def test_ssp_validates_and_wires_every_input(ssp_dir, system):
     path = ssp_dir / f"{system}.ssp"
     assert validate_ssp(path) == []
@@ -46,32 +51,27 @@ def test_master_initialises_consistently(ssp_dir):
     """The controller's first step sees the real initial state (reconfiguration's random start)."""
     with Master(ssp_dir / "EmffProposed.ssp", scenario="reconfiguration") as master:
         master.initialise()
-        plant, ctl = master.components["plant"], master.components["controller"]
         r0, sigma0 = reconfiguration_start(paper_targets())
-        got = np.array(plant.slave.getReal([plant.variables[f"r[{j},{k}]"].valueReference
-                                           for j in range(1, 6) for k in range(1, 4)])).reshape(5, 3)
-        np.testing.assert_allclose(got, r0, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(master.probe(["plant.r"]).read().reshape(5, 3), r0, rtol=0, atol=1e-15)
         master.step(0.1)
-        f = np.array(ctl.slave.getReal([ctl.variables[f"f_cmd[{j},{k}]"].valueReference
-                                       for j in range(1, 6) for k in range(1, 4)])).reshape(5, 3)
+        f = master.probe(["controller.f_cmd"]).read().reshape(5, 3)
     p = ControllerParams(mass=np.full(5, 200.0), inertia=np.tile(PAPER_INERTIA, (5, 1, 1)), rw_count=3,
                          r_d=paper_targets(), sigma_d=np.zeros((5, 3)))
     z = np.zeros((5, 3))
     np.testing.assert_allclose(f, control(0.0, r0, z, sigma0, z, z, p).f_cmd, rtol=1e-12, atol=1e-15)
 
 
-def test_master_equals_the_monolithic_core_loop(ssp_dir):
-    """Gauss-Seidel through the FMUs computes the same closed loop as the core functions in-process."""
-    from monolithic import run
-
-    with Master(ssp_dir / "EmffProposed.ssp", scenario="maintenance") as master:
-        rec = master.run(stop_time=20.0, record=["plant.r", "plant.h"], output_interval=20.0)
-    from orbit_plant.environment import Orbit
-
-    reference = run("maintenance", orbits=20.0 / Orbit().period, record_every=10 ** 9)
-    r = rec.array()[-1, 1:16].reshape(5, 3)
-    assert abs(reference["t"][-1] - 20.0) < 1e-9
-    np.testing.assert_allclose(r, reference["r"][-1], rtol=0, atol=1e-9)
+@pytest.mark.parametrize("system, scenario", [(system, case.name) for case in scenarios().values()
+                                              for system in case.systems])
+def test_master_equals_the_reference_loop(ssp_dir, system, scenario):
+    """Gauss-Seidel through the FMUs computes the same closed loop as the core functions in-process,
+    bitwise."""
+    with Master(ssp_dir / f"{system}.ssp", scenario=scenario) as master:
+        rec = master.run(stop_time=10.0, record=["plant.r", "plant.h"], output_interval=10.0)
+    reference = reference_loop.run(scenario, system, orbits=10.0 / Orbit().period, record_every=10 ** 9)
+    assert abs(reference["t"][-1] - 10.0) < 1e-9
+    np.testing.assert_array_equal(rec.array()[-1, 1:16].reshape(5, 3), reference["r"][-1])
+    np.testing.assert_array_equal(rec.array()[-1, 16:31].reshape(5, 3), reference["h"][-1])
 
 
 def test_gauss_seidel_and_jacobi_agree_closely(ssp_dir):
@@ -185,6 +185,24 @@ def test_master_rejects_a_controller_plant_mismatch_before_the_first_step(ssp_di
             master.initialise(overrides={"controller": {"rw_count": 3}})
 
 
+def test_master_takes_the_shared_parameters_from_the_ssp(ssp_dir, tmp_path):
+    """The SSP's annotation names the parameters the components must agree on: without mass
+    among them, the master lets a mass mismatch pass."""
+    edited = tmp_path / "EmffProposed.ssp"
+    with zipfile.ZipFile(ssp_dir / "EmffProposed.ssp") as src, zipfile.ZipFile(edited, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "SystemStructure.ssd":
+                assert b'sharedParameters="mass inertia rw_count ' in data
+                data = data.replace(b'sharedParameters="mass ', b'sharedParameters="')
+            dst.writestr(item, data)
+    with Master(edited) as master:
+        assert "mass" not in master.shared_parameters and "rw_count" in master.shared_parameters
+        master.initialise(overrides={"plant": {"mass[2]": 150.0}})
+        with pytest.raises(MasterError, match="parameter rw_count differs"):
+            master.initialise(overrides={"controller": {"rw_count": 3}})
+
+
 def test_collision_course_stops_the_run_naming_the_satellites(ssp_dir):
     """Satellites 2 and 5 start 1.1 m apart closing at 0.2 m/s: the plant stops the run with an error
     naming them (min_distance 1 m), the master reports component and time."""
@@ -213,13 +231,13 @@ def test_reset_rerun_is_identical_and_instances_share_nothing(ssp_dir):
     with Master(ssp_dir / "EmffProposed.ssp") as a, Master(ssp_dir / "EmffProposed.ssp", scenario="reconfiguration") as b:
         a.initialise()
         b.initialise()
-        rec, readers = a.recorder(record)
-        a.sample(rec, readers)
+        rec = Recording(a.probe(record))
+        rec.sample()
         for _ in range(30):
             a.step(0.1)
             b.step(0.1)
             if abs(a.time % 1.0) < 1e-9 or abs(a.time % 1.0 - 1.0) < 1e-9:
-                a.sample(rec, readers)
+                rec.sample()
     np.testing.assert_array_equal(rec.array(), first)
 
 

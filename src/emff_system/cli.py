@@ -16,18 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from orbit_plant.environment import Orbit
-from orbit_plant.formation import paper_targets
 
 from . import metrics, plots
-from .master import Master, MasterError
+from .errors import MasterError
+from .master import Master
 from .scenarios import ac_phase_drift, scenarios
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORD = list(metrics.SERIES.values()) + ["allocator.residual", "allocator.status", "allocator.failures"]
-
-
-def targets_of(scenario: str) -> np.ndarray:
-    return paper_targets("unloading" if scenario == "unloading" else "maintenance")
 
 
 def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_time=None, step_size=None,
@@ -40,7 +36,7 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
         scenario = master.scenario
         case = scenarios()[scenario]
         if stop_time is None:
-            stop_time = (orbits if orbits is not None else case.orbits) * Orbit().period
+            stop_time = (case.orbits if orbits is None else orbits) * Orbit().period
         if step_size is None or step_size == "ac":
             step_size = case.ac_period if step_size == "ac" else case.step_for(em_model)
         drift = ac_phase_drift(step_size, case.parameters["plant"]["ac_frequency"]) if em_model else None
@@ -55,13 +51,12 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
     results.mkdir(parents=True, exist_ok=True)
     recording.write_csv(results / f"{stem}.csv")
     run = metrics.from_recording(recording)
-    m = int(case.parameters["plant"]["rw_count"])
     summary = {"system": ssp.stem, "scenario": scenario, "em_model": em_model, "jacobi": jacobi,
                "step_size": step_size, "step_mean": step_mean, "stop_time": stop_time, "wall_time": wall,
-               **metrics.summary(run, targets_of(scenario), m),
+               **metrics.summary(run, case.targets, case.rw_count),
                "allocator_failures": int(recording.column("allocator.failures")[-1])}   # every step, not samples
     if plot:
-        plots.plot_run(run, targets_of(scenario), f"{ssp.stem}: {case.title}", results / f"{stem}.png")
+        plots.plot_run(run, case.targets, f"{ssp.stem}: {case.title}", results / f"{stem}.png")
     return {"run": run, "summary": summary, "stem": stem}
 
 
@@ -88,72 +83,25 @@ def cmd_run(args) -> int:
     return 0
 
 
-PAPER_CASES = (("EmffProposed", "maintenance"), ("EmffConventional", "maintenance"),
-               ("EmffProposed", "reconfiguration"), ("EmffUnloading", "unloading"), ("EmffProposed", "unloading"))
-
-
-def acceptance(results: dict) -> list[tuple[str, bool, str]]:
-    """The acceptance numbers of the paper's cases (issue 4), as (check, passed, measured)."""
-    checks = []
-    s = {key: r["summary"] for key, r in results.items()}
-
-    def check(name, ok, measured):
-        checks.append((name, bool(ok), measured))
-
-    p = s.get(("EmffProposed", "maintenance"))
-    if p:
-        check("maintenance, proposed: max |h_j - L/5| <= 1% of max |L|", p["wheel_spread_max"] <= 0.01,
-              f"{100 * p['wheel_spread_max']:.3g} %")
-        check("maintenance, proposed: position error <= 1 mm", p["position_error_max"] <= 1e-3,
-              f"{1e3 * p['position_error_max']:.3g} mm")
-        check("maintenance, proposed: |sigma| <= 1e-4", p["sigma_max"] <= 1e-4, f"{p['sigma_max']:.3g}")
-    conventional = results.get(("EmffConventional", "maintenance"))
-    if conventional:  # scenarios.md: the h_j spread apart after one orbit, while Σ h_j ≈ the same periodic L
-        run, orbit = conventional["run"], Orbit().period
-        if run["t"][-1] >= 2.0 * orbit * (1.0 - 1e-4):   # the last step may end short of it
-            one, two = np.interp([orbit, 2.0 * orbit], run["t"], metrics.wheel_spread(run, 5))
-            check("maintenance, conventional: max |h_j - L/5| after 1 orbit > the proposed law's 1% bound",
-                  one > 0.01, f"{100 * one:.3g} %")
-            check("maintenance, conventional: the spread grows secularly (after 2 orbits >= 1.5x after 1)",
-                  two >= 1.5 * one, f"{100 * two:.3g} % vs {100 * one:.3g} %")
-        if ("EmffProposed", "maintenance") in results:
-            difference = metrics.momentum_difference(run, results[("EmffProposed", "maintenance")]["run"])
-            check("maintenance, conventional: L within 1% of max |L| of the proposed law's L", difference <= 0.01,
-                  f"{100 * difference:.3g} %")
-    r = s.get(("EmffProposed", "reconfiguration"))
-    if r:
-        check("reconfiguration: final position error <= 1 mm", r["position_error_final"] <= 1e-3,
-              f"{1e3 * r['position_error_final']:.3g} mm")
-        check("reconfiguration: final |sigma| <= 1e-4", r["sigma_final"] <= 1e-4, f"{r['sigma_final']:.3g}")
-        check("reconfiguration: final |h_j - L/3| <= 1% of max |L|", r["wheel_spread_final"] <= 0.01,
-              f"{100 * r['wheel_spread_final']:.3g} %")
-    u, o = results.get(("EmffUnloading", "unloading")), results.get(("EmffProposed", "unloading"))
-    if u and o:
-        grow_u, grow_o = (float(np.linalg.norm(x["run"]["L"], axis=1)[-1]) for x in (u, o))
-        check("unloading: growth of |L| with unloading <= 1/3 of without", grow_u <= grow_o / 3.0,
-              f"|L| at the end {grow_u:.4g} vs {grow_o:.4g} N m s")
-        check("unloading: h_j uniform within 1% of max |L|", u["summary"]["wheel_spread_max"] <= 0.01,
-              f"{100 * u['summary']['wheel_spread_max']:.3g} %")
-    return checks
-
-
 def cmd_paper(args) -> int:
-    results = {}
-    for system, scenario in PAPER_CASES:
-        ssp = args.ssp_dir / f"{system}.ssp"
-        orbits = scenarios()[scenario].orbits * args.orbits_scale
-        print(f"{system} / {scenario}: {orbits:g} orbit(s)", file=sys.stderr)
-        results[(system, scenario)] = run_case(ssp, scenario, args.results, orbits=orbits, em_model=args.em_model,
-                                               step_size=args.step_size, step_mean=args.step_mean,
-                                               output_interval=args.output_interval, progress=not args.quiet)
-        _print_summary(results[(system, scenario)]["summary"])
+    results, checks = {}, []
+    for case in scenarios().values():
+        runs = {}
+        for system in case.systems:
+            orbits = case.orbits * args.orbits_scale
+            print(f"{system} / {case.name}: {orbits:g} orbit(s)", file=sys.stderr)
+            runs[system] = run_case(args.ssp_dir / f"{system}.ssp", case.name, args.results, orbits=orbits,
+                                    em_model=args.em_model, step_size=args.step_size, step_mean=args.step_mean,
+                                    output_interval=args.output_interval, progress=not args.quiet)
+            _print_summary(runs[system]["summary"])
+            results[(system, case.name)] = runs[system]
+        checks += case.acceptance(runs)
     tag = results[("EmffProposed", "maintenance")]["stem"].removeprefix("EmffProposed_maintenance")
     plots.plot_momentum_comparison(results[("EmffProposed", "maintenance")]["run"],
                                    results[("EmffConventional", "maintenance")]["run"],
                                    args.results / f"maintenance_momentum_comparison{tag}.png")
     plots.plot_unloading(results[("EmffUnloading", "unloading")]["run"],
                          results[("EmffProposed", "unloading")]["run"], args.results / f"unloading_comparison{tag}.png")
-    checks = acceptance(results)
     for name, ok, measured in checks:
         print(f"{'PASS' if ok else 'FAIL'}  {name}: {measured}")
     (args.results / f"summary{tag}.json").write_text(json.dumps(
@@ -187,7 +135,7 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run one SSP system and scenario")
     run.add_argument("ssp", type=Path, nargs="?", default=ROOT / "ssp" / "EmffProposed.ssp")
-    run.add_argument("--scenario", help="maintenance, reconfiguration or unloading (default: the SSP's)")
+    run.add_argument("--scenario", help=f"{', '.join(scenarios())} (default: the SSP's)")
     run.add_argument("--orbits", type=float, help="simulated orbits (default: the scenario's)")
     run.add_argument("--stop-time", type=float, help="simulated time in s (overrides --orbits)")
     run.add_argument("--step-size", type=step_argument, help=STEP_HELP)

@@ -1,10 +1,13 @@
-"""The paper's three numerical cases (Sec. V; shared/spec/scenarios.md) as parameter sets.
+"""The paper's three numerical cases (Sec. V) as data: targets, initial state, FMU parameters per
+instance, length, step, the scenario FMUs that run them and their acceptance checks.
 
-Each scenario gives, per component instance of the SSP (``plant``, ``controller``, ``allocator``,
-``unloader``), the FMU parameter values that differ from the FMUs' defaults (paper satellites:
-200 kg, J = diag(107, 107, 134) kg·m², 700 km, gravity gradient on, paper gains).
+A scenario's values are those that differ from the FMUs' defaults (paper satellites: 200 kg,
+J = diag(107, 107, 134) kg·m², 700 km, gravity gradient on, paper gains). ``build.py`` writes
+them into every SSP (``resources/<scenario>/<instance>.ssv``) and builds one scenario FMU per
+entry of :attr:`Scenario.fmus`; ``python -m emff_system paper`` runs those systems and the
+scenario's :attr:`Scenario.acceptance`.
 
-Choices the paper leaves open (documented here and in the README):
+Choices the paper leaves open:
 
 * simulation length: whole orbits (maintenance 2, reconfiguration 2, unloading 3);
 * communication step 0.1 s (the attitude loop, poles near −5 rad/s, needs it); one AC period in the
@@ -16,14 +19,22 @@ Choices the paper leaves open (documented here and in the README):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
+from orbit_plant.environment import Orbit
 from orbit_plant.formation import paper_targets
+
+from . import metrics
 
 RECONFIG_SEED = 2026
 RECONFIG_POSITION_SPREAD = 0.005  # m
 RECONFIG_MRP_SPREAD = 0.005        # MRP, about 1.1° of rotation per axis
+DEFAULT_SCENARIO = "maintenance"   # the one an SSP binds; a master selects another by name
+UNLOADER = {"chief": 5, "k_dc": 0.02}   # TODO(params)
+
+Check = tuple[str, bool, str]   # (what is checked, passed, what was measured)
 
 
 def expand(name: str, array) -> dict[str, float]:
@@ -43,13 +54,51 @@ def ac_phase_drift(step: float, ac_frequency: float) -> str | None:
             f"at a different phase every step")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
+    """One case. ``formation`` holds shared parameters (:data:`emff_system.systems.FORMATION`),
+    given to every instance whose FMU declares them; ``parameters`` the other values per instance."""
+
     name: str
     title: str
-    orbits: float
+    orbits: float                                # simulated length in orbits
+    targets: np.ndarray                          # r_d (n, 3), m, frame I
+    r0: np.ndarray | None = None                 # initial positions (n, 3), m, frame I; default the targets
+    sigma0: np.ndarray | None = None             # initial MRPs of B_j relative to I (n, 3); default 0
+    formation: dict[str, float] = field(default_factory=dict)
     parameters: dict[str, dict[str, float]] = field(default_factory=dict)
-    step_size: float = 0.1
+    step_size: float = 0.1                       # communication step (s) in the averaged model
+    fmus: dict[str, str] = field(default_factory=dict)   # scenario FMU name → the system it runs
+    acceptance: Callable[[dict[str, dict]], list[Check]] = lambda runs: []
+    """Checks of the runs of this scenario, ``{system: {"run": arrays, "summary": figures}}``
+    (:mod:`emff_system.metrics`), for the systems of :attr:`fmus` present."""
+
+    @property
+    def systems(self) -> tuple[str, ...]:
+        """The systems the scenario runs in (those of its scenario FMUs)."""
+        return tuple(dict.fromkeys(self.fmus.values()))
+
+    @property
+    def rw_count(self) -> int:
+        """m, the number of wheel-carrying satellites."""
+        return int(self.formation["rw_count"])
+
+    @property
+    def stop_time(self) -> float:
+        """``orbits`` in s."""
+        return self.orbits * Orbit().period
+
+    def values(self, instance: str) -> dict[str, float]:
+        """The instance's own FMU parameter values: its ``parameters`` and, expanded per element,
+        the initial state (plant) or the targets (controller)."""
+        values = dict(self.parameters.get(instance, {}))
+        if instance == "plant":
+            values.update(expand("r0", self.targets if self.r0 is None else self.r0))
+            if self.sigma0 is not None:
+                values.update(expand("sigma0", self.sigma0))
+        elif instance == "controller":
+            values.update(expand("r_d", self.targets))
+        return values
 
     @property
     def ac_period(self) -> float:
@@ -75,47 +124,81 @@ def reconfiguration_start(targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r0, sigma0
 
 
-def _case(name, title, orbits, targets, rw_count, ac_frequency, geomagnetic, r0=None, sigma0=None):
-    r0 = targets if r0 is None else r0
-    plant = {"rw_count": rw_count, "ac_frequency": ac_frequency, "geomagnetic_field": geomagnetic,
-             **expand("r0", r0)}
-    if sigma0 is not None:
-        plant.update(expand("sigma0", sigma0))
-    controller = {"rw_count": rw_count, **expand("r_d", targets)}
-    return Scenario(name, title, orbits, {"plant": plant, "controller": controller, "allocator": {},
-                                          "unloader": {"chief": 5, "k_dc": 0.02}})
+def maintenance_acceptance(runs: dict[str, dict]) -> list[Check]:
+    """Proposed law: wheels within 1 % of L/5, positions within 1 mm, |σ| ≤ 1e-4. Conventional law:
+    the h_j spread apart after one orbit and keep spreading, while Σ h_j ≈ the same periodic L."""
+    checks = []
+    p = runs.get("EmffProposed")
+    if p:
+        s = p["summary"]
+        checks += [
+            ("maintenance, proposed: max |h_j - L/5| <= 1% of max |L|", s["wheel_spread_max"] <= 0.01,
+             f"{100 * s['wheel_spread_max']:.3g} %"),
+            ("maintenance, proposed: position error <= 1 mm", s["position_error_max"] <= 1e-3,
+             f"{1e3 * s['position_error_max']:.3g} mm"),
+            ("maintenance, proposed: |sigma| <= 1e-4", s["sigma_max"] <= 1e-4, f"{s['sigma_max']:.3g}")]
+    conventional = runs.get("EmffConventional")
+    if conventional:
+        run, orbit = conventional["run"], Orbit().period
+        if run["t"][-1] >= 2.0 * orbit * (1.0 - 1e-4):   # the last step may end short of it
+            one, two = np.interp([orbit, 2.0 * orbit], run["t"], metrics.wheel_spread(run, 5))
+            checks += [
+                ("maintenance, conventional: max |h_j - L/5| after 1 orbit > the proposed law's 1% bound",
+                 one > 0.01, f"{100 * one:.3g} %"),
+                ("maintenance, conventional: the spread grows secularly (after 2 orbits >= 1.5x after 1)",
+                 two >= 1.5 * one, f"{100 * two:.3g} % vs {100 * one:.3g} %")]
+        if p:
+            difference = metrics.momentum_difference(run, p["run"])
+            checks.append(("maintenance, conventional: L within 1% of max |L| of the proposed law's L",
+                           difference <= 0.01, f"{100 * difference:.3g} %"))
+    return [(name, bool(ok), measured) for name, ok, measured in checks]
+
+
+def reconfiguration_acceptance(runs: dict[str, dict]) -> list[Check]:
+    """At the end: positions within 1 mm, |σ| ≤ 1e-4, wheels within 1 % of L/3."""
+    r = runs.get("EmffProposed")
+    if not r:
+        return []
+    s = r["summary"]
+    return [(name, bool(ok), measured) for name, ok, measured in (
+        ("reconfiguration: final position error <= 1 mm", s["position_error_final"] <= 1e-3,
+         f"{1e3 * s['position_error_final']:.3g} mm"),
+        ("reconfiguration: final |sigma| <= 1e-4", s["sigma_final"] <= 1e-4, f"{s['sigma_final']:.3g}"),
+        ("reconfiguration: final |h_j - L/3| <= 1% of max |L|", s["wheel_spread_final"] <= 0.01,
+         f"{100 * s['wheel_spread_final']:.3g} %"))]
+
+
+def unloading_acceptance(runs: dict[str, dict]) -> list[Check]:
+    """The chief's unloading keeps the growth of |L| to a third of the growth without, wheels uniform."""
+    u, o = runs.get("EmffUnloading"), runs.get("EmffProposed")
+    if not (u and o):
+        return []
+    grow_u, grow_o = (float(np.linalg.norm(x["run"]["L"], axis=1)[-1]) for x in (u, o))
+    return [(name, bool(ok), measured) for name, ok, measured in (
+        ("unloading: growth of |L| with unloading <= 1/3 of without", grow_u <= grow_o / 3.0,
+         f"|L| at the end {grow_u:.4g} vs {grow_o:.4g} N m s"),
+        ("unloading: h_j uniform within 1% of max |L|", u["summary"]["wheel_spread_max"] <= 0.01,
+         f"{100 * u['summary']['wheel_spread_max']:.3g} %"))]
 
 
 def scenarios() -> dict[str, Scenario]:
-    maintenance = paper_targets("maintenance")
-    unloading = paper_targets("unloading")
+    maintenance, unloading = paper_targets("maintenance"), paper_targets("unloading")
     r0, sigma0 = reconfiguration_start(maintenance)
     cases = (
-        _case("maintenance", "Formation maintenance (paper Sec. V-A)", 2.0, maintenance, 5, 8 * np.pi, False),
-        _case("reconfiguration", "Formation reconfiguration from a seeded random start, wheels on 1-3 "
-                                 "(paper Sec. V-B)", 2.0, maintenance, 3, 16 * np.pi, True, r0, sigma0),
-        _case("unloading", "Momentum accumulation and the chief's unloading, z targets of 2 and 3 swapped "
-                           "(paper Sec. V-C)", 3.0, unloading, 5, 16 * np.pi, True),
+        Scenario(name="maintenance", title="Formation maintenance (paper Sec. V-A)", orbits=2.0,
+                 targets=maintenance, formation={"rw_count": 5},
+                 parameters={"plant": {"ac_frequency": 8 * np.pi, "geomagnetic_field": False}, "unloader": UNLOADER},
+                 fmus={"Maintenance": "EmffProposed", "MaintenanceConventional": "EmffConventional"},
+                 acceptance=maintenance_acceptance),
+        Scenario(name="reconfiguration", title="Formation reconfiguration from a seeded random start, wheels on "
+                                               "1-3 (paper Sec. V-B)", orbits=2.0,
+                 targets=maintenance, r0=r0, sigma0=sigma0, formation={"rw_count": 3},
+                 parameters={"plant": {"ac_frequency": 16 * np.pi, "geomagnetic_field": True}, "unloader": UNLOADER},
+                 fmus={"Reconfiguration": "EmffProposed"}, acceptance=reconfiguration_acceptance),
+        Scenario(name="unloading", title="Momentum accumulation and the chief's unloading, z targets of 2 and 3 "
+                                         "swapped (paper Sec. V-C)", orbits=3.0,
+                 targets=unloading, formation={"rw_count": 5},
+                 parameters={"plant": {"ac_frequency": 16 * np.pi, "geomagnetic_field": True}, "unloader": UNLOADER},
+                 fmus={"Unloading": "EmffUnloading", "UnloadingOff": "EmffProposed"}, acceptance=unloading_acceptance),
     )
     return {case.name: case for case in cases}
-
-
-@dataclass(frozen=True)
-class System:
-    """One SSP: which controller FMU, the allocator objective and whether the unloader is in."""
-
-    name: str
-    title: str
-    controller: str
-    objective: int
-    unloader: bool
-
-
-SYSTEMS = (
-    System("EmffProposed", "Null-space kinematics controller with minimum-norm dipole allocation",
-           "EmffController", 0, False),
-    System("EmffConventional", "Conventional comparison law with minimum-torque dipole allocation",
-           "ConventionalController", 1, False),
-    System("EmffUnloading", "Null-space controller, minimum-norm allocation and the chief's unloading",
-           "EmffController", 0, True),
-)

@@ -16,7 +16,8 @@ import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from emff_system.master import Master, MasterError
+from emff_system.errors import MasterError
+from emff_system.master import Master
 from emff_system.scenarios import ac_phase_drift
 from fmi_adapter.slave import EmffSlave
 from orbit_plant.errors import ModelInputError
@@ -69,7 +70,7 @@ class EmffSystemFmu(EmffSlave):
         t.integer("status", "output", "dipole allocator: 0 solved, 1 held the last solution, 2 no solution yet")
         self.failures = 0
         t.integer("failures", "output", "dipole allocator: allocations that failed since initialisation")
-        self.master = None
+        self.master = self._outputs = None
 
     def _initialise(self):
         if not (np.isfinite(self.inner_step_size) and self.inner_step_size > 0.0):
@@ -82,20 +83,18 @@ class EmffSystemFmu(EmffSlave):
             self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model,
                                                                          "step_mean_outputs": self.step_mean_outputs}})
             self._warn_if_not_ac_synchronous()
-            self._readers = {key: self.master.components[key[0]] for key in self.values}
-            self._vrs = {key: [inst.variables[name].valueReference for name in inst.names(key[1])]
-                         for key, inst in self._readers.items()}
+            self._outputs = self.master.probe([f"{component}.{base}" for component, base in self.values]
+                                              + ["allocator.residual", "allocator.status", "allocator.failures"])
+            self._publish()
         except MasterError as exc:
             raise ModelInputError(str(exc)) from None
-        self._publish()
 
     def _warn_if_not_ac_synchronous(self):
         """In the instantaneous model an inner step of whole AC periods keeps the sampled AC phase
         fixed (README: "Why one AC period per step"); warn otherwise."""
         if not self.em_model:
             return
-        plant = self.master.components["plant"]
-        omega_f = plant.slave.getReal([plant.variables["ac_frequency"].valueReference])[0]
+        omega_f = self.master.probe(["plant.ac_frequency"]).read()[0]
         drift = ac_phase_drift(self.inner_step_size, omega_f)
         if drift:
             self.log(f"em_model = 1: inner_step_size = {self.inner_step_size:g} s {drift}", Fmi2Status.warning)
@@ -108,17 +107,15 @@ class EmffSystemFmu(EmffSlave):
         try:
             for _ in range(count):
                 self.master.step(self.inner_step_size)
+            self._publish()
         except MasterError as exc:
             raise ModelInputError(str(exc)) from None
-        self._publish()
 
     def _publish(self):
-        for key, array in self.values.items():
-            array.ravel()[:] = self._readers[key].slave.getReal(self._vrs[key])
-        allocator = self.master.components["allocator"]
-        self.residual = allocator.slave.getReal([allocator.variables["residual"].valueReference])[0]
-        self.status, self.failures = allocator.slave.getInteger(
-            [allocator.variables[name].valueReference for name in ("status", "failures")])
+        *arrays, residual, status, failures = self._outputs.arrays()
+        for array, values in zip(self.values.values(), arrays):
+            array.ravel()[:] = values
+        self.residual, self.status, self.failures = float(residual[0]), int(status[0]), int(failures[0])
 
     def terminate(self):
         if self.master is not None:

@@ -1,78 +1,68 @@
-"""SSP 1.0 archives of the EMFF systems, written from the built FMUs (names cannot drift).
+"""SSP 1.0 archives of the systems of :mod:`emff_system.systems`, written from the built FMUs (so
+names cannot drift).
 
-Each archive holds ``SystemStructure.ssd`` (components, connectors, connections, default
-experiment, the master's step size and Gauss-Seidel order as an annotation), the FMUs in
-``resources/`` and one parameter set per scenario and component, ``resources/<scenario>/<component>.ssv``.
-The SSD binds the default scenario; a master selects another by swapping the ``.ssv`` sources.
-
-Connections are made by name: every input of every component is fed by the output of the same
-name of another component (interfaces.md: the same name for the same quantity on both ends).
+Each archive holds ``SystemStructure.ssd`` (components, connectors, connections expanded per
+element, default experiment, and the master's step size, stepping order and shared parameters as
+an annotation), the FMUs in ``resources/`` and one parameter set per scenario and component,
+``resources/<scenario>/<component>.ssv``. The SSD binds the default scenario; a master selects
+another by swapping the ``.ssv`` sources.
 """
 from __future__ import annotations
 
+import re
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 
-from orbit_plant.environment import Orbit
+from ..scenarios import DEFAULT_SCENARIO, Scenario, scenarios
+from ..systems import SYSTEMS, System
+from .names import MASTER_ANNOTATION, NS, q
 
-from .scenarios import SYSTEMS, System, scenarios
-
-NS = {
-    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-}
-MASTER_ANNOTATION = "org.emff-fmi.master"
-DEFAULT_SCENARIO = "maintenance"
 for prefix, uri in NS.items():
     ET.register_namespace(prefix, uri)
 
-
-def q(tag: str) -> str:
-    prefix, name = tag.split(":")
-    return f"{{{NS[prefix]}}}{name}"
-
-
-def components_of(system: System) -> dict[str, str]:
-    """Instance name → FMU model name, in Gauss-Seidel order (the plant, holding the state, last;
-    the unloader first, so that the controller feeds forward the DC dipole that will act)."""
-    names = {"unloader": "MomentumUnloader"} if system.unloader else {}
-    names.update({"controller": system.controller, "allocator": "DipoleAllocator", "plant": "OrbitPlant"})
-    return names
-
-
-def connections(descriptions: dict) -> list[tuple[str, str, str, str]]:
-    """(start element, start connector, end element, end connector) for every connected input."""
-    outputs = {}
-    for element, md in descriptions.items():
-        for v in md.modelVariables:
-            if v.causality == "output":
-                outputs.setdefault(v.name, []).append(element)
-    result = []
-    for element, md in descriptions.items():
-        for v in md.modelVariables:
-            if v.causality != "input":
-                continue
-            sources = [s for s in outputs.get(v.name, []) if s != element]
-            if len(sources) > 1:
-                raise ValueError(f"input {element}.{v.name} has several sources: {sources}")
-            if sources:
-                result.append((sources[0], v.name, element, v.name))
-    return result
-
-
 TYPE_TAG = {"Real": "ssc:Real", "Integer": "ssc:Integer", "Boolean": "ssc:Boolean"}
-KIND = {"input": "input", "output": "output", "parameter": "parameter"}
+KIND = ("input", "output", "parameter")
+
+
+def split(name: str) -> tuple[str, str]:
+    """``"r[2,3]"`` → ``("r", "[2,3]")``; a scalar's index is ``""``."""
+    match = re.fullmatch(r"(.*?)(\[[\d,]+\])?", name)
+    return match[1], match[2] or ""
+
+
+def connections(system: System, descriptions: dict) -> list[tuple[str, str, str, str]]:
+    """(start element, start connector, end element, end connector) of every element of every
+    connection, in the order of the targets' inputs."""
+    sources = {tuple(target.split(".")): tuple(source.split(".")) for source, target in system.connections}
+    outputs = {element: {v.name for v in md.modelVariables if v.causality == "output"}
+               for element, md in descriptions.items()}
+    used, result = set(), []
+    for element, md in descriptions.items():
+        for v in md.modelVariables:
+            base, index = split(v.name)
+            if v.causality != "input" or (element, base) not in sources:
+                continue
+            start, start_base = sources[(element, base)]
+            if start_base + index not in outputs[start]:
+                raise ValueError(f"system {system.name}: {start} ({descriptions[start].modelName}) has no output "
+                                 f"{start_base + index!r} for input {element}.{v.name}")
+            result.append((start, start_base + index, element, v.name))
+            used.add((element, base))
+    unused = set(sources) - used
+    if unused:
+        raise ValueError(f"system {system.name}: connections to no input: "
+                         f"{sorted('.'.join(end) for end in unused)}")
+    return result
 
 
 def _connectors(parent, md):
     connectors = ET.SubElement(parent, q("ssd:Connectors"))
     for v in md.modelVariables:
         if v.causality in KIND:
-            c = ET.SubElement(connectors, q("ssd:Connector"), name=v.name, kind=KIND[v.causality])
+            c = ET.SubElement(connectors, q("ssd:Connector"), name=v.name, kind=v.causality)
             attrs = {"unit": v.unit} if v.type == "Real" and v.unit else {}
             ET.SubElement(c, q(TYPE_TAG[v.type]), attrs)
 
@@ -92,6 +82,18 @@ def parameter_set(name: str, md, values: dict) -> bytes:
     return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
 
 
+def parameter_values(system: System, case: Scenario, element: str, md) -> dict:
+    """The values of one component in one scenario: the scenario's formation parameters that the
+    FMU declares, the system's values for the instance, the scenario's."""
+    unshared = set(case.formation) - set(system.shared_parameters)
+    if unshared:
+        raise ValueError(f"scenario {case.name}: formation parameters {sorted(unshared)} are not shared "
+                         f"parameters of system {system.name}")
+    declared = {split(v.name)[0] for v in md.modelVariables if v.causality == "parameter"}
+    return {**{k: v for k, v in case.formation.items() if k in declared}, **system.parameters.get(element, {}),
+            **case.values(element)}
+
+
 def system_structure(system: System, descriptions: dict, stop_time: float, step_size: float) -> bytes:
     root = ET.Element(q("ssd:SystemStructureDescription"), version="1.0", name=system.name,
                       description=system.title, generationTool="EMFF-FMI build.py")
@@ -104,40 +106,34 @@ def system_structure(system: System, descriptions: dict, stop_time: float, step_
         bindings = ET.SubElement(comp, q("ssd:ParameterBindings"))
         ET.SubElement(bindings, q("ssd:ParameterBinding"), source=f"resources/{DEFAULT_SCENARIO}/{element}.ssv")
     conns = ET.SubElement(sys_el, q("ssd:Connections"))
-    for a, ac, b, bc in connections(descriptions):
+    for a, ac, b, bc in connections(system, descriptions):
         ET.SubElement(conns, q("ssd:Connection"), startElement=a, startConnector=ac, endElement=b, endConnector=bc)
     ET.SubElement(root, q("ssd:DefaultExperiment"), startTime="0", stopTime=repr(stop_time))
     notes = ET.SubElement(root, q("ssd:Annotations"))
     note = ET.SubElement(notes, q("ssc:Annotation"), type=MASTER_ANNOTATION)
-    ET.SubElement(note, "Master", stepSize=repr(step_size), order=" ".join(descriptions),
-                  defaultScenario=DEFAULT_SCENARIO)
+    ET.SubElement(note, "Master", stepSize=repr(step_size), order=" ".join(system.order),
+                  defaultScenario=DEFAULT_SCENARIO, sharedParameters=" ".join(system.shared_parameters))
     ET.indent(root)
     return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
 
 
 def write_ssp(system: System, fmu_dir: Path, dest: Path) -> Path:
     """Write ``dest/<system.name>.ssp`` from the FMUs in ``fmu_dir``."""
-    instances = components_of(system)
     descriptions = {element: read_model_description(str(fmu_dir / f"{model}.fmu"))
-                    for element, model in instances.items()}
+                    for element, model in system.instances.items()}
     cases = scenarios()
-    period = Orbit().period
     default = cases[DEFAULT_SCENARIO]
     path = dest / f"{system.name}.ssp"
     dest.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr("SystemStructure.ssd",
-                         system_structure(system, descriptions, default.orbits * period, default.step_size))
-        for model in sorted(set(instances.values())):
+                         system_structure(system, descriptions, default.stop_time, default.step_size))
+        for model in sorted(set(system.instances.values())):
             archive.write(fmu_dir / f"{model}.fmu", f"resources/{model}.fmu")
         for case in cases.values():
             for element, md in descriptions.items():
-                values = dict(case.parameters.get(element, {}))
-                if element == "allocator":
-                    values["objective"] = system.objective
-                if element == "controller" and system.controller == "ConventionalController":
-                    values.pop("L_d", None)
-                archive.writestr(f"resources/{case.name}/{element}.ssv", parameter_set(case.name, md, values))
+                archive.writestr(f"resources/{case.name}/{element}.ssv",
+                                 parameter_set(case.name, md, parameter_values(system, case, element, md)))
     return path
 
 
@@ -160,4 +156,4 @@ def validate_ssp(path: Path) -> list[str]:
 
 
 def write_all(fmu_dir: Path, dest: Path) -> list[Path]:
-    return [write_ssp(system, fmu_dir, dest) for system in SYSTEMS]
+    return [write_ssp(system, fmu_dir, dest) for system in SYSTEMS.values()]

@@ -1,0 +1,136 @@
+"""One FMU instance of the master: an FMPy ``FMU2Slave`` with its variables, its log and the
+checks that turn a failed FMI call into a :class:`~emff_system.errors.MasterError` naming the
+component, the call, the time and the FMU's own message."""
+from __future__ import annotations
+
+import ctypes
+import itertools
+import re
+import sys
+from pathlib import Path
+
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException, calloc, free
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.logging import addLoggerProxy
+
+from .errors import MasterError
+
+STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+_INSTANCES: dict[str, "Instance"] = {}  # FMPy's logger proxy is process-global: dispatch by instance name
+_COUNTER = itertools.count()
+
+
+def _dispatch_log(env, instance_name, status, category, message):
+    instance = _INSTANCES.get(instance_name.decode("utf-8", "replace"))
+    if instance is not None:
+        instance.log(status, message)
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch_log)
+
+
+def _dispatch_unformatted(env, instance_name, status, category, message):
+    """Without FMPy's proxy: the project's FMUs pass their text as the format, '%' doubled."""
+    _dispatch_log(env, instance_name, status, category, message.replace(b"%%", b"%"))
+
+
+_LOGGER_UNFORMATTED = fmi2CallbackLoggerTYPE(_dispatch_unformatted)
+
+
+class Instance:
+    """One component: an FMU2Slave with its variables and log. Messages at ``log_level`` or above
+    are also printed to stderr; ``logger_proxy=False`` leaves FMPy's process-global logger proxy
+    alone (the FMU must then pass formatted messages, as the project's FMUs do)."""
+
+    def __init__(self, name: str, fmu_path: Path, unzip_dir: Path, log_level: int, logger_proxy: bool = True):
+        self.name = name
+        self.md = read_model_description(str(fmu_path))
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.messages: list[tuple[int, str]] = []
+        self.log_level = log_level
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = _LOGGER if logger_proxy else _LOGGER_UNFORMATTED
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        if logger_proxy:  # formats variadic messages; one target per process (the last one set)
+            addLoggerProxy(ctypes.byref(self.callbacks))
+        self.instance_name = f"{name}#{next(_COUNTER)}"
+        _INSTANCES[self.instance_name] = self
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip_dir),
+                               modelIdentifier=self.md.coSimulation.modelIdentifier,
+                               instanceName=self.instance_name)
+        self.do_step = self.slave._functions["fmi2DoStep"]  # raw: the master checks the status
+        self.instantiated = False
+
+    def log(self, status, message):
+        text = message.decode("utf-8", "replace")
+        self.messages.append((status, text))
+        if status >= self.log_level:
+            print(f"[{STATUS[status]}] {self.name}: {text}", file=sys.stderr)
+
+    def last_error(self) -> str:
+        errors = [text for status, text in self.messages if status >= 3]  # error and fatal
+        return errors[-1] if errors else "(the FMU logged no message)"
+
+    def check(self, what: str, status: int, time: float) -> None:
+        """Raise for a status above fmi2Warning returned by ``what`` at ``time`` (s)."""
+        if status > 1:
+            raise MasterError(f"component {self.name} ({self.md.modelName}) failed in {what} at t = {time:g} s "
+                              f"with status {STATUS[status]}: {self.last_error()}")
+
+    def call(self, what: str, time: float, function, *args):
+        """``function(*args)`` (an FMPy wrapper, which raises on a failed status), checked."""
+        try:
+            return function(*args)
+        except FMICallException as exc:
+            self.check(what, exc.status, time)
+
+    def find(self, base: str) -> list[str]:
+        """Structured names ``base[...]`` (or ``base`` itself) in model-description order, or []."""
+        if base in self.variables:
+            return [base]
+        pattern = re.compile(rf"{re.escape(base)}\[[\d,]+\]$")
+        return [name for name in self.variables if pattern.match(name)]
+
+    def names(self, base: str) -> list[str]:
+        """:meth:`find`, which must find some."""
+        found = self.find(base)
+        if not found:
+            raise MasterError(f"component {self.name} ({self.md.modelName}) has no variable {base!r}")
+        return found
+
+    def set_values(self, values: dict) -> None:
+        for name, value in values.items():
+            var = self.variables.get(name)
+            if var is None:
+                raise MasterError(f"component {self.name} ({self.md.modelName}) has no variable {name!r}")
+            vr = [var.valueReference]
+            if var.type == "Real":
+                self.slave.setReal(vr, [float(value)])
+            elif var.type == "Integer":
+                self.slave.setInteger(vr, [int(value)])
+            elif var.type == "Boolean":
+                self.slave.setBoolean(vr, [bool(value) if not isinstance(value, str) else value == "true"])
+            else:
+                raise MasterError(f"{self.name}.{name}: type {var.type} is not supported")
+
+    def get_values(self, names: list[str], time: float) -> list:
+        """The values of variables ``names`` in that order, one get call per type (``time``, s,
+        for the error message)."""
+        variables = [self.variables[name] for name in names]
+        by_type: dict[str, list] = {}
+        for v in variables:
+            by_type.setdefault(v.type, []).append(v.valueReference)
+        values = {}
+        for kind, vrs in by_type.items():
+            getter = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
+                      "Boolean": self.slave.getBoolean}[kind]
+            values.update(zip(((kind, vr) for vr in vrs), self.call(f"get{kind}", time, getter, vrs)))
+        return [values[(v.type, v.valueReference)] for v in variables]
+
+    def detach(self) -> None:
+        """Stop taking the FMU's log messages (after ``fmi2FreeInstance``)."""
+        _INSTANCES.pop(self.instance_name, None)

@@ -1,0 +1,78 @@
+"""The EMFF systems as data: the FMU each instance runs, the connections, the stepping order and
+the formation parameters the instances share.
+
+``build.py`` builds every model named here and writes one SSP per system
+(:mod:`emff_system.ssp.write`); the master reads the stepping order and the shared-parameter
+names back from the SSP's ``org.emff-fmi.master`` annotation. A connection names variables by
+their base name, ``("plant.r", "controller.r")``; the SSP writer expands it per element
+(``r[1,1]`` … ``r[n,3]``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+# the formation's physical parameters: every instance that declares one must use the same value
+FORMATION = ("mass", "inertia", "rw_count", "altitude", "inclination", "raan", "arg_latitude0", "phase0",
+             "greenwich0")
+STATE = ("r", "v", "sigma", "omega", "h")   # the plant's state outputs, the controllers' inputs
+
+
+def wire(source: str, target: str, *bases: str) -> tuple[tuple[str, str], ...]:
+    """Connections ``source.base → target.base`` for each base name."""
+    return tuple((f"{source}.{base}", f"{target}.{base}") for base in bases)
+
+
+@dataclass(frozen=True, kw_only=True)
+class System:
+    """One SSP system."""
+
+    name: str
+    title: str
+    instances: dict[str, str]                   # instance name → FMU model name, in the SSP's order
+    connections: tuple[tuple[str, str], ...]    # ("source.base", "target.base")
+    order: tuple[str, ...]                      # Gauss-Seidel stepping order: each reads what the earlier produced
+    parameters: dict[str, dict[str, float]] = field(default_factory=dict)   # per instance, in every scenario
+    shared_parameters: tuple[str, ...] = FORMATION   # base names all instances that have them must agree on
+
+    def __post_init__(self):
+        if sorted(self.order) != sorted(self.instances):
+            raise ValueError(f"system {self.name}: stepping order {self.order} is not the instances "
+                             f"{tuple(self.instances)}")
+        targets = [target for _, target in self.connections]
+        for end in [source for source, _ in self.connections] + targets:
+            if end.partition(".")[0] not in self.instances:
+                raise ValueError(f"system {self.name}: connection end {end!r} names no instance")
+        doubled = sorted({target for target in targets if targets.count(target) > 1})
+        if doubled:
+            raise ValueError(f"system {self.name}: inputs fed twice: {doubled}")
+        unknown = set(self.parameters) - set(self.instances)
+        if unknown:
+            raise ValueError(f"system {self.name}: parameters for no instance: {sorted(unknown)}")
+
+
+# controller → allocator → plant, the plant's state fed back to the controller
+_ACTUATION = (*wire("controller", "allocator", "f_cmd", "tau_cmd"), *wire("plant", "allocator", "r"),
+              *wire("allocator", "plant", "mu_sin", "mu_cos"), *wire("controller", "plant", "hdot_cmd"))
+_PROPOSED = {"controller": "EmffController", "allocator": "DipoleAllocator", "plant": "OrbitPlant"}
+_PROPOSED_LOOP = wire("plant", "controller", *STATE, "B_earth") + _ACTUATION
+
+SYSTEMS = {system.name: system for system in (
+    System(name="EmffProposed", title="Null-space kinematics controller with minimum-norm dipole allocation",
+           instances=_PROPOSED, connections=_PROPOSED_LOOP, order=("controller", "allocator", "plant"),
+           parameters={"allocator": {"objective": 0}}),
+    System(name="EmffConventional", title="Conventional comparison law with minimum-torque dipole allocation",
+           instances={**_PROPOSED, "controller": "ConventionalController"},
+           connections=wire("plant", "controller", *STATE, "tau_em") + _ACTUATION,
+           order=("controller", "allocator", "plant"), parameters={"allocator": {"objective": 1}}),
+    # the unloader first, so that the controller feeds forward the DC dipole that will act
+    System(name="EmffUnloading", title="Null-space controller, minimum-norm allocation and the chief's unloading",
+           instances={"unloader": "MomentumUnloader", **_PROPOSED},
+           connections=(wire("plant", "unloader", "sigma", "h", "B_earth") + _PROPOSED_LOOP
+                        + wire("unloader", "controller", "mu_dc") + wire("unloader", "plant", "mu_dc")),
+           order=("unloader", "controller", "allocator", "plant"), parameters={"allocator": {"objective": 0}}),
+)}
+
+
+def models() -> tuple[str, ...]:
+    """Every FMU model the systems use, in order of first use."""
+    return tuple(dict.fromkeys(model for system in SYSTEMS.values() for model in system.instances.values()))
