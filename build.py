@@ -69,18 +69,19 @@ def components() -> list[Component]:
 
 
 def scenario_components(ssp_dir: Path) -> list[Component]:
-    """The whole-system FMUs of every scenario's ``fmus`` (:mod:`emff_system.scenarios`)."""
+    """The whole-system FMUs of every system's ``scenario_fmus`` (:mod:`emff_system.systems`)."""
     from emff_system.scenarios import scenarios
     from emff_system.systems import SYSTEMS
 
-    result = []
-    for case in scenarios().values():
-        for name, system in case.fmus.items():
-            config = {"model_name": name, "ssp": f"{system}.ssp", "scenario": case.name, "step_size": case.step_size,
-                      "stop_time": case.stop_time, "unloader": "unloader" in SYSTEMS[system].instances,
-                      "title": f"{case.title}; {SYSTEMS[system].title}"}
+    cases, result = scenarios(), []
+    for system in SYSTEMS.values():
+        for name, scenario in system.scenario_fmus.items():
+            case = cases[scenario]
+            config = {"model_name": name, "ssp": f"{system.name}.ssp", "scenario": scenario,
+                      "step_size": case.step_size, "stop_time": case.stop_time,
+                      "unloader": "unloader" in system.instances, "title": f"{case.title}; {system.title}"}
             result.append(Component(name, "emff_system/system_fmu.py", config=tuple(config.items()),
-                                    files=(str(ssp_dir / f"{system}.ssp"),), state=False))
+                                    files=(str(ssp_dir / f"{system.name}.ssp"),), state=False))
     return result
 
 

@@ -12,6 +12,7 @@ import pytest
 
 from emff_system.cli import run_case
 from emff_system.scenarios import scenarios
+from emff_system.systems import systems_running
 
 
 @pytest.mark.slow
@@ -19,7 +20,7 @@ def test_paper_cases_meet_the_acceptance_numbers(ssp_dir, tmp_path):
     checks = []
     for case in scenarios().values():
         runs = {system: run_case(ssp_dir / f"{system}.ssp", case.name, tmp_path, orbits=case.orbits, plot=False,
-                                 progress=False) for system in case.systems}
+                                 progress=False) for system in systems_running(case.name)}
         checks += case.acceptance(runs)
     assert len(checks) == 11
     failed = [f"{name}: {measured}" for name, ok, measured in checks if not ok]

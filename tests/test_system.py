@@ -23,13 +23,25 @@ from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
 
 @pytest.mark.parametrize("system", list(SYSTEMS))
-def test_ssp_validates_and_wires_every_input(ssp_dir, system):
+def test_ssp_validates_and_has_every_scenario(ssp_dir, system):
     path = ssp_dir / f"{system}.ssp"
     assert validate_ssp(path) == []
     ssd = read_ssd(str(path))  # FMPy's reader, schema-validated
     names = [e.name for e in ssd.system.elements]
+    assert names == list(SYSTEMS[system].instances)
+    with zipfile.ZipFile(path) as archive:
+        files = set(archive.namelist())
+    for scenario in scenarios():
+        for element in names:
+            assert f"resources/{scenario}/{element}.ssv" in files
+
+
+@pytest.mark.parametrize("system", ["EmffProposed", "EmffConventional", "EmffUnloading"])
+def test_ssp_wires_every_input_of_the_paper_systems(ssp_dir, system):
+    ssd = read_ssd(str(ssp_dir / f"{system}.ssp"))
     unloading = system == "EmffUnloading"
-    assert names == (["unloader"] if unloading else []) + ["controller", "allocator", "plant"]
+    assert [e.name for e in ssd.system.elements] == (["unloader"] if unloading else []) + ["controller", "allocator",
+                                                                                          "plant"]
     ends = {(c.endElement, c.endConnector) for c in ssd.system.connections}
     for base in ("r", "v", "sigma", "omega", "h"):
         assert ("controller", f"{base}[5,3]") in ends
@@ -40,11 +52,6 @@ def test_ssp_validates_and_wires_every_input(ssp_dir, system):
     assert (("controller", "mu_dc[5,1]") in ends) == unloading     # fed forward (μdc × B_e in L̇)
     assert (("controller", "B_earth[3]") in ends) == (system != "EmffConventional")
     assert (("controller", "tau_em[2,2]") in ends) == (system == "EmffConventional")
-    with zipfile.ZipFile(path) as archive:
-        files = set(archive.namelist())
-    for scenario in scenarios():
-        for element in names:
-            assert f"resources/{scenario}/{element}.ssv" in files
 
 
 def test_master_initialises_consistently(ssp_dir):
@@ -61,8 +68,9 @@ def test_master_initialises_consistently(ssp_dir):
     np.testing.assert_allclose(f, control(0.0, r0, z, sigma0, z, z, p).f_cmd, rtol=1e-12, atol=1e-15)
 
 
-@pytest.mark.parametrize("system, scenario", [(system, case.name) for case in scenarios().values()
-                                              for system in case.systems])
+@pytest.mark.parametrize("system, scenario", [
+    (system.name, scenario) for system in SYSTEMS.values() for scenario in dict.fromkeys(system.scenario_fmus.values())
+    if system.instances["controller"] in reference_loop.CONTROLLERS])
 def test_master_equals_the_reference_loop(ssp_dir, system, scenario):
     """Gauss-Seidel through the FMUs computes the same closed loop as the core functions in-process,
     bitwise."""
@@ -72,6 +80,13 @@ def test_master_equals_the_reference_loop(ssp_dir, system, scenario):
     assert abs(reference["t"][-1] - 10.0) < 1e-9
     np.testing.assert_array_equal(rec.array()[-1, 1:16].reshape(5, 3), reference["r"][-1])
     np.testing.assert_array_equal(rec.array()[-1, 16:31].reshape(5, 3), reference["h"][-1])
+
+
+@pytest.mark.parametrize("system", list(SYSTEMS))
+def test_every_system_runs_its_default_scenario_through_the_master(ssp_dir, system):
+    with Master(ssp_dir / f"{system}.ssp") as master:
+        rec = master.run(stop_time=1.0, record=["plant.r", "plant.sigma"], output_interval=1.0)
+    assert rec.array().shape == (2, 31) and np.isfinite(rec.array()).all()
 
 
 def test_gauss_seidel_and_jacobi_agree_closely(ssp_dir):

@@ -21,6 +21,7 @@ from . import metrics, plots
 from .errors import MasterError
 from .master import Master
 from .scenarios import ac_phase_drift, scenarios
+from .systems import systems_running
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORD = list(metrics.SERIES.values()) + ["allocator.residual", "allocator.status", "allocator.failures"]
@@ -87,7 +88,7 @@ def cmd_paper(args) -> int:
     results, checks = {}, []
     for case in scenarios().values():
         runs = {}
-        for system in case.systems:
+        for system in systems_running(case.name):
             orbits = case.orbits * args.orbits_scale
             print(f"{system} / {case.name}: {orbits:g} orbit(s)", file=sys.stderr)
             runs[system] = run_case(args.ssp_dir / f"{system}.ssp", case.name, args.results, orbits=orbits,

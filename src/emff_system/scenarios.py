@@ -3,9 +3,9 @@ instance, length, step, the scenario FMUs that run them and their acceptance che
 
 A scenario's values are those that differ from the FMUs' defaults (paper satellites: 200 kg,
 J = diag(107, 107, 134) kg·m², 700 km, gravity gradient on, paper gains). ``build.py`` writes
-them into every SSP (``resources/<scenario>/<instance>.ssv``) and builds one scenario FMU per
-entry of :attr:`Scenario.fmus`; ``python -m emff_system paper`` runs those systems and the
-scenario's :attr:`Scenario.acceptance`.
+them into every SSP (``resources/<scenario>/<instance>.ssv``); the systems name the scenario FMUs
+that run them (:attr:`emff_system.systems.System.scenario_fmus`); ``python -m emff_system paper``
+runs those systems and checks the scenario's :attr:`Scenario.acceptance`.
 
 Choices the paper leaves open:
 
@@ -68,15 +68,10 @@ class Scenario:
     formation: dict[str, float] = field(default_factory=dict)
     parameters: dict[str, dict[str, float]] = field(default_factory=dict)
     step_size: float = 0.1                       # communication step (s) in the averaged model
-    fmus: dict[str, str] = field(default_factory=dict)   # scenario FMU name → the system it runs
     acceptance: Callable[[dict[str, dict]], list[Check]] = lambda runs: []
     """Checks of the runs of this scenario, ``{system: {"run": arrays, "summary": figures}}``
-    (:mod:`emff_system.metrics`), for the systems of :attr:`fmus` present."""
-
-    @property
-    def systems(self) -> tuple[str, ...]:
-        """The systems the scenario runs in (those of its scenario FMUs)."""
-        return tuple(dict.fromkeys(self.fmus.values()))
+    (:mod:`emff_system.metrics`), for the systems present
+    (:func:`emff_system.systems.systems_running`)."""
 
     @property
     def rw_count(self) -> int:
@@ -188,17 +183,16 @@ def scenarios() -> dict[str, Scenario]:
         Scenario(name="maintenance", title="Formation maintenance (paper Sec. V-A)", orbits=2.0,
                  targets=maintenance, formation={"rw_count": 5},
                  parameters={"plant": {"ac_frequency": 8 * np.pi, "geomagnetic_field": False}, "unloader": UNLOADER},
-                 fmus={"Maintenance": "EmffProposed", "MaintenanceConventional": "EmffConventional"},
                  acceptance=maintenance_acceptance),
         Scenario(name="reconfiguration", title="Formation reconfiguration from a seeded random start, wheels on "
                                                "1-3 (paper Sec. V-B)", orbits=2.0,
                  targets=maintenance, r0=r0, sigma0=sigma0, formation={"rw_count": 3},
                  parameters={"plant": {"ac_frequency": 16 * np.pi, "geomagnetic_field": True}, "unloader": UNLOADER},
-                 fmus={"Reconfiguration": "EmffProposed"}, acceptance=reconfiguration_acceptance),
+                 acceptance=reconfiguration_acceptance),
         Scenario(name="unloading", title="Momentum accumulation and the chief's unloading, z targets of 2 and 3 "
                                          "swapped (paper Sec. V-C)", orbits=3.0,
                  targets=unloading, formation={"rw_count": 5},
                  parameters={"plant": {"ac_frequency": 16 * np.pi, "geomagnetic_field": True}, "unloader": UNLOADER},
-                 fmus={"Unloading": "EmffUnloading", "UnloadingOff": "EmffProposed"}, acceptance=unloading_acceptance),
+                 acceptance=unloading_acceptance),
     )
     return {case.name: case for case in cases}

@@ -1,9 +1,10 @@
 """The EMFF systems as data: the FMU each instance runs, the connections, the stepping order and
 the formation parameters the instances share.
 
-``build.py`` builds every model named here and writes one SSP per system
-(:mod:`emff_system.ssp.write`); the master reads the stepping order and the shared-parameter
-names back from the SSP's ``org.emff-fmi.master`` annotation. A connection names variables by
+``build.py`` builds every model named here, writes one SSP per system
+(:mod:`emff_system.ssp.write`) and builds the system's scenario FMUs; the master reads the
+stepping order and the shared-parameter names back from the SSP's ``org.emff-fmi.master``
+annotation. A connection names variables by
 their base name, ``("plant.r", "controller.r")``; the SSP writer expands it per element
 (``r[1,1]`` … ``r[n,3]``).
 """
@@ -33,6 +34,7 @@ class System:
     order: tuple[str, ...]                      # Gauss-Seidel stepping order: each reads what the earlier produced
     parameters: dict[str, dict[str, float]] = field(default_factory=dict)   # per instance, in every scenario
     shared_parameters: tuple[str, ...] = FORMATION   # base names all instances that have them must agree on
+    scenario_fmus: dict[str, str] = field(default_factory=dict)   # whole-system FMU name → scenario it runs
 
     def __post_init__(self):
         if sorted(self.order) != sorted(self.instances):
@@ -59,20 +61,30 @@ _PROPOSED_LOOP = wire("plant", "controller", *STATE, "B_earth") + _ACTUATION
 SYSTEMS = {system.name: system for system in (
     System(name="EmffProposed", title="Null-space kinematics controller with minimum-norm dipole allocation",
            instances=_PROPOSED, connections=_PROPOSED_LOOP, order=("controller", "allocator", "plant"),
-           parameters={"allocator": {"objective": 0}}),
+           parameters={"allocator": {"objective": 0}},
+           scenario_fmus={"Maintenance": "maintenance", "Reconfiguration": "reconfiguration",
+                          "UnloadingOff": "unloading"}),
     System(name="EmffConventional", title="Conventional comparison law with minimum-torque dipole allocation",
            instances={**_PROPOSED, "controller": "ConventionalController"},
            connections=wire("plant", "controller", *STATE, "tau_em") + _ACTUATION,
-           order=("controller", "allocator", "plant"), parameters={"allocator": {"objective": 1}}),
+           order=("controller", "allocator", "plant"), parameters={"allocator": {"objective": 1}},
+           scenario_fmus={"MaintenanceConventional": "maintenance"}),
     # the unloader first, so that the controller feeds forward the DC dipole that will act
     System(name="EmffUnloading", title="Null-space controller, minimum-norm allocation and the chief's unloading",
            instances={"unloader": "MomentumUnloader", **_PROPOSED},
            connections=(wire("plant", "unloader", "sigma", "h", "B_earth") + _PROPOSED_LOOP
                         + wire("unloader", "controller", "mu_dc") + wire("unloader", "plant", "mu_dc")),
-           order=("unloader", "controller", "allocator", "plant"), parameters={"allocator": {"objective": 0}}),
+           order=("unloader", "controller", "allocator", "plant"), parameters={"allocator": {"objective": 0}},
+           scenario_fmus={"Unloading": "unloading"}),
 )}
 
 
 def models() -> tuple[str, ...]:
     """Every FMU model the systems use, in order of first use."""
     return tuple(dict.fromkeys(model for system in SYSTEMS.values() for model in system.instances.values()))
+
+
+def systems_running(scenario: str) -> tuple[str, ...]:
+    """The systems with a scenario FMU of ``scenario``: those ``python -m emff_system paper`` runs
+    it in and its acceptance checks compare."""
+    return tuple(name for name, system in SYSTEMS.items() if scenario in system.scenario_fmus.values())
