@@ -1,4 +1,4 @@
-"""Integration tier: FMUs of different builds of the project in one process (issue 5, lifecycle).
+"""Integration tier: FMUs of different builds of the project in one process (lifecycle).
 
 Each build ships its sources in a package named after their digest (build.py: ``namespace``), so
 two versions of the OrbitPlant FMU loaded by one Python host run their own code. The variant here

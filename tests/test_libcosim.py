@@ -1,4 +1,4 @@
-"""Integration tier: the SSP in another master, OSP libcosim (issue 5).
+"""Integration tier: the SSP in another master, OSP libcosim.
 
 libcosim loads ``EmffProposed.ssp`` as built and steps Jacobi-style; our master's Jacobi option
 must agree with it. At 0.02 s, where Jacobi stepping is stable: at 0.1 s it adds a step of delay per

@@ -57,7 +57,7 @@ def test_wheel_spread_per_sample_and_momentum_difference():
 
 
 def test_conventional_acceptance_needs_a_secular_spread_beyond_one_percent_and_the_same_L():
-    """scenarios.md: the conventional h_j spread apart after one orbit while Σ h_j follows the same L.
+    """The conventional h_j spread apart after one orbit while Σ h_j follows the same L.
     A drift of 4 %/orbit passes; a periodic swing of the same size (back after every orbit) fails
     the growth check; a drift of 0.5 %/orbit fails the one-orbit check; a different L fails the last."""
     def verdicts(conventional):

@@ -1,4 +1,5 @@
-"""Figures of merit of a scenario run (scenarios.md, issue acceptance numbers), from a recording.
+"""Figures of merit of a scenario run (the acceptance checks of :mod:`emff_system.scenarios`), from a
+recording.
 
 A run is given as arrays over samples: ``t`` (s), ``r`` (t, n, 3) m frame I, ``sigma`` (t, n, 3),
 ``h`` (t, n, 3) N·m·s body frames, ``L`` (t, 3) N·m·s frame I, ``mu`` (t, n) A·m² peak dipole.

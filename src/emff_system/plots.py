@@ -1,4 +1,4 @@
-"""The paper's figures (Sec. V; scenarios.md) from scenario runs, as PNG files (matplotlib, Agg).
+"""The paper's figures (Sec. V) from scenario runs, as PNG files (matplotlib, Agg).
 
 Runs are dicts of arrays as made by :func:`emff_system.metrics.from_recording`.
 """
