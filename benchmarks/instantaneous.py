@@ -22,8 +22,8 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from emff_system.master import Master  # noqa: E402
 from emff_system.metrics import SERIES, from_recording, summary  # noqa: E402
+from emff_system.scenarios import scenarios  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402
-from orbit_plant.formation import paper_targets  # noqa: E402
 
 
 def run(em_model: int, stop: float, ac_frequency: float):
@@ -33,7 +33,8 @@ def run(em_model: int, stop: float, ac_frequency: float):
                          output_interval=0.1,
                          overrides={"plant": {"em_model": em_model, "ac_frequency": ac_frequency}})
         wall = time.perf_counter() - start
-    figures = summary(from_recording(rec), paper_targets(), 5)
+    case = scenarios()["maintenance"]
+    figures = summary(from_recording(rec), case.targets, case.rw_count)
     omega = np.array([rec.column(f"plant.omega[{j},{k}]") for j in range(1, 6) for k in range(1, 4)])
     return {"wall": wall, "position": figures["position_error_max"], "sigma": figures["sigma_max"],
             "share": figures["wheel_spread_max"], "omega": np.abs(omega).max(),

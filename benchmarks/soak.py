@@ -21,8 +21,8 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from emff_system.cli import run_case  # noqa: E402
 from emff_system.metrics import wheel_shares  # noqa: E402
+from emff_system.scenarios import scenarios  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402
-from orbit_plant.formation import paper_targets  # noqa: E402
 
 
 def main() -> int:
@@ -35,10 +35,10 @@ def main() -> int:
     result = run_case(args.ssp, "maintenance", args.results, orbits=args.orbits, output_interval=10.0,
                       progress=False)
     wall = time.perf_counter() - start
-    run, period = result["run"], Orbit().period
+    run, period, case = result["run"], Orbit().period, scenarios()["maintenance"]
     L_norm = np.linalg.norm(run["L"], axis=1)
-    deviation = np.linalg.norm(wheel_shares(run, 5), axis=2).max(axis=1) / L_norm.max()
-    position = np.abs(run["r"] - paper_targets()).max(axis=(1, 2))
+    deviation = np.linalg.norm(wheel_shares(run, case.rw_count), axis=2).max(axis=1) / L_norm.max()
+    position = np.abs(run["r"] - case.targets).max(axis=(1, 2))
     sigma = np.abs(run["sigma"]).max(axis=(1, 2))
     print(f"{args.orbits} orbits of maintenance in {wall:.0f} s wall; allocator failures: "
           f"{result['summary']['allocator_failures']}")

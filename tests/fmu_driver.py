@@ -1,7 +1,6 @@
 """A small FMPy-based driver for tests: instantiate an FMU, set values by name, step, read arrays."""
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +11,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi1 import calloc, free
 from fmpy.logging import addLoggerProxy
+
+from fmi_adapter.variables import element_names
 
 
 class Driver:
@@ -38,10 +39,6 @@ class Driver:
     def errors(self) -> str:
         return "\n".join(text for status, text in self.messages if status >= 3)
 
-    def names(self, base: str) -> list[str]:
-        pattern = re.compile(rf"{re.escape(base)}\[[\d,]+\]$")
-        return [name for name in self.vars if pattern.match(name)]
-
     def set(self, values: dict) -> None:
         for name, value in values.items():
             var = self.vars[name]
@@ -54,13 +51,11 @@ class Driver:
 
     def set_array(self, base: str, array: np.ndarray) -> None:
         array = np.asarray(array, dtype=float)
-        refs = [self.vars[f"{base}[{','.join(str(i + 1) for i in idx)}]"].valueReference
-                for idx in np.ndindex(array.shape)]
+        refs = [self.vars[full].valueReference for _, full in element_names(base, array.shape)]
         self.slave.setReal(refs, list(array.ravel()))
 
     def get_array(self, base: str, shape: tuple[int, ...]) -> np.ndarray:
-        refs = [self.vars[f"{base}[{','.join(str(i + 1) for i in idx)}]"].valueReference
-                for idx in np.ndindex(shape)]
+        refs = [self.vars[full].valueReference for _, full in element_names(base, shape)]
         return np.array(self.slave.getReal(refs)).reshape(shape)
 
     def get(self, name: str):

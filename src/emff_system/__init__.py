@@ -1,1 +1,2 @@
-"""The EMFF system: scenarios, SSP archives, the Gauss-Seidel master, whole-system FMUs, plots."""
+"""The EMFF system: the systems and scenarios as data, SSP archives, the Gauss-Seidel master, the
+in-process reference loop, whole-system FMUs, metrics and plots."""

@@ -23,6 +23,7 @@ from typing import Callable
 
 import numpy as np
 
+from fmi_adapter.variables import element_names
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import paper_targets
 
@@ -40,7 +41,7 @@ Check = tuple[str, bool, str]   # (what is checked, passed, what was measured)
 def expand(name: str, array) -> dict[str, float]:
     """``{"r0[1,1]": …}`` for every element of ``array`` (1-based structured names)."""
     array = np.asarray(array, dtype=float)
-    return {f"{name}[{','.join(str(i + 1) for i in index)}]": float(array[index]) for index in np.ndindex(array.shape)}
+    return {full: float(array[index]) for index, full in element_names(name, array.shape)}
 
 
 def ac_phase_drift(step: float, ac_frequency: float) -> str | None:
