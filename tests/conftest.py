@@ -1,4 +1,11 @@
-"""Shared fixtures: FMUs built once per session into a temporary folder, and FMPy drivers."""
+"""Test tiers and shared fixtures (FMUs built once per session into a temporary folder).
+
+Every test module belongs to one tier, marked here so that each runs alone (``./test.sh -m core``):
+``core`` the physics, laws and metrics against analytic values and invariants (seconds);
+``adapter`` the FMU classes in-process, without building FMUs; ``fmu`` the built FMUs through
+FMPy, C hosts and fmpy validate; ``system`` the closed loop through the master, SSPs, scenario
+FMUs and libcosim. ``slow`` (the paper's acceptance numbers) is deselected by default.
+"""
 from __future__ import annotations
 
 import sys
@@ -14,6 +21,25 @@ sys.path.insert(0, str(ROOT))   # build.py
 from fmi_adapter.blas import limit_blas_threads  # noqa: E402
 
 limit_blas_threads()  # the core tests' solvers too (the FMUs set it when instantiated)
+
+TIERS = {
+    "core": ("test_core_allocation", "test_core_attitude", "test_core_controller", "test_core_dynamics",
+             "test_core_electromagnetics", "test_core_environment", "test_core_kernels", "test_core_purity",
+             "test_core_swap_ins", "test_metrics"),
+    "adapter": ("test_plant_adapter", "test_control_adapters"),
+    "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs"),
+    "system": ("test_system", "test_libcosim", "test_paper_results"),
+}
+TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark each test with its module's tier; a module without one is an error."""
+    for item in items:
+        module = item.path.stem
+        if module not in TIER_OF:
+            raise pytest.UsageError(f"{item.path.name} has no tier: add it to TIERS in tests/conftest.py")
+        item.add_marker(getattr(pytest.mark, TIER_OF[module]))
 
 
 @pytest.fixture(scope="session")

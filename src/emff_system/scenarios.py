@@ -25,7 +25,8 @@ import numpy as np
 
 from fmi_adapter.variables import element_names
 from orbit_plant.environment import Orbit
-from orbit_plant.formation import paper_targets
+from emff_controller.unloading import PAPER_K_DC
+from orbit_plant.formation import PAPER_AC_FREQUENCY, paper_targets
 
 from . import metrics
 
@@ -33,7 +34,7 @@ RECONFIG_SEED = 2026
 RECONFIG_POSITION_SPREAD = 0.005  # m
 RECONFIG_MRP_SPREAD = 0.005        # MRP, about 1.1° of rotation per axis
 DEFAULT_SCENARIO = "maintenance"   # the one an SSP binds; a master selects another by name
-UNLOADER = {"chief": 5, "k_dc": 0.02}   # TODO(params)
+UNLOADER = {"chief": 5, "k_dc": PAPER_K_DC}   # the paper's chief and gain (Sec. V-C)
 
 Check = tuple[str, bool, str]   # (what is checked, passed, what was measured)
 
@@ -183,17 +184,17 @@ def scenarios() -> dict[str, Scenario]:
     cases = (
         Scenario(name="maintenance", title="Formation maintenance (paper Sec. V-A)", orbits=2.0,
                  targets=maintenance, formation={"rw_count": 5},
-                 parameters={"plant": {"ac_frequency": 8 * np.pi, "geomagnetic_field": False}, "unloader": UNLOADER},
-                 acceptance=maintenance_acceptance),
+                 parameters={"plant": {"ac_frequency": PAPER_AC_FREQUENCY["maintenance"], "geomagnetic_field": False},
+                             "unloader": UNLOADER}, acceptance=maintenance_acceptance),
         Scenario(name="reconfiguration", title="Formation reconfiguration from a seeded random start, wheels on "
                                                "1-3 (paper Sec. V-B)", orbits=2.0,
                  targets=maintenance, r0=r0, sigma0=sigma0, formation={"rw_count": 3},
-                 parameters={"plant": {"ac_frequency": 16 * np.pi, "geomagnetic_field": True}, "unloader": UNLOADER},
-                 acceptance=reconfiguration_acceptance),
+                 parameters={"plant": {"ac_frequency": PAPER_AC_FREQUENCY["reconfiguration"], "geomagnetic_field": True},
+                             "unloader": UNLOADER}, acceptance=reconfiguration_acceptance),
         Scenario(name="unloading", title="Momentum accumulation and the chief's unloading, z targets of 2 and 3 "
                                          "swapped (paper Sec. V-C)", orbits=3.0,
                  targets=unloading, formation={"rw_count": 5},
-                 parameters={"plant": {"ac_frequency": 16 * np.pi, "geomagnetic_field": True}, "unloader": UNLOADER},
-                 acceptance=unloading_acceptance),
+                 parameters={"plant": {"ac_frequency": PAPER_AC_FREQUENCY["unloading"], "geomagnetic_field": True},
+                             "unloader": UNLOADER}, acceptance=unloading_acceptance),
     )
     return {case.name: case for case in cases}

@@ -18,24 +18,17 @@ from pythonfmu.enums import Fmi2Status
 
 from emff_system.errors import MasterError
 from emff_system.master import Master
+from emff_fmus.formation import SIGNALS
 from emff_system.scenarios import ac_phase_drift
 from fmi_adapter.slave import EmffSlave
+from orbit_plant.declared import description_of
 from orbit_plant.errors import ModelInputError
+from orbit_plant.parameters import IntegratorSettings, PlantParams
 
-OUTPUTS = (  # (component, base name, unit, description)
-    ("plant", "r", "m", "position of satellite {j}, {axis}, frame I"),
-    ("plant", "v", "m/s", "velocity of satellite {j}, {axis}, frame I"),
-    ("plant", "sigma", "1", "MRP of B_{j} relative to I, {axis}"),
-    ("plant", "omega", "rad/s", "angular velocity of B_{j} relative to I, {axis}, body frame B_{j}"),
-    ("plant", "h", "N.m.s", "wheel angular momentum of satellite {j}, {axis}, body frame B_{j}"),
-    ("plant", "L", "N.m.s", "system angular momentum, {axis}, frame I"),
-    ("plant", "P", "kg.m/s", "system linear momentum, {axis}, frame I"),
-    ("allocator", "mu_sin", "A.m2", "sine amplitude of the dipole of satellite {j}, {axis}, frame I"),
-    ("allocator", "mu_cos", "A.m2", "cosine amplitude of the dipole of satellite {j}, {axis}, frame I"),
-    ("controller", "f_cmd", "N", "commanded EM force on satellite {j}, {axis}, frame I"),
-    ("controller", "hdot_cmd", "N.m", "commanded wheel torque of satellite {j}, {axis}, body frame B_{j}"),
-)
-
+OUTPUTS = (("plant", "r"), ("plant", "v"), ("plant", "sigma"), ("plant", "omega"), ("plant", "h"),
+           ("plant", "L"), ("plant", "P"), ("allocator", "mu_sin"), ("allocator", "mu_cos"),
+           ("controller", "f_cmd"), ("controller", "hdot_cmd"))   # (component, signal): published outputs
+UNLOADER_OUTPUTS = (("unloader", "mu_dc"),)
 
 class EmffSystemFmu(EmffSlave):
     description = "Closed-loop EMFF system (plant, controller, dipole allocator) of one of the paper's scenarios"
@@ -55,16 +48,12 @@ class EmffSystemFmu(EmffSlave):
         self.step_mean_outputs = False
         t.real("inner_step_size", "parameter", "s", "step of the inner Gauss-Seidel master (communication step "
                                                     "of the component FMUs)")
-        t.integer("em_model", "parameter", "plant's electromagnetic model: 0 averaged, 1 instantaneous")
-        t.boolean("step_mean_outputs", "parameter", "plant publishes its state averaged over each inner step "
-                                                    "(for em_model = 1 with whole AC periods per inner step)")
+        t.integer("em_model", "parameter", "plant: " + description_of(PlantParams, "em_model"))
+        t.boolean("step_mean_outputs", "parameter", "plant: " + description_of(IntegratorSettings, "step_mean_outputs"))
         self.values = {}
-        outputs = OUTPUTS + ((("unloader", "mu_dc", "A.m2", "DC dipole of satellite {j}, {axis}, frame I "
-                                                            "(the chief's unloading)"),) if self.config.get("unloader") else ())
-        for component, base, unit, description in outputs:
-            shape = (3,) if base in ("L", "P") else (n, 3)
-            self.values[(component, base)] = array = np.zeros(shape)
-            t.array(base, array, "output", unit, description)
+        for component, base in OUTPUTS + (UNLOADER_OUTPUTS if self.config.get("unloader") else ()):
+            self.values[(component, base)] = array = np.zeros((3,) if base in ("L", "P") else (n, 3))
+            t.array(base, array, "output", *SIGNALS[base])
         self.residual, self.status = 1.0, 2
         t.real("residual", "output", "1", "dipole allocator: max relative error of the generated forces and torques")
         t.integer("status", "output", "dipole allocator: 0 solved, 1 held the last solution, 2 no solution yet")

@@ -121,7 +121,7 @@ class VariableTable:
         if not array.flags.c_contiguous:
             raise ValueError(f"{name}: arrays behind FMI variables must be C-contiguous")
         for index, full in element_names(name, array.shape):
-            labels = {"j": index[0] + 1, "axis": AXES[index[-1]] if array.ndim > 1 else ""}
+            labels = {"j": index[0] + 1, "axis": AXES[index[-1]] if array.shape[-1] == 3 else ""}
             labels.update({key: index[pos] + 1 for key, pos in (("k", 1), ("l", 2)) if array.ndim > pos})
             self._register(Real, full, kind, unit, description.format(**labels),
                            getter=_element_getter(array, index), setter=_element_setter(array, index))

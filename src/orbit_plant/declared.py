@@ -40,9 +40,18 @@ def group(cls, description: str = "") -> dataclasses.Field:
 def declared_as(cls, name: str) -> dataclasses.Field:
     """A new field with the declaration of field ``name`` of ``cls``: one parameter that two
     records share (e.g. the satellites' masses, in the plant's and the controller's parameters)."""
-    declaration = next(f for f in dataclasses.fields(cls) if f.name == name)
+    declaration = _declaration(cls, name)
     return dataclasses.field(default=declaration.default, default_factory=declaration.default_factory,
                              metadata=declaration.metadata)
+
+
+def description_of(cls, name: str) -> str:
+    """The declared description of field ``name`` of ``cls``."""
+    return _declaration(cls, name).metadata["description"]
+
+
+def _declaration(cls, name: str) -> dataclasses.Field:
+    return next(f for f in dataclasses.fields(cls) if f.name == name)
 
 
 def declarations(cls) -> list[dataclasses.Field]:
