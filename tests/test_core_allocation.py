@@ -2,8 +2,14 @@
 import numpy as np
 import pytest
 
-from dipole_allocator.allocation import (HELD, MIN_NORM, MIN_TORQUE, NO_SOLUTION, SOLVED, DipoleAllocator,
-                                         is_local_minimum, set_force_torque, set_hessian, set_jacobians)
+from dipole_allocator.allocation import HELD, NO_SOLUTION, SOLVED, DipoleAllocator
+from dipole_allocator.derivatives import set_force_torque, set_hessian, set_jacobians
+from dipole_allocator.newton import newton_kkt
+from dipole_allocator.null_space import is_local_minimum
+from dipole_allocator.objectives import MIN_TORQUE_REGULARISATION
+from dipole_allocator.problem import Problem
+from dipole_allocator.settings import MIN_NORM, MIN_TORQUE, AllocatorSettings
+from orbit_plant.errors import ModelInputError
 from emff_controller.kinematics import ControllerParams, control
 from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque
 from orbit_plant.formation import PAPER_INERTIA, default_positions, paper_targets
@@ -52,14 +58,15 @@ def test_min_norm_reproduces_commands_and_is_a_kkt_point():
     """Objective 0: forces and torques on all satellites to ≤ 1e-9 relative; x + Jᵀν = 0 and the
     Lagrangian Hessian is PSD on null(J) (a local minimum of |x|)."""
     r, f_cmd, tau_cmd = maintenance_command()
-    alloc = DipoleAllocator(5, objective=MIN_NORM)
+    alloc = DipoleAllocator(5, AllocatorSettings(objective=MIN_NORM))
     a = alloc.solve(r, f_cmd, tau_cmd)
     assert a.status == SOLVED and a.residual <= 1e-9
     f, tau = generated(r, a)
     scale = max(np.abs(f_cmd).max() * 10.0, np.abs(tau_cmd).max())
     assert np.abs(f - f_cmd).max() * 10.0 <= 1e-9 * scale and np.abs(tau - tau_cmd).max() <= 1e-9 * scale
     # KKT, in physical units: x + Jᵀν = 0 with J the Jacobian of the constraints (satellites 2..n)
-    res, J, *_ = alloc._constraints(PairGeometry(r), a.mu_sin, a.mu_cos, f_cmd, tau_cmd)
+    problem = Problem.of(PairGeometry(r), f_cmd, tau_cmd, alloc.objective, alloc.settings)
+    res, J, *_ = problem.constraints(a.mu_sin, a.mu_cos)
     x = np.concatenate((a.mu_sin.ravel(), a.mu_cos.ravel()))
     nu = np.linalg.lstsq(J.T, -x, rcond=None)[0]
     assert np.linalg.norm(x + J.T @ nu) <= 1e-8 * np.linalg.norm(x)
@@ -85,17 +92,15 @@ def test_warm_start_converges_in_few_newton_iterations():
 def test_min_torque_reproduces_forces_and_minimises_its_objective():
     """Objective 1: forces on all satellites to 1e-9; its objective ½|τ̂|² + ½ε|x̂|² is no larger than at
     the minimum-norm solution (feasible for its constraints), and the point is a local minimum."""
-    from dipole_allocator.allocation import MIN_TORQUE_REGULARISATION
-
     r, f_cmd, tau_cmd = maintenance_command()
-    alloc = DipoleAllocator(5, objective=MIN_TORQUE)
+    alloc = DipoleAllocator(5, AllocatorSettings(objective=MIN_TORQUE))
     a1 = alloc.solve(r, f_cmd, tau_cmd)
-    a0 = DipoleAllocator(5, objective=MIN_NORM).solve(r, f_cmd, tau_cmd)
+    a0 = DipoleAllocator(5, AllocatorSettings(objective=MIN_NORM)).solve(r, f_cmd, tau_cmd)
     assert a1.status == SOLVED and a1.residual <= 1e-9
     f1, _ = generated(r, a1)
     np.testing.assert_allclose(f1, f_cmd, atol=1e-9 * np.abs(f_cmd).max())
-    g = PairGeometry(r)
-    d, F, mu_s, _ = alloc._scales(g, f_cmd, tau_cmd)
+    scaling = Problem.of(PairGeometry(r), f_cmd, tau_cmd, alloc.objective, alloc.settings).scaling
+    d, F, mu_s = scaling.length, scaling.force, scaling.dipole
 
     def objective(a):
         _, tau = generated(r, a)
@@ -115,15 +120,16 @@ def test_min_torque_warm_start_at_a_pitchfork_moves_to_a_new_minimum():
 
     data = json.loads((Path(__file__).parent / "data" / "min_torque_pitchfork.json").read_text())
     r, f_cmd, tau_cmd = (np.array(data[k]) for k in ("r", "f_cmd", "tau_cmd"))
-    alloc = DipoleAllocator(5, objective=MIN_TORQUE)
+    alloc = DipoleAllocator(5, AllocatorSettings(objective=MIN_TORQUE))
     alloc.restore({"last": data["state"]["last"], "previous": data["previous"]})
     g = PairGeometry(r)
-    x0 = np.concatenate((alloc.last.mu_sin.ravel(), alloc.last.mu_cos.ravel()))
-    s, c, _, ok = alloc._newton_kkt(g, x0, f_cmd, tau_cmd, nu0=alloc.last.multipliers, escape=False,
-                                    tracking=True)
-    assert not ok and alloc.residual(g, s, c, f_cmd, tau_cmd) < 1e-9      # converged, but to a saddle
-    s, c, _, ok = alloc._newton_kkt(g, x0, f_cmd, tau_cmd, nu0=alloc.last.multipliers, tracking=True)
-    assert ok and alloc.residual(g, s, c, f_cmd, tau_cmd) < 1e-9
+    problem = Problem.of(g, f_cmd, tau_cmd, alloc.objective, alloc.settings)
+    last = alloc.warm.last
+    x0 = np.concatenate((last.mu_sin.ravel(), last.mu_cos.ravel()))
+    saddle = newton_kkt(problem, x0, last.multipliers, escape=False, tracking=True)
+    assert not saddle.ok and alloc.residual(g, saddle.mu_sin, saddle.mu_cos, f_cmd, tau_cmd) < 1e-9  # converged
+    escaped = newton_kkt(problem, x0, last.multipliers, tracking=True)
+    assert escaped.ok and alloc.residual(g, escaped.mu_sin, escaped.mu_cos, f_cmd, tau_cmd) < 1e-9
     a = alloc.solve(r, f_cmd, tau_cmd)
     assert a.status == SOLVED and a.residual <= 1e-9 and a.iterations < 300
 
@@ -146,7 +152,7 @@ def test_non_conserving_command_takes_the_failure_path():
 
 def test_unreachable_command_within_mu_max_fails_cleanly():
     r, f_cmd, tau_cmd = maintenance_command()
-    alloc = DipoleAllocator(5, mu_max=100.0, restarts=3)
+    alloc = DipoleAllocator(5, AllocatorSettings(mu_max=100.0, restarts=3))
     a = alloc.solve(r, f_cmd, tau_cmd)
     assert a.status == NO_SOLUTION and "mu_max = 100" in a.message
     np.testing.assert_array_equal(a.mu_sin, 0.0)
@@ -181,3 +187,11 @@ def test_state_round_trip_reproduces_the_next_solve():
     b.restore(a.state())
     nxt = maintenance_command(t=100.3)
     np.testing.assert_array_equal(a.solve(*nxt).mu_sin, b.solve(*nxt).mu_sin)
+
+
+@pytest.mark.parametrize("settings", [AllocatorSettings(objective=2), AllocatorSettings(mu_max=0.0),
+                                      AllocatorSettings(tolerance=1.0), AllocatorSettings(restarts=101),
+                                      AllocatorSettings(seed=-1)])
+def test_unusable_settings_are_refused(settings):
+    with pytest.raises(ModelInputError):
+        DipoleAllocator(5, settings)

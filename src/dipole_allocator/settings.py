@@ -9,6 +9,7 @@ from orbit_plant.declared import parameter
 from orbit_plant.errors import ModelInputError
 
 MIN_NORM, MIN_TORQUE = 0, 1
+MAX_RESTARTS = 100   # upper bound of ``restarts``: a failing step costs at most this many cold starts
 
 
 @dataclass(frozen=True)
@@ -20,7 +21,8 @@ class AllocatorSettings:
                                                "(conventional law)")
     mu_max: float = parameter(1e6, "A.m2", "largest peak dipole of any coil axis, sqrt(mu_sin^2 + mu_cos^2)")
     tolerance: float = parameter(1e-9, "1", "largest accepted relative constraint error")
-    restarts: int = parameter(16, None, "seeded random restarts tried after the warm start fails")
+    restarts: int = parameter(16, None, f"seeded random restarts tried after the warm start fails "
+                                        f"(0 to {MAX_RESTARTS})")
     seed: int = parameter(0, None, "seed of the restarts' random number generator")
     stop_on_failure: bool = parameter(False, None, "return fmi2Error instead of holding the last solution")
 
@@ -32,5 +34,7 @@ class AllocatorSettings:
             raise ModelInputError(f"mu_max = {self.mu_max!r} A.m2 must be finite and positive")
         if not (np.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0):
             raise ModelInputError(f"tolerance = {self.tolerance!r} must lie in (0, 1)")
-        if self.restarts < 0:
-            raise ModelInputError(f"restarts = {self.restarts} must be non-negative")
+        if not 0 <= self.restarts <= MAX_RESTARTS:
+            raise ModelInputError(f"restarts = {self.restarts} must lie in 0..{MAX_RESTARTS}")
+        if self.seed < 0:
+            raise ModelInputError(f"seed = {self.seed} must be non-negative")

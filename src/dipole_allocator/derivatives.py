@@ -1,0 +1,131 @@
+"""Derivatives of the dipole sets' force and torque, for the allocator's Newton-KKT steps.
+
+The force and torque of one dipole set ``s`` (n, 3) on satellite j are bilinear in the set,
+``f_j = Σ_k Γ_jk[s_k, s_j]`` and ``τ_j = s_j × Σ_k Φ_jk s_k``, with the forms Φ, Γ of
+:mod:`orbit_plant.electromagnetics` (evaluated by its compiled primitives ``phi_matrix`` and
+``gamma_times``): the Jacobians are linear in ``s`` and the Hessians constant. The allocation's
+unknowns ``x = [μs; μc]`` (6n, A·m², frame I) enter the averaged force and torque as
+``½ (f(μs) + f(μc))``, ``½ (τ(μs) + τ(μc))``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from orbit_plant.electromagnetics import PairGeometry
+from orbit_plant.kernels import gamma_times, jit, pair_geometry, phi_matrix
+
+
+@jit
+def set_jacobians_loop(r, sets, Jf, Jt):
+    """Jacobians of each dipole set's force and torque on every satellite, into Jf, Jt
+    (S, n, 3, n, 3), ``[s, j, i, k, p] = ∂(·)_j,i / ∂s_k,p`` for sets (S, n, 3):
+    ``∂f_j/∂s_k = Γ_jk[·, ·, s_j]`` (k ≠ j), ``∂f_j/∂s_j = Σ_k Γ_jk[·, s_k, ·]``,
+    ``∂τ_j/∂s_k = s~_j Φ_jk`` (k ≠ j), ``∂τ_j/∂s_j = −B~_j`` with ``B_j = Σ_k Φ_jk s_k``."""
+    n = r.shape[0]
+    Jf[:] = 0.0
+    Jt[:] = 0.0
+    G = np.empty((3, 3))
+    P = np.empty((3, 3))
+    B = np.empty(3)
+    for s in range(sets.shape[0]):
+        for j in range(n):
+            b = sets[s, j]
+            B[:] = 0.0
+            for k in range(n):
+                if k == j:
+                    continue
+                a = sets[s, k]
+                R0, R1, R2, i2, i3, i5 = pair_geometry(r, j, k)
+                gamma_times(R0, R1, R2, i2, i5, b, G)
+                Jf[s, j, :, k, :] = G
+                gamma_times(R0, R1, R2, i2, i5, a, G)
+                Jf[s, j, :, j, :] += G
+                phi_matrix(R0, R1, R2, i3, i5, P)
+                for p in range(3):   # s~_j Φ_jk: column p is s_j × Φ_jk[:, p]
+                    Jt[s, j, 0, k, p] = b[1] * P[2, p] - b[2] * P[1, p]
+                    Jt[s, j, 1, k, p] = b[2] * P[0, p] - b[0] * P[2, p]
+                    Jt[s, j, 2, k, p] = b[0] * P[1, p] - b[1] * P[0, p]
+                    B[p] += P[p, 0] * a[0] + P[p, 1] * a[1] + P[p, 2] * a[2]
+            Jt[s, j, 0, j, 1], Jt[s, j, 0, j, 2] = B[2], -B[1]    # −B~_j
+            Jt[s, j, 1, j, 0], Jt[s, j, 1, j, 2] = -B[2], B[0]
+            Jt[s, j, 2, j, 0], Jt[s, j, 2, j, 1] = B[1], -B[0]
+
+
+@jit
+def set_hessian_loop(r, alpha, beta, H):
+    """Hessian (3n × 3n) of ``Σ_j α_j·f_j(s) + β_j·τ_j(s)`` for one dipole set, into H.
+
+    The sum is ``Σ_{j,k} s_kᵀ W_jk s_j`` with ``W_jk = Γ_jk[α_j, ·, ·] + Φ_jk β~_j``; W_jk enters
+    block (k, j) and its transpose block (j, k).
+    """
+    n = r.shape[0]
+    H[:] = 0.0
+    G = np.empty((3, 3))
+    P = np.empty((3, 3))
+    W = np.empty((3, 3))
+    for j in range(n):
+        bt = beta[j]
+        for k in range(n):
+            if k == j:
+                continue
+            R0, R1, R2, i2, i3, i5 = pair_geometry(r, j, k)
+            gamma_times(R0, R1, R2, i2, i5, alpha[j], G)
+            phi_matrix(R0, R1, R2, i3, i5, P)
+            for p in range(3):   # W = G + P β~
+                W[p, 0] = G[p, 0] + P[p, 1] * bt[2] - P[p, 2] * bt[1]
+                W[p, 1] = G[p, 1] + P[p, 2] * bt[0] - P[p, 0] * bt[2]
+                W[p, 2] = G[p, 2] + P[p, 0] * bt[1] - P[p, 1] * bt[0]
+            for p in range(3):
+                for q in range(3):
+                    H[3 * k + p, 3 * j + q] += W[p, q]
+                    H[3 * j + q, 3 * k + p] += W[p, q]
+
+
+def set_force_torque(g: PairGeometry, s: np.ndarray):
+    """Force (N) and torque (N·m) of dipole sets ``s`` (..., n, 3) on every satellite: ``Σ_k F(s_k, s_j)``
+    and ``s_j × B_j``, each (..., n, 3)."""
+    return g.force_torque(s, s)
+
+
+def set_jacobians(g: PairGeometry, s: np.ndarray):
+    """Jacobians of the sets' force and torque, each (..., n, 3, n, 3): ``[j, i, k, p] = ∂(·)_j,i / ∂s_k,p``.
+
+    ``∂f_j/∂s_k = Γ_jk[·, ·, s_j]`` (k ≠ j), ``∂f_j/∂s_j = Σ_k Γ_jk[·, s_k, ·]``;
+    ``∂τ_j/∂s_k = s~_j Φ_jk`` (k ≠ j), ``∂τ_j/∂s_j = −B~_j`` with ``B_j = Σ_k Φ_jk s_k``
+    (:func:`set_jacobians_loop`).
+    """
+    n = s.shape[-2]
+    sets = np.ascontiguousarray(np.reshape(s, (-1, n, 3)), dtype=float)
+    Jf, Jt = np.empty((sets.shape[0], n, 3, n, 3)), np.empty((sets.shape[0], n, 3, n, 3))
+    set_jacobians_loop(g.r_N, sets, Jf, Jt)
+    batch = s.shape[:-2]
+    return Jf.reshape(batch + (n, 3, n, 3)), Jt.reshape(batch + (n, 3, n, 3))
+
+
+def set_hessian(g: PairGeometry, alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """Hessian (3n × 3n) of ``Σ_j α_j·f_j(s) + β_j·τ_j(s)`` for one set (constant: bilinear).
+
+    ``Σ_j α_j·f_j + β_j·τ_j = Σ_{j,k} s_kᵀ W_jk s_j`` with ``W_jk = Γ_jk[α_j, ·, ·] + Φ_jk β~_j``
+    (:func:`set_hessian_loop`).
+    """
+    n = alpha.shape[0]
+    H = np.empty((3 * n, 3 * n))
+    set_hessian_loop(g.r_N, np.ascontiguousarray(alpha, dtype=float), np.ascontiguousarray(beta, dtype=float), H)
+    return H
+
+
+def averaged_derivatives(g: PairGeometry, s: np.ndarray, c: np.ndarray):
+    """Averaged force f (n, 3) and torque t (n, 3) of the sine and cosine sets ``s``, ``c`` on all n
+    satellites, and their Jacobians with respect to ``x = [s; c]``, each (3n × 6n).
+
+    Force and torque are homogeneous quadratics of each set, so ``f_set = ½ J_f s`` (Euler).
+    """
+    n = s.shape[0]
+    sets = np.stack((s, c))
+    Jf, Jt = set_jacobians(g, sets)                                   # (2, n, 3, n, 3)
+    flat = sets.reshape(2, 3 * n, 1)
+    f = 0.25 * (Jf.reshape(2, 3 * n, 3 * n) @ flat).sum(0).reshape(n, 3)
+    t = 0.25 * (Jt.reshape(2, 3 * n, 3 * n) @ flat).sum(0).reshape(n, 3)
+    Jf_all = 0.5 * np.concatenate((Jf[0].reshape(3 * n, 3 * n), Jf[1].reshape(3 * n, 3 * n)), axis=1)
+    Jt_all = 0.5 * np.concatenate((Jt[0].reshape(3 * n, 3 * n), Jt[1].reshape(3 * n, 3 * n)), axis=1)
+    return f, t, Jf_all, Jt_all

@@ -1,0 +1,65 @@
+"""One allocation problem (geometry, command, objective, settings, scales) and a solver's attempt."""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from orbit_plant.electromagnetics import PairGeometry
+
+from .derivatives import averaged_derivatives
+from .scaling import Scaling
+from .settings import AllocatorSettings
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """A solver's end point: dipoles (n, 3) A·m², frame I; ``ok`` if it is an accepted local minimum,
+    then with the KKT multipliers of the physical constraints and the residual (:meth:`Problem.metric`)."""
+
+    mu_sin: np.ndarray
+    mu_cos: np.ndarray
+    iterations: int
+    ok: bool
+    multipliers: np.ndarray | None = None
+    residual: float | None = None
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The command ``f_cmd``, ``tau_cmd`` (n, 3; N, N·m; frame I) to allocate at geometry ``g``."""
+
+    g: PairGeometry
+    f_cmd: np.ndarray
+    tau_cmd: np.ndarray
+    objective: object           # an :class:`~dipole_allocator.objectives.Objective`
+    settings: AllocatorSettings
+    scaling: Scaling
+
+    @classmethod
+    def of(cls, g, f_cmd, tau_cmd, objective, settings: AllocatorSettings) -> Problem:
+        return cls(g, f_cmd, tau_cmd, objective, settings, Scaling.of(g, objective, f_cmd, tau_cmd))
+
+    def with_objective(self, objective) -> Problem:
+        """The same command under another objective with the same constraints (same scales)."""
+        return replace(self, objective=objective)
+
+    @property
+    def n(self) -> int:
+        return self.g.r_N.shape[0]
+
+    def dipoles(self, x_hat: np.ndarray):
+        """Physical sine and cosine sets (n, 3) of the scaled unknowns ``x̂`` (6n)."""
+        n, mu_s = self.n, self.scaling.dipole
+        return (x_hat[:3 * n] * mu_s).reshape(n, 3), (x_hat[3 * n:] * mu_s).reshape(n, 3)
+
+    def constraints(self, s: np.ndarray, c: np.ndarray):
+        """Residuals and Jacobian (rows × 6n) of the objective's equality constraints, physical units;
+        the averaged force and torque on all n satellites, and the torque Jacobian of all n (3n × 6n)."""
+        f, t, Jf_all, Jt_all = averaged_derivatives(self.g, s, c)
+        res, J = self.objective.residuals(f, t, Jf_all, Jt_all, self.f_cmd, self.tau_cmd)
+        return res, J, f, t, Jt_all
+
+    def metric(self, f: np.ndarray, t: np.ndarray) -> float:
+        """Relative residual of averaged force ``f`` and torque ``t`` (the objective's metric)."""
+        return self.objective.metric(self.g, f, t, self.f_cmd, self.tau_cmd)

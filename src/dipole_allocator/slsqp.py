@@ -1,0 +1,25 @@
+"""Globalised cold start of both objectives: SLSQP on the minimum norm subject to the constraints."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .problem import Attempt, Problem
+
+
+def slsqp_min_norm(problem: Problem, x0: np.ndarray) -> Attempt:
+    """SLSQP on min |x̂|² s.t. ĉ(x̂) = 0 from ``x0`` (6n, A·m²), scaled, analytic Jacobian; ``ok`` if
+    the end point is finite (not necessarily feasible: the objective's Newton refines it)."""
+    mu_s, row_scale = problem.scaling.dipole, problem.scaling.rows
+
+    def fun(xh):
+        return problem.constraints(*problem.dipoles(xh))[0] * row_scale
+
+    def jac(xh):
+        return problem.constraints(*problem.dipoles(xh))[1] * row_scale[:, None] * mu_s
+
+    result = minimize(lambda xh: (xh @ xh, 2.0 * xh), x0 / mu_s, jac=True, method="SLSQP",
+                      constraints=[{"type": "eq", "fun": fun, "jac": jac}],
+                      options={"maxiter": 300, "ftol": 1e-12})
+    s, c = problem.dipoles(result.x)
+    return Attempt(s, c, int(result.nit), bool(np.all(np.isfinite(result.x))))
