@@ -1,4 +1,4 @@
-"""AC dipole allocation ("dipole inversion", paper eqs. 3-2-1-2, 4-1; docs/model.md).
+"""AC dipole allocation ("dipole inversion", paper eqs. 3-2-1-2, 4-1).
 
 Unknowns ``x = [μs_1 … μs_n, μc_1 … μc_n]`` (6n, A·m², frame I). With the averaged model of
 :mod:`orbit_plant.electromagnetics` (μdc does not interact with the AC parts on average):
@@ -148,7 +148,7 @@ class DipoleAllocator:
         warm = self.warm.usable
         for index, (x0, nu0) in enumerate(self._starts(problem, warm)):
             continued = warm and index == 0
-            attempt = self.objective.solve(problem, x0, nu0, warm=continued)
+            attempt = self.objective.solve_from(problem, x0, nu0, warm=continued)
             total, tried = total + attempt.iterations, tried + 1
             if not attempt.ok:
                 continue

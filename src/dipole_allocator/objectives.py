@@ -42,10 +42,6 @@ def full_step(x, dx, nu, dnu, objective_grad, local, res_hat, shrink) -> float:
     return shrink
 
 
-def _relative(error, scale) -> float:
-    return float(error / scale) if scale > 0.0 else float(error)
-
-
 class Objective:
     """Minimum ½|x̂|² subject to the forces of satellites 2..n (the part both objectives share)."""
 
@@ -64,14 +60,14 @@ class Objective:
         """Constraint residuals and Jacobian (rows × 6n), satellites 2..n, physical units."""
         return (f - f_cmd)[1:].ravel(), Jf_all[3:]
 
-    def errors(self, g: PairGeometry, f, t, f_cmd, tau_cmd):
-        """(error, scale) of the residual metric: ``|Δf|∞ d̄`` over satellites 2..n, ``|f_cmd|∞ d̄``."""
-        d_ref = g.mean_separation
-        return np.abs(f - f_cmd)[1:].max() * d_ref, np.abs(f_cmd).max() * d_ref
+    def error(self, g: PairGeometry, f, t, f_cmd, tau_cmd) -> float:
+        """Constraint error of averaged force ``f`` and torque ``t``: ``|Δf|∞ d̄`` over satellites 2..n (N·m)."""
+        return np.abs(f - f_cmd)[1:].max() * g.mean_separation
 
     def metric(self, g: PairGeometry, f, t, f_cmd, tau_cmd) -> float:
-        """Relative residual ``error / scale`` of :meth:`errors` (satellite 1 follows from conservation)."""
-        return _relative(*self.errors(g, f, t, f_cmd, tau_cmd))
+        """Relative residual, :meth:`error` / :meth:`command_scale` (satellite 1 follows from conservation)."""
+        error, scale = self.error(g, f, t, f_cmd, tau_cmd), self.command_scale(g, f_cmd, tau_cmd)
+        return float(error / scale) if scale > 0.0 else float(error)
 
     def momentum_violation(self, g: PairGeometry, r, f_cmd, tau_cmd) -> str | None:
         """Why the command cannot be met (beyond linear momentum, checked by the allocator), or None."""
@@ -102,7 +98,7 @@ class Objective:
         return saddle
 
     # -- strategy ----------------------------------------------------------------------------
-    def solve(self, problem: Problem, x0: np.ndarray, nu0: np.ndarray | None, warm: bool) -> Attempt:
+    def solve_from(self, problem: Problem, x0: np.ndarray, nu0: np.ndarray | None, warm: bool) -> Attempt:
         """From ``x0`` (6n, A·m²): ``warm`` (continuing the previous minimum, multipliers ``nu0``),
         Newton first; else, or if that fails, SLSQP on the minimum norm then :meth:`refine`."""
         if warm:  # fast path: Newton on the KKT conditions from the previous minimum
@@ -132,25 +128,23 @@ class MinNorm(Objective):
 
     def command_scale(self, g, f_cmd, tau_cmd) -> float:
         """``max(|f_cmd|∞ d̄, |τ_cmd|∞)`` (N·m)."""
-        return float(max(np.abs(f_cmd).max() * g.mean_separation, np.abs(tau_cmd).max()))
+        return float(max(super().command_scale(g, f_cmd, tau_cmd), np.abs(tau_cmd).max()))
 
     def row_scale(self, force, length, m3) -> np.ndarray:
-        return np.concatenate((np.full(m3, 1.0 / force), np.full(m3, 1.0 / (force * length))))
+        return np.concatenate((super().row_scale(force, length, m3), np.full(m3, 1.0 / (force * length))))
 
     def residuals(self, f, t, Jf_all, Jt_all, f_cmd, tau_cmd):
-        res = np.concatenate(((f - f_cmd)[1:].ravel(), (t - tau_cmd)[1:].ravel()))
-        return res, np.concatenate((Jf_all[3:], Jt_all[3:]))
+        res, J = super().residuals(f, t, Jf_all, Jt_all, f_cmd, tau_cmd)
+        return np.concatenate((res, (t - tau_cmd)[1:].ravel())), np.concatenate((J, Jt_all[3:]))
 
-    def errors(self, g, f, t, f_cmd, tau_cmd):
-        """Also the torques: ``max(|Δf|∞ d̄, |Δτ|∞)``, ``max(|f_cmd|∞ d̄, |τ_cmd|∞)``."""
-        df, scale = super().errors(g, f, t, f_cmd, tau_cmd)
-        return max(df, np.abs(t - tau_cmd)[1:].max()), max(scale, np.abs(tau_cmd).max())
+    def error(self, g, f, t, f_cmd, tau_cmd) -> float:
+        """Also the torques: ``max(|Δf|∞ d̄, |Δτ|∞)`` over satellites 2..n (N·m)."""
+        return max(super().error(g, f, t, f_cmd, tau_cmd), np.abs(t - tau_cmd)[1:].max())
 
     def momentum_violation(self, g, r, f_cmd, tau_cmd) -> str | None:
         """Angular momentum: ``Σ (r × f_cmd + τ_cmd) = 0`` to CONSERVATION_TOLERANCE."""
         lsum = cross(r, f_cmd).sum(0) + tau_cmd.sum(0)
-        scale = max(np.abs(f_cmd).max() * g.mean_separation, np.abs(tau_cmd).max())
-        if np.abs(lsum).max() > CONSERVATION_TOLERANCE * scale:
+        if np.abs(lsum).max() > CONSERVATION_TOLERANCE * self.command_scale(g, f_cmd, tau_cmd):
             return f"command violates angular momentum conservation: sum of r x f_cmd + tau_cmd = {lsum} N.m"
         return None
 

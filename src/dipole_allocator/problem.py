@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -10,6 +11,9 @@ from orbit_plant.electromagnetics import PairGeometry
 from .derivatives import averaged_derivatives
 from .scaling import Scaling
 from .settings import AllocatorSettings
+
+if TYPE_CHECKING:
+    from .objectives import Objective
 
 
 @dataclass(frozen=True)
@@ -32,21 +36,22 @@ class Problem:
     g: PairGeometry
     f_cmd: np.ndarray
     tau_cmd: np.ndarray
-    objective: object           # an :class:`~dipole_allocator.objectives.Objective`
+    objective: Objective
     settings: AllocatorSettings
     scaling: Scaling
 
     @classmethod
-    def of(cls, g, f_cmd, tau_cmd, objective, settings: AllocatorSettings) -> Problem:
+    def of(cls, g: PairGeometry, f_cmd: np.ndarray, tau_cmd: np.ndarray, objective: Objective,
+           settings: AllocatorSettings) -> Problem:
         return cls(g, f_cmd, tau_cmd, objective, settings, Scaling.of(g, objective, f_cmd, tau_cmd))
 
-    def with_objective(self, objective) -> Problem:
+    def with_objective(self, objective: Objective) -> Problem:
         """The same command under another objective with the same constraints (same scales)."""
         return replace(self, objective=objective)
 
     @property
     def n(self) -> int:
-        return self.g.r_N.shape[0]
+        return self.f_cmd.shape[0]
 
     def dipoles(self, x_hat: np.ndarray):
         """Physical sine and cosine sets (n, 3) of the scaled unknowns ``x̂`` (6n)."""

@@ -25,8 +25,9 @@ class Scaling:
 
     @classmethod
     def of(cls, g: PairGeometry, objective, f_cmd: np.ndarray, tau_cmd: np.ndarray) -> Scaling:
-        """The scales of ``objective``'s constraints for the command at geometry ``g``."""
+        """The scales of ``objective``'s constraints (:class:`~dipole_allocator.objectives.Objective`)
+        for the command ``f_cmd``, ``tau_cmd`` (n, 3) at geometry ``g``."""
         length = g.mean_separation
         force = max(objective.command_scale(g, f_cmd, tau_cmd) / length, 1e-300)
         dipole = np.sqrt(force * length ** 4 / (3.0 * MU0_OVER_4PI))
-        return cls(length, force, dipole, objective.row_scale(force, length, 3 * g.r_N.shape[0] - 3))
+        return cls(length, force, dipole, objective.row_scale(force, length, 3 * f_cmd.shape[0] - 3))
