@@ -23,14 +23,15 @@ from scipy.optimize import minimize
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from dipole_allocator.allocation import SOLVED, DipoleAllocator, set_force_torque  # noqa: E402
+from dipole_allocator.allocation import SOLVED, DipoleAllocator  # noqa: E402
+from dipole_allocator.derivatives import set_force_torque  # noqa: E402
 from dipole_allocator.settings import AllocatorSettings  # noqa: E402
 from emff_system.reference_loop import steps  # noqa: E402
 from emff_system.scenarios import scenarios  # noqa: E402
 from emff_system.systems import SYSTEMS  # noqa: E402
 from orbit_plant.electromagnetics import PairGeometry  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402
-from orbit_plant.kernels import MU0_OVER_4PI  # noqa: E402
+from orbit_plant.electromagnetics import MU0_OVER_4PI  # noqa: E402
 from orbit_plant.formation import default_positions  # noqa: E402
 
 

@@ -1,4 +1,4 @@
-"""The physics core is plain numpy: importing it loads no FMI package (style.md, hapsira split)."""
+"""The physics core and the laws are plain numpy: importing them loads no FMI package."""
 import subprocess
 import sys
 from pathlib import Path

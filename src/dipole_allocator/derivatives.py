@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from orbit_plant.electromagnetics import PairGeometry
-from orbit_plant.kernels import gamma_times, jit, pair_geometry, phi_matrix
+from orbit_plant.compiled import jit
+from orbit_plant.electromagnetics import PairGeometry, gamma_times, pair_geometry, phi_matrix
 
 
 @jit

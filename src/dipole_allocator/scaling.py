@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from orbit_plant.electromagnetics import PairGeometry
-from orbit_plant.kernels import MU0_OVER_4PI
+from orbit_plant.electromagnetics import MU0_OVER_4PI
 
 
 @dataclass(frozen=True)
