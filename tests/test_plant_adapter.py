@@ -160,3 +160,27 @@ def test_declared_shapes_and_wheel_default_follow_the_build_configuration(tmp_pa
     np.testing.assert_array_equal(slave.r0, default_positions(3))
     names = {v.name for v in slave.vars.values()}
     assert "inertia[3,3,3]" in names and "mass[4]" not in names
+
+
+def test_model_errors_are_user_messages_and_defects_internal_errors_with_traceback(monkeypatch):
+    """Only the project's model errors give the plain message; any other exception is reported as
+    an internal error with its traceback (and both leave the instance refusing further steps)."""
+    logged = []
+    slave = make_slave()
+    monkeypatch.setattr(slave, "log", lambda message, status=None: logged.append(message))
+    slave.mass[1] = -1.0
+    slave.exit_initialization_mode()
+    assert logged[-1] == "exitInitializationMode: mass[2] = -1.0 kg of satellite 2 must be finite and positive"
+    assert "Traceback" not in logged[-1]
+
+    slave = make_slave()
+    monkeypatch.setattr(slave, "log", lambda message, status=None: logged.append(message))
+    slave.exit_initialization_mode()
+
+    def defect(*args, **kwargs):
+        raise ValueError("shapes (5,3) and (4,3) not aligned")   # a numpy-style bug, not bad input
+    monkeypatch.setattr("emff_fmus.orbit_plant_fmu.propagate", defect)
+    assert not slave.do_step(0.0, 0.1)
+    assert logged[-1].startswith("doStep: internal error ValueError: shapes (5,3) and (4,3) not aligned")
+    assert "Traceback (most recent call last)" in logged[-1]
+    assert not slave.do_step(0.0, 0.1) and "refused" in logged[-1]

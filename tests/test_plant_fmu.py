@@ -1,10 +1,8 @@
 """Integration tier: OrbitPlant.fmu built by build.py, validated and simulated with FMPy."""
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
-from fmpy.validation import validate_fmu
-from fmpy import read_model_description
 
 from fmu_driver import Driver
 from orbit_plant.dynamics import PlantInputs, propagate
@@ -17,14 +15,9 @@ def plant(fmu_dir):
     return fmu_dir / "OrbitPlant.fmu"
 
 
-def test_fmu_validates_with_units_and_descriptions(plant):
-    assert validate_fmu(str(plant)) == []
-    md = read_model_description(str(plant))
-    for v in md.modelVariables:
-        assert v.description, v.name
-        if v.type == "Real":
-            assert v.unit, v.name
-    names = {v.name for v in md.modelVariables}
+def test_fmu_has_every_array_of_the_formation(plant):
+    """Validation, units and descriptions: tests/test_control_fmus.py, for every model."""
+    names = {v.name for v in read_model_description(str(plant)).modelVariables}
     for base in ("r", "v", "sigma", "omega", "h", "f_em", "tau_em", "mu_sin", "mu_cos", "mu_dc", "hdot_cmd",
                  "r0", "v0", "sigma0", "omega0", "h0"):
         assert f"{base}[5,3]" in names
