@@ -30,6 +30,8 @@ ROOT = Path(__file__).resolve().parent
 SRC = ROOT / "src"
 sys.path.insert(0, str(SRC))
 
+from orbit_plant.formation import PAPER_SATELLITES  # noqa: E402
+
 
 @dataclass(frozen=True)
 class Component:
@@ -234,7 +236,9 @@ def validate(fmu: Path) -> bool:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--satellites", type=int, default=5, help="number of satellites n (default 5)")
+    parser.add_argument("--satellites", type=int, default=PAPER_SATELLITES,
+                        help=f"number of satellites n (default {PAPER_SATELLITES}; the SSPs and scenario FMUs "
+                             f"are built for {PAPER_SATELLITES} only)")
     parser.add_argument("--rw-count", type=int, default=None,
                         help="default number of wheel-carrying satellites 1..n (default n); "
                              "a parameter of the FMUs, so it can also be changed at run time")
@@ -261,13 +265,16 @@ def main(argv: list[str] | None = None) -> int:
             ok &= validate(build_component(component, args.dest, config, staged))
     if args.only:
         return 0 if ok else 1
+    if n != PAPER_SATELLITES:
+        print(f"no SSPs and no scenario FMUs: the scenarios are the paper's, for {PAPER_SATELLITES} satellites")
+        return 0 if ok else 1
     from emff_system.ssp.write import validate_ssp, write_all
 
     for path in write_all(args.dest, args.ssp_dest):
         problems = validate_ssp(path)
         print(f"{path}: {'ok' if not problems else problems}")
         ok &= not problems
-    if n == 5 and not args.no_scenarios:
+    if not args.no_scenarios:
         for component in scenario_components(args.ssp_dest):
             ok &= validate(build_component(component, args.dest, config, staged))
     return 0 if ok else 1

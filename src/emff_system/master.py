@@ -241,7 +241,7 @@ class Master:
             self.step(h)
             if (k + 1) % every == 0 or k + 1 == steps:
                 recording.sample()
-            if progress and (k + 1) % max(1, steps // 200) == 0:
+            if progress and ((k + 1) % max(1, steps // 200) == 0 or k + 1 == steps):
                 done = (k + 1) / steps
                 bar = "#" * int(40 * done)
                 print(f"\r[{bar:<40}] {100 * done:5.1f}%  t = {self.time:9.1f} s", end="", file=sys.stderr)

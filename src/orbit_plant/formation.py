@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+PAPER_SATELLITES = 5                                 # the paper's formation: chief 5 and four around it
 PAPER_MASS = 200.0                                   # kg: 30 wheels + 70 payload + 100 coils
 PAPER_INERTIA = np.diag([107.0, 107.0, 134.0])       # kg·m², body frame
 PAPER_AC_FREQUENCY = {"maintenance": 8.0 * np.pi,     # ω_f of each case, rad/s
@@ -27,8 +28,8 @@ def paper_targets(case: str = "maintenance") -> np.ndarray:
 
 
 def default_positions(n: int) -> np.ndarray:
-    """Default formation (n, 3) in frame I: the paper's for n = 5, else a 10 m ring, centred."""
-    if n == 5:
+    """Default formation (n, 3) in frame I: the paper's for n = PAPER_SATELLITES, else a 10 m ring, centred."""
+    if n == PAPER_SATELLITES:
         return paper_targets()
     r = np.zeros((n, 3))
     a = 2.0 * np.pi * np.arange(n - 1) / (n - 1)

@@ -125,7 +125,8 @@ def write_ssp(system: System, fmu_dir: Path, dest: Path) -> Path:
     default = cases[DEFAULT_SCENARIO]
     path = dest / f"{system.name}.ssp"
     dest.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+    partial = path.with_name(path.name + ".partial")   # replaced whole, never left half-written
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr("SystemStructure.ssd",
                          system_structure(system, descriptions, default.stop_time, default.step_size))
         for model in sorted(set(system.instances.values())):
@@ -134,6 +135,7 @@ def write_ssp(system: System, fmu_dir: Path, dest: Path) -> Path:
             for element, md in descriptions.items():
                 archive.writestr(f"resources/{case.name}/{element}.ssv",
                                  parameter_set(case.name, md, parameter_values(system, case, element, md)))
+    partial.replace(path)
     return path
 
 
