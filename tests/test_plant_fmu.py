@@ -17,7 +17,8 @@ def plant(fmu_dir):
 
 def test_fmu_has_every_array_of_the_formation(plant):
     """Validation, units and descriptions: tests/test_control_fmus.py, for every model."""
-    names = {v.name for v in read_model_description(str(plant)).modelVariables}
+    md = read_model_description(str(plant))
+    names = {v.name for v in md.modelVariables}
     for base in ("r", "v", "sigma", "omega", "h", "f_em", "tau_em", "mu_sin", "mu_cos", "mu_dc", "hdot_cmd",
                  "r0", "v0", "sigma0", "omega0", "h0"):
         assert f"{base}[5,3]" in names
