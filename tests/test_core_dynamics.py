@@ -49,7 +49,7 @@ def test_momentum_conserved_averaged_model_1000_s(rng):
 def test_momentum_conserved_instantaneous_model(rng):
     """Instantaneous model at ω_f = 16π, 32 RK4 substeps per AC period, 100 s: |ΔL|/|L| ≤ 1e-9.
 
-    Measured bound (README): 1e-12 relative over 100 s; the AC torques do not change L.
+    Measured bound: 1e-12 relative over 100 s; the AC torques do not change L.
     """
     p = formation_params(em_model=INSTANTANEOUS, ac_frequency=16 * np.pi)
     X0 = random_state(rng)
