@@ -71,11 +71,13 @@ def components() -> list[Component]:
 
 
 def scenario_components(ssp_dir: Path) -> list[Component]:
-    """The whole-system FMUs of every system's ``scenario_fmus`` (:mod:`emff_system.systems`)."""
+    """The whole-system FMUs of every system's ``scenario_fmus`` (:mod:`emff_system.systems`); they
+    support FMU state when all their components do (the master saves and restores theirs)."""
     from emff_system.scenarios import scenarios
     from emff_system.systems import SYSTEMS
 
     cases, result = scenarios(), []
+    stateful = {c.name: c.state for c in components()}
     for system in SYSTEMS.values():
         for name, scenario in system.scenario_fmus.items():
             case = cases[scenario]
@@ -83,7 +85,8 @@ def scenario_components(ssp_dir: Path) -> list[Component]:
                       "step_size": case.step_size, "stop_time": case.stop_time,
                       "unloader": "unloader" in system.instances, "title": f"{case.title}; {system.title}"}
             result.append(Component(name, "emff_system/system_fmu.py", config=tuple(config.items()),
-                                    files=(str(ssp_dir / f"{system.name}.ssp"),), state=False))
+                                    files=(str(ssp_dir / f"{system.name}.ssp"),),
+                                    state=all(stateful[model] for model in system.instances.values())))
     return result
 
 

@@ -131,14 +131,17 @@ def test_allocator_rejects_bad_parameters():
     assert "objective = 3" in slave.guard.error
 
 
-@pytest.mark.parametrize("cls, name, value, message", [
+BAD_PARAMETERS = [
     (EmffController, "k1_attitude", -1.0, "k1_attitude = -1.0 must be finite and non-negative"),
     (EmffController, "altitude", float("nan"), "altitude = nan is not finite"),
     (ConventionalController, "lambda_a2", float("inf"), "lambda_a2 = inf must be finite and non-negative"),
     (MomentumUnloader, "chief", 6, "chief = 6 must lie in 1..5"),
     (MomentumUnloader, "k_dc", -0.1, "k_dc = -0.1 1/s must be finite and non-negative"),
     (DipoleAllocator, "tolerance", 2.0, "tolerance = 2.0 must lie in (0, 1)"),
-])
+]
+
+
+@pytest.mark.parametrize("cls, name, value, message", BAD_PARAMETERS)
 def test_bad_declared_parameter_is_a_model_error_naming_it(cls, name, value, message):
     slave = start(cls(instance_name="s", resources=None))
     setattr(slave, name, value)
@@ -183,3 +186,52 @@ def test_paper_constants_are_the_defaults():
 def flat_declarations(cls):
     for f in declarations(cls):
         yield from flat_declarations(f.metadata["group"]) if "group" in f.metadata else (f,)
+
+
+def refs(slave, *names):
+    by_name = {v.name: vr for vr, v in slave.vars.items()}
+    return [by_name[name] for name in names]
+
+
+def test_allocator_outputs_in_initialization_mode_are_the_allocation_of_the_inputs_set():
+    """Without positions: no solution yet (status 2, zero dipoles); with the inputs set: the
+    allocation exitInitializationMode gives, computed at the first get."""
+    slave = start(DipoleAllocator(instance_name="a", resources=None))
+    assert slave.get_integer(refs(slave, "status")) == [2]
+    r, f, tau = allocator_inputs()
+    names = [f"{base}[{j},{k}]" for base in ("r", "f_cmd", "tau_cmd") for j in range(1, 6) for k in range(1, 4)]
+    slave.set_real(refs(slave, *names), list(np.concatenate([r.ravel(), f.ravel(), tau.ravel()])))
+    assert slave.get_integer(refs(slave, "status", "failures")) == [0, 0]
+    expected = CoreAllocator(5).solve(r, f, tau)
+    np.testing.assert_array_equal(slave.mu_sin, expected.mu_sin)
+    slave.exit_initialization_mode()
+    np.testing.assert_array_equal(slave.mu_sin, expected.mu_sin)
+    assert slave.status == 0 and slave.do_step(0.0, 0.1)
+
+
+@pytest.mark.parametrize("cls", [EmffController, ConventionalController, MomentumUnloader])
+def test_commands_are_zero_in_initialization_mode(cls):
+    """Controllers and the unloader compute their commands in doStep from the inputs at its start:
+    before the first step they are zero."""
+    slave = start(cls(instance_name="s", resources=None))
+    outputs = [vr for vr, v in slave.vars.items() if v.causality.name == "output"]
+    assert outputs and slave.get_real(outputs) == [0.0] * len(outputs)
+    slave.exit_initialization_mode()
+    assert slave.get_real(outputs) == [0.0] * len(outputs) and slave.guard.error is None
+
+
+@pytest.mark.parametrize("cls, name, value, message", BAD_PARAMETERS)
+def test_bad_parameter_seen_in_initialization_mode_is_a_warning_then_the_error(cls, name, value, message):
+    """A get of an output in Initialization Mode validates the parameters set: a bad one is a
+    warning there (the call succeeds), and the error at exitInitializationMode."""
+    slave = start(cls(instance_name="s", resources=None))
+    kind = type(slave.vars[refs(slave, name)[0]]).__name__.lower()
+    getattr(slave, f"set_{kind}")(refs(slave, name), [value])
+    output, variable = next((vr, v) for vr, v in slave.vars.items() if v.causality.name == "output")
+    kind = type(variable).__name__
+    getattr(slave, f"get_{kind.lower()}")([output])
+    assert slave.log_queue[-1].status == 1
+    assert slave.log_queue[-1].msg.startswith(f"get{kind} in Initialization Mode: {message}; ")
+    assert slave.guard.error is None
+    slave.exit_initialization_mode()
+    assert slave.guard.error == message

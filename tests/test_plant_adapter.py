@@ -184,3 +184,70 @@ def test_model_errors_are_user_messages_and_defects_internal_errors_with_traceba
     assert logged[-1].startswith("doStep: internal error ValueError: shapes (5,3) and (4,3) not aligned")
     assert "Traceback (most recent call last)" in logged[-1]
     assert not slave.do_step(0.0, 0.1) and "refused" in logged[-1]
+
+
+def refs(slave, *names):
+    by_name = {v.name: vr for vr, v in slave.vars.items()}
+    return [by_name[name] for name in names]
+
+
+def test_outputs_hold_the_initial_state_in_initialization_mode(monkeypatch):
+    """A get of an output in Initialization Mode computes the initial outputs from the current
+    parameters (once per change of a value); exitInitializationMode reuses them."""
+    slave = make_slave()
+    calls = []
+    initialise = slave._initialise
+    monkeypatch.setattr(slave, "_initialise", lambda: calls.append(1) or initialise())
+    slave.set_real(refs(slave, "r0[1,1]", "v0[2,3]", "h0[3,2]"), [-7.5, 1e-3, 0.25])
+    assert slave.get_real(refs(slave, "mass[1]")) == [200.0] and not calls     # parameters only: no work
+    assert slave.get_real(refs(slave, "r[1,1]", "v[2,3]", "h[3,2]")) == [-7.5, 1e-3, 0.25]
+    expected = default_positions(5)
+    expected[0, 0] = -7.5
+    np.testing.assert_array_equal(slave.state_out[0], expected)
+    p = PlantParams(mass=np.full(5, 200.0), inertia=np.tile(PAPER_INERTIA, (5, 1, 1)), rw_count=5)
+    np.testing.assert_array_equal(slave.L, angular_momentum(slave.X, p))
+    np.testing.assert_array_equal(slave.B_earth, Orbit().earth_field(0.0))
+    assert slave.get_real(refs(slave, "L[3]")) == [slave.L[2]] and len(calls) == 1   # not recomputed
+    slave.exit_initialization_mode()
+    assert len(calls) == 1 and slave.guard.error is None and slave.initialised
+    assert slave.do_step(0.0, 0.1)
+
+
+def test_a_bad_parameter_in_initialization_mode_is_a_warning_then_the_error_at_exit():
+    slave = make_slave()
+    slave.set_real(refs(slave, "r0[1,1]"), [-7.5])
+    assert slave.get_real(refs(slave, "r[1,1]")) == [-7.5]
+    slave.set_real(refs(slave, "mass[2]"), [-1.0])
+    assert slave.get_real(refs(slave, "r[1,1]")) == [-7.5]      # the last values, no exception
+    message = slave.log_queue[-1]
+    assert message.status == 1 and message.msg == (
+        "getReal in Initialization Mode: mass[2] = -1.0 kg of satellite 2 must be finite and positive; the "
+        "outputs keep their last values and exitInitializationMode fails with this error unless it is corrected")
+    assert slave.guard.error is None
+    slave.get_real(refs(slave, "r[1,1]"))
+    assert slave.log_queue[-1] is message                            # said once per change
+    slave.exit_initialization_mode()
+    assert slave.guard.error == "mass[2] = -1.0 kg of satellite 2 must be finite and positive"
+
+
+def test_a_defect_in_initialization_mode_is_logged_with_its_traceback_not_raised(monkeypatch):
+    slave = make_slave()
+
+    def defect(*args):
+        raise ValueError("shapes (5,3) and (4,3) not aligned")
+    monkeypatch.setattr("emff_fmus.orbit_plant_fmu.published_outputs", defect)
+    assert slave.get_real(refs(slave, "L[1]")) == [0.0]
+    message = slave.log_queue[-1]
+    assert message.status == 1 and "internal error ValueError" in message.msg and "Traceback" in message.msg
+
+
+def test_a_change_of_step_size_rebases_at_the_host_time():
+    """A host that keeps exact time (0.3 after three steps of 0.1, not 0.1 + 0.1 + 0.1) keeps the
+    FMU's time exact across a shorter step and back."""
+    slave = make_slave()
+    slave.exit_initialization_mode()
+    for k in range(3):
+        assert slave.do_step(k * 0.1, 0.1)
+    assert slave.clock.time == 3 * 0.1 != 0.3
+    assert slave.do_step(0.3, 0.05) and slave.clock.base == 0.3
+    assert slave.do_step(0.35, 0.1) and slave.clock.base == 0.35 and slave.clock.time == 0.35 + 0.1

@@ -14,11 +14,15 @@
 * records named variables at every output interval (:mod:`emff_system.recording`), and reports
   an FMU error with the component's name, the call, the time and the FMU's own log message.
 
-Time is ``start_time + k·h`` from a step count.
+Time is ``start_time + k·h`` from a step count; :meth:`Master.rebase` restarts the count (a caller
+stepping by other sizes keeps the time exact that way). :meth:`Master.get_state` and
+:meth:`Master.set_state` save and restore the whole system (each component's serialised FMU
+state and the master's time).
 """
 from __future__ import annotations
 
 import atexit
+import base64
 import ctypes
 import shutil
 import sys
@@ -219,6 +223,57 @@ class Master:
                 stale.add(name)
         self.k += 1
         self.time = self.start_time + self.k * h
+
+    def rebase(self, t: float) -> None:
+        """Continue from time ``t`` (s), counting steps from there. :meth:`step` counts time as
+        ``start_time + k·h``, so every step since the last (re)base must have the same h: a caller
+        that changes it (the scenario FMU at each host step and before a shorter last inner step)
+        rebases at the exact time it keeps itself."""
+        self.start_time, self.k, self.time = float(t), 0, float(t)
+
+    # -- FMU state ---------------------------------------------------------------------------
+    def get_state(self) -> dict:
+        """The system's state as JSON-serialisable data: every component's FMU state
+        (``fmi2GetFMUstate`` + ``fmi2SerializeFMUstate``, base64) and the master's time."""
+        components = {}
+        for name, inst in self._stateful().items():
+            state = inst.call("getFMUstate", self.time, inst.slave.getFMUstate)
+            try:
+                blob = inst.call("serializeFMUstate", self.time, inst.slave.serializeFMUstate, state)
+            finally:
+                inst.slave.freeFMUstate(state)
+            components[name] = base64.b64encode(blob).decode("ascii")
+        return {"time": [self.start_time, self.k, self.time], "components": components}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a :meth:`get_state` of this system (instantiated components, e.g. after
+        :meth:`initialise`)."""
+        instances = self._stateful()
+        if set(state["components"]) != set(instances):
+            raise MasterError(f"FMU state of components {sorted(state['components'])}, but the system has "
+                              f"{sorted(instances)}")
+        for name, blob in state["components"].items():
+            inst = instances[name]
+            fmu_state = inst.call("deSerializeFMUstate", self.time, inst.slave.deSerializeFMUstate,
+                                  base64.b64decode(blob))
+            try:
+                inst.call("setFMUstate", self.time, inst.slave.setFMUstate, fmu_state)
+            finally:
+                inst.slave.freeFMUstate(fmu_state)
+        start_time, k, time = state["time"]
+        self.start_time, self.k, self.time = float(start_time), int(k), float(time)
+
+    def _stateful(self) -> dict[str, Instance]:
+        """The components, which must be instantiated and declare serialisable FMU state."""
+        for name, inst in self.components.items():
+            cs = inst.md.coSimulation
+            if not (cs.canGetAndSetFMUstate and cs.canSerializeFMUstate):
+                raise MasterError(f"component {name} ({inst.md.modelName}) cannot get, set and serialise "
+                                  f"its FMU state")
+            if not inst.instantiated:
+                raise MasterError(f"component {name} ({inst.md.modelName}) is not instantiated: "
+                                  f"initialise the system first")
+        return self.components
 
     def probe(self, variables: list[str]) -> Probe:
         """A reader of ``"component.base"`` variables (arrays expand to their elements)."""

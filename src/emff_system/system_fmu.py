@@ -2,14 +2,27 @@
 running the component FMUs of an SSP shipped in ``resources/``.
 
 ``build.py`` builds one per scenario (``fmus/Maintenance.fmu``, …), so that
-``fmpy simulate fmus/Maintenance.fmu --stop-time … --output-interval …`` runs the closed loop.
-A communication step of the host is split into inner steps of ``inner_step_size`` (the SSP's
-step, 0.1 s by default); it must be a whole multiple of it. The component FMUs step Gauss-Seidel
-((unloader →) controller → allocator → plant), so there is no extra delay per link. Needs FMPy in
-the host's Python environment.
+``fmpy simulate fmus/Maintenance.fmu`` runs the closed loop. The component FMUs step Gauss-Seidel
+((unloader →) controller → allocator → plant), so there is no extra delay per link.
+
+Stepping: a host communication step of any size is split into whole inner steps of
+``inner_step_size`` (the SSP's step, 0.1 s by default) and, when it is not a whole multiple of it,
+one shorter last inner step. The inner master's time stays exact: it is rebased at every host
+communication point (the FMU's own ``t0 + k·h``) and before the shorter step, and the component
+FMUs rebase their own step counts at the times it passes (:class:`fmi_adapter.lifecycle.StepClock`).
+Host steps that are multiples give the same results as always.
+
+State: ``fmi2GetFMUstate``/``fmi2SetFMUstate`` (and serialisation) carry every component's
+serialised FMU state (base64 in the JSON state) and the inner master's time; the outputs, among
+them the allocator's failure count, are published again from the restored components.
+
+In Initialization Mode the outputs are those of the initialised system (the scenario's initial
+state, dipoles and status before any step), computed at the first get of an output. Needs FMPy
+in the host's Python environment.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -60,45 +73,63 @@ class EmffSystemFmu(EmffSlave):
         self.failures = 0
         t.integer("failures", "output", "dipole allocator: allocations that failed since initialisation")
         self.master = self._outputs = None
+        self.omega_f = None         # the plant's ω_f (rad/s), read in the instantaneous model
+        self._warned_short_step = False   # about a shorter inner step that breaks AC synchronism
 
     def _initialise(self):
         if not (np.isfinite(self.inner_step_size) and self.inner_step_size > 0.0):
             raise ModelInputError(f"inner_step_size = {self.inner_step_size!r} s must be finite and positive")
         if self.em_model not in (0, 1):
             raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged) or 1 (instantaneous)")
-        try:
-            self.master = Master(Path(self.resources) / self.ssp_file, scenario=self.scenario, log_level=5,
-                                 logger_proxy=False)   # the host's FMPy may use the proxy for this FMU
+        with _as_model_error():
+            self._load()
             self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model,
                                                                          "step_mean_outputs": self.step_mean_outputs}})
-            self._warn_if_not_ac_synchronous()
-            self._outputs = self.master.probe([f"{component}.{base}" for component, base in self.values]
-                                              + ["allocator.residual", "allocator.status", "allocator.failures"])
+            self.omega_f = self.master.probe(["plant.ac_frequency"]).read()[0] if self.em_model else None
+            self._warned_short_step = False
+            self._warn_if_not_ac_synchronous(self.inner_step_size, f"inner_step_size = {self.inner_step_size:g} s")
             self._publish()
-        except MasterError as exc:
-            raise ModelInputError(str(exc)) from None
 
-    def _warn_if_not_ac_synchronous(self):
-        """In the instantaneous model an inner step of whole AC periods keeps the sampled AC phase
-        fixed (README: "Why one AC period per step"); warn otherwise."""
-        if not self.em_model:
+    def _load(self):
+        """The master and its components (once per instance) and the reader of the published outputs."""
+        if self.master is not None:
             return
-        omega_f = self.master.probe(["plant.ac_frequency"]).read()[0]
-        drift = ac_phase_drift(self.inner_step_size, omega_f)
+        self.master = Master(Path(self.resources) / self.ssp_file, scenario=self.scenario, log_level=5,
+                             logger_proxy=False)   # the host's FMPy may use the proxy for this FMU
+        self._outputs = self.master.probe([f"{component}.{base}" for component, base in self.values]
+                                          + ["allocator.residual", "allocator.status", "allocator.failures"])
+
+    def _warn_if_not_ac_synchronous(self, step: float, what: str) -> bool:
+        """In the instantaneous model an inner step of whole AC periods keeps the sampled AC phase
+        fixed (README: "Why one AC period per step"); warn otherwise (``what`` names the step).
+        Returns whether it warned."""
+        drift = ac_phase_drift(step, self.omega_f) if self.em_model else None
         if drift:
-            self.log(f"em_model = 1: inner_step_size = {self.inner_step_size:g} s {drift}", Fmi2Status.warning)
+            self.log(f"em_model = 1: {what} {drift}", Fmi2Status.warning)
+        return drift is not None
+
+    def inner_steps(self, h: float) -> tuple[int, float]:
+        """How a host step of ``h`` s is taken: (number of whole inner steps, the shorter last step
+        in s or 0.0). A step within 1e-9 (relative) of a whole multiple counts as that multiple."""
+        count = int(round(h / self.inner_step_size))
+        if count >= 1 and abs(count * self.inner_step_size - h) <= 1e-9 * max(1.0, h):
+            return count, 0.0
+        count = int(h // self.inner_step_size)
+        return count, h - count * self.inner_step_size
 
     def _step(self, t, h):
-        count = int(round(h / self.inner_step_size))
-        if count < 1 or abs(count * self.inner_step_size - h) > 1e-9 * max(1.0, h):
-            raise ModelInputError(f"communicationStepSize = {h!r} s must be a whole multiple of "
-                                  f"inner_step_size = {self.inner_step_size!r} s")
-        try:
+        count, rest = self.inner_steps(h)
+        with _as_model_error():
+            self.master.rebase(t)
             for _ in range(count):
                 self.master.step(self.inner_step_size)
+            if rest:
+                if not self._warned_short_step:   # once, not at every host step
+                    self._warned_short_step = self._warn_if_not_ac_synchronous(
+                        rest, f"communicationStepSize = {h:g} s ends with an inner step of {rest:g} s, which")
+                self.master.rebase(t + count * self.inner_step_size)
+                self.master.step(rest)
             self._publish()
-        except MasterError as exc:
-            raise ModelInputError(str(exc)) from None
 
     def _publish(self):
         *arrays, residual, status, failures = self._outputs.arrays()
@@ -106,7 +137,28 @@ class EmffSystemFmu(EmffSlave):
             array.ravel()[:] = values
         self.residual, self.status, self.failures = float(residual[0]), int(status[0]), int(failures[0])
 
+    def _internal_state(self):
+        return {"master": self.master.get_state() if self.initialised else None}
+
+    def _restore_internal(self, state):
+        if state["master"] is None:
+            return
+        with _as_model_error():
+            if self.master is None:   # a state restored into a fresh instance: build the system first
+                self._initialise()
+            self.master.set_state(state["master"])
+            self._publish()
+
     def terminate(self):
         if self.master is not None:
             self.master.close()
             self.master = None
+
+
+@contextmanager
+def _as_model_error():
+    """The master's errors (naming component, call, time and the FMU's message) as model errors."""
+    try:
+        yield
+    except MasterError as exc:
+        raise ModelInputError(str(exc)) from None

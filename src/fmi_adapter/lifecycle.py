@@ -22,9 +22,10 @@ class Guard:
         self.slave = slave
         self.error: str | None = None
 
-    def run(self, what: str, work: Callable[[], None]) -> bool:
-        """Run ``work``; on failure log ``what: reason`` as fmi2Error and return False."""
-        if self.error is not None:
+    def run(self, what: str, work: Callable[[], None], *, after_failure: bool = False) -> bool:
+        """Run ``work``; on failure log ``what: reason`` as fmi2Error and return False. After an
+        earlier failure the work is refused, unless ``after_failure`` (reading the FMU state)."""
+        if self.error is not None and not after_failure:
             self.slave.log(f"{what}: refused, the instance failed earlier: {self.error}", Fmi2Status.error)
             return False
         try:
@@ -41,8 +42,10 @@ class Guard:
 class StepClock:
     """Communication-point time ``t = t_base + k·h`` from a step count, never accumulated.
 
-    A change of step size rebases the count at the current time. ``begin`` checks the host's
-    ``currentCommunicationPoint`` against the FMU's own time.
+    ``begin`` checks the host's ``currentCommunicationPoint`` against the FMU's own time. A change of
+    step size rebases the count at the host's ``currentCommunicationPoint``, so that a host keeping
+    exact time (its own step counts, e.g. a shorter last step then full steps again) keeps the FMU's
+    time exact too, with no rounding carried from one step size to the next.
     """
 
     def __init__(self, start_time: float = 0.0):
@@ -61,7 +64,8 @@ class StepClock:
             raise ModelInputError(f"doStep at currentCommunicationPoint = {current_time!r} s, "
                              f"but the FMU is at t = {t!r} s (steps must be contiguous)")
         if step_size != self.h:
-            self.base, self.k, self.h = t, 0, float(step_size)
+            self.base, self.k, self.h = float(current_time), 0, float(step_size)
+            return self.base
         return t
 
     def end(self) -> None:

@@ -8,11 +8,21 @@ Subclass contract:
    ``self.n`` and ``self.config`` come from the build configuration.
 2. ``_initialise()``: build the core's parameter records from the values the host set, validate
    them (their ``validate()`` raises the :class:`~orbit_plant.errors.ModelInputError` naming the
-   parameter) and compute the initial outputs (``exitInitializationMode``).
+   parameter) and compute the initial outputs. Repeatable: it runs at ``exitInitializationMode``
+   and, in Initialization Mode, at a get of an output (see below).
 3. ``_step(t, h)``: advance from communication point ``t`` (the FMU's own ``t0 + k·h``) by ``h``;
    every input array is finite by then (checked for all of them at once).
 4. Optionally ``_internal_state()`` / ``_restore_internal(state)``: JSON-serialisable internal
    state beyond the FMI variables, for ``fmi2GetFMUstate``/``fmi2SetFMUstate``.
+
+Outputs are valid in Initialization Mode: a ``getReal``/``getInteger``/``getBoolean`` that asks for
+an output runs ``_initialise()`` first if a value was set (or the mode entered) since it last ran,
+so the outputs hold what ``exitInitializationMode`` would give with the current parameters and
+inputs; ``exitInitializationMode`` then reuses that result unless a value changed since. A model
+error found there (a bad parameter) is logged as a warning naming it and the outputs keep their
+last values: the call succeeds, since a host may set parameters one at a time through invalid
+combinations and FMI 2.0 allows no further calls after an fmi2Error; ``exitInitializationMode``
+reports the same message as the error.
 
 Real array elements are read and written in bulk (``get_real``/``set_real`` with cached plans
 instead of one Python getter per value). Errors are raised as exceptions inside 2 and 3; :class:`~fmi_adapter.lifecycle.Guard` turns them
@@ -20,14 +30,21 @@ into logged ``fmi2Error`` results and keeps the instance's last good outputs.
 """
 from __future__ import annotations
 
-from pythonfmu import Fmi2Slave
+import traceback
 
-from orbit_plant.errors import ModelInputError
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Causality, Fmi2Status
+
+from orbit_plant.errors import ModelError, ModelInputError
 
 from .blas import limit_blas_threads
 from .build_config import read_build_config
 from .lifecycle import Guard, StepClock
 from .variables import VariableTable
+
+
+# What a get in Initialization Mode finds (``EmffSlave._initial``); None outside that mode.
+STALE, FAILED, VALID = "stale", "failed", "valid"
 
 
 class EmffSlave(Fmi2Slave):
@@ -44,8 +61,12 @@ class EmffSlave(Fmi2Slave):
         self.clock = StepClock()
         self.guard = Guard(self)
         self.initialised = False
+        self._initial: str | None = None     # STALE, FAILED or VALID in Initialization Mode
+        self._output_vrs: frozenset[int] = frozenset()
 
     def get_real(self, vrs):
+        if self._initial is STALE:
+            self._initial_outputs("getReal", vrs)
         plan = self.table.plan(vrs)
         if plan is None:
             return super().get_real(vrs)
@@ -54,7 +75,19 @@ class EmffSlave(Fmi2Slave):
             out += view[start:stop].tolist()
         return out
 
+    def get_integer(self, vrs):
+        if self._initial is STALE:
+            self._initial_outputs("getInteger", vrs)
+        return super().get_integer(vrs)
+
+    def get_boolean(self, vrs):
+        if self._initial is STALE:
+            self._initial_outputs("getBoolean", vrs)
+        return super().get_boolean(vrs)
+
     def set_real(self, vrs, values):
+        if self._initial is not None:
+            self._initial = STALE
         plan = self.table.plan(vrs)
         if plan is None:
             return super().set_real(vrs, values)
@@ -64,15 +97,49 @@ class EmffSlave(Fmi2Slave):
             view[start:stop] = values[position:end]
             position = end
 
+    def set_integer(self, vrs, values):
+        if self._initial is not None:
+            self._initial = STALE
+        super().set_integer(vrs, values)
+
+    def set_boolean(self, vrs, values):
+        if self._initial is not None:
+            self._initial = STALE
+        super().set_boolean(vrs, values)
+
     def to_xml(self, model_options=dict()):
         return self.table.complete_model_description(super().to_xml(model_options))
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.clock = StepClock(start_time)
+        if self._initial is not None:
+            self._initial = STALE
+
+    def enter_initialization_mode(self):
+        self._initial = STALE
+        self._output_vrs = frozenset(vr for vr, var in self.vars.items() if var.causality == Fmi2Causality.output)
 
     def exit_initialization_mode(self):
-        if self.guard.run("exitInitializationMode", self._initialise):
+        valid, self._initial = self._initial is VALID and self.guard.error is None, None
+        if valid or self.guard.run("exitInitializationMode", self._initialise):
             self.initialised = True
+
+    def _initial_outputs(self, what: str, vrs) -> None:
+        """In Initialization Mode, before a get that asks for an output: ``_initialise()`` with the
+        current values; a failure is logged as a warning (see the module docstring)."""
+        if self._output_vrs.isdisjoint(vrs):
+            return
+        try:
+            self._initialise()
+            self._initial = VALID
+            return
+        except ModelError as exc:
+            reason = str(exc)
+        except Exception as exc:  # a defect: with its traceback, but never out of the FMI call
+            reason = f"internal error {type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+        self._initial = FAILED
+        self.log(f"{what} in Initialization Mode: {reason}; the outputs keep their last values and "
+                 f"exitInitializationMode fails with this error unless it is corrected", Fmi2Status.warning)
 
     def do_step(self, current_time, step_size):
         return self.guard.run("doStep", lambda: self._advance(current_time, step_size))
@@ -99,8 +166,10 @@ class EmffSlave(Fmi2Slave):
 
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
+        internal = []   # stays empty if reading it failed (logged as fmi2Error)
+        self.guard.run("getFMUstate", lambda: internal.append(self._internal_state()), after_failure=True)
         state["_lifecycle"] = {"clock": self.clock.state(), "error": self.guard.error,
-                               "initialised": self.initialised, "internal": self._internal_state()}
+                               "initialised": self.initialised, "internal": internal[0] if internal else None}
         return state
 
     def _set_fmu_state(self, state):
@@ -108,6 +177,12 @@ class EmffSlave(Fmi2Slave):
         lifecycle = state.pop("_lifecycle")
         super()._set_fmu_state(state)
         self.clock.restore(lifecycle["clock"])
-        self.guard.error = lifecycle["error"]
         self.initialised = lifecycle["initialised"]
-        self._restore_internal(lifecycle["internal"])
+        self.guard.error = None   # a state from before a failure recovers from it (FMI 2.0 rollback)
+        if self.guard.run("setFMUstate", lambda: self._restore_lifecycle(lifecycle["internal"])):
+            self.guard.error = lifecycle["error"]
+
+    def _restore_lifecycle(self, internal: dict | None) -> None:
+        if internal is None:
+            raise ModelInputError("this FMU state is incomplete: its getFMUstate failed")
+        self._restore_internal(internal)
