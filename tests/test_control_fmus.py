@@ -25,6 +25,35 @@ def test_fmus_validate_with_units_and_descriptions(fmu_dir, name):
             assert v.unit, v.name
 
 
+@pytest.mark.parametrize("name", models())
+def test_outputs_in_initialization_mode_are_the_initial_outputs(fmu_dir, name):
+    """Every output read in Initialization Mode (FMPy) equals its value after exitInitializationMode."""
+    d = Driver(fmu_dir / f"{name}.fmu", name)
+    outputs = [v.name for v in d.md.modelVariables if v.causality == "output"]
+    d.slave.setupExperiment(startTime=0.0)
+    d.slave.enterInitializationMode()
+    during = [d.get(output) for output in outputs]
+    d.slave.exitInitializationMode()
+    assert during == [d.get(output) for output in outputs] and not d.messages
+    d.free()
+
+
+def test_allocator_fmu_allocates_the_inputs_set_in_initialization_mode(fmu_dir):
+    alloc = Driver(fmu_dir / "DipoleAllocator.fmu", "allocator")
+    alloc.slave.setupExperiment(startTime=0.0)
+    alloc.slave.enterInitializationMode()
+    assert alloc.get("status") == 2 and not alloc.get_array("mu_sin", (5, 3)).any()   # no positions yet
+    step = next(steps(scenarios()["maintenance"], SYSTEMS["EmffProposed"], orbits=1.0 / 5926.0))
+    alloc.set_array("r", step.r)
+    alloc.set_array("f_cmd", step.commands.f_cmd)
+    alloc.set_array("tau_cmd", step.commands.tau_cmd)
+    assert alloc.get("status") == 0
+    mu_sin = alloc.get_array("mu_sin", (5, 3))
+    alloc.slave.exitInitializationMode()
+    np.testing.assert_array_equal(alloc.get_array("mu_sin", (5, 3)), mu_sin)
+    alloc.free()
+
+
 @pytest.mark.parametrize("system", list(SYSTEMS))
 def test_every_connection_joins_an_output_to_an_input_of_the_same_name_and_unit(fmu_dir, system):
     """Same name for the same quantity on both ends of every connection, every element connected."""

@@ -17,7 +17,8 @@ def plant(fmu_dir):
 
 def test_fmu_has_every_array_of_the_formation(plant):
     """Validation, units and descriptions: tests/test_control_fmus.py, for every model."""
-    names = {v.name for v in read_model_description(str(plant)).modelVariables}
+    md = read_model_description(str(plant))
+    names = {v.name for v in md.modelVariables}
     for base in ("r", "v", "sigma", "omega", "h", "f_em", "tau_em", "mu_sin", "mu_cos", "mu_dc", "hdot_cmd",
                  "r0", "v0", "sigma0", "omega0", "h0"):
         assert f"{base}[5,3]" in names
@@ -97,6 +98,27 @@ def test_bad_input_gives_error_status_naming_variable(plant, values, phase, mess
     assert message in d.errors()
     r = d.get_array("r", (5, 3))
     assert np.all(np.isfinite(r))
+    d.free()
+
+
+def test_outputs_hold_the_initial_state_in_initialization_mode(plant):
+    """FMPy: instantiate, setupExperiment, enterInitializationMode, setReal r0 → getReal r is it,
+    before exitInitializationMode; a bad parameter there is a warning, then the error at exit."""
+    d = Driver(plant)
+    d.slave.setupExperiment(startTime=0.0)
+    d.slave.enterInitializationMode()
+    np.testing.assert_array_equal(d.get_array("r", (5, 3)), default_positions(5))
+    d.set({"r0[1,1]": -7.5, "omega0[2,3]": 1e-3})
+    assert d.get("r[1,1]") == -7.5 and d.get("omega[2,3]") == 1e-3
+    L = d.get_array("L", (3,))
+    assert L[2] != 0.0                                   # J ω of satellite 2
+    d.set({"mass[3]": -5.0})
+    assert d.get("r[1,1]") == -7.5                       # fmi2OK, the last values
+    assert any(status == 1 and "mass[3] = -5.0 kg of satellite 3" in text for status, text in d.messages)
+    assert not d.errors()
+    with pytest.raises(FMICallException) as info:
+        d.slave.exitInitializationMode()
+    assert info.value.status == 3 and "mass[3] = -5.0 kg of satellite 3" in d.errors()
     d.free()
 
 

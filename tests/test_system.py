@@ -18,6 +18,7 @@ from emff_system.recording import Recording
 from emff_system.scenarios import reconfiguration_start, scenarios
 from emff_system.ssp.write import validate_ssp
 from emff_system.systems import SYSTEMS
+from fmu_driver import Driver
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
@@ -141,8 +142,8 @@ def test_scenario_fmu_validates_and_equals_the_master(fmu_dir, ssp_dir):
                           output=["r[1,1]", "h[1,3]", "L[3]", "status"])
     with Master(ssp_dir / "EmffProposed.ssp") as master:
         rec = master.run(stop_time=10.0, record=["plant.r", "plant.h", "plant.L"], output_interval=1.0)
-    np.testing.assert_allclose(result["r[1,1]"], rec.column("plant.r[1,1]"), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(result["L[3]"], rec.column("plant.L[3]"), rtol=1e-12, atol=1e-15)
+    for name in ("r[1,1]", "h[1,3]", "L[3]"):   # host steps of whole inner steps: bitwise the master's
+        np.testing.assert_array_equal(result[name], rec.column(f"plant.{name}"))
     assert result["status"][-1] == 0
 
 
@@ -159,35 +160,117 @@ def test_scenario_fmu_is_bitwise_deterministic_across_processes(fmu_dir, tmp_pat
     assert len(outputs[0]) > 10_000 and outputs[0] == outputs[1]
 
 
-def test_scenario_fmu_rejects_a_step_that_is_not_a_multiple(fmu_dir):
-    from fmpy.fmi1 import FMICallException
+def test_scenario_fmu_takes_any_host_step_ending_with_a_shorter_inner_step(fmu_dir, ssp_dir):
+    """Two host steps of 0.15 s: each is an inner step of 0.1 s and one of 0.05 s, bitwise as the
+    master computes them directly with the time rebased at the exact communication points."""
+    d = Driver(fmu_dir / "Maintenance.fmu", "maintenance")
+    d.initialise()
+    d.slave.doStep(0.0, 0.15)
+    d.slave.doStep(0.15, 0.15)
+    record = ["plant.r", "plant.omega", "plant.h", "allocator.mu_sin"]
+    with Master(ssp_dir / "EmffProposed.ssp") as master:
+        master.initialise()
+        for t in (0.0, 0.15):
+            master.rebase(t)
+            master.step(0.1)
+            master.rebase(t + 0.1)
+            master.step(0.15 - 0.1)
+        assert master.time == 0.15 + (0.15 - 0.1) + 0.1
+        expected = master.probe(record).arrays()
+    for spec, values in zip(record, expected):
+        np.testing.assert_array_equal(d.get_array(spec.split(".")[1], (5, 3)).ravel(), values)
+    assert d.get("status") == 0 and not d.errors()
+    d.free()
 
-    messages = []
 
-    def logger(component, instance, status, category, message):
-        messages.append((status, message.decode()))
+def test_scenario_fmu_default_experiment_runs_with_fmpy_defaults(fmu_dir, tmp_path):
+    """The DefaultExperiment is the scenario's whole orbits at a 1 s step: ``fmpy simulate`` with no
+    options steps 16 s and ends with a shorter step (its last inner step shorter than 0.1 s), which
+    the FMU takes. The full two-orbit run takes ~2 min (measured by hand: docs/ScenarioFMUs.md); here
+    the same command with a stop time that also ends with a shorter step."""
+    md = read_model_description(str(fmu_dir / "Maintenance.fmu"))
+    experiment = md.defaultExperiment
+    assert float(experiment.startTime) == 0.0 and float(experiment.stepSize) == 1.0
+    assert float(experiment.stopTime) == scenarios()["maintenance"].stop_time   # 2 orbits, 11 852.76 s
+    interval = float(experiment.stepSize)
+    while float(experiment.stopTime) / interval > 1000:   # FMPy's choice of the output interval
+        interval *= 2
+    last = float(experiment.stopTime) % interval
+    assert interval == 16.0 and abs(last / 0.1 - round(last / 0.1)) > 0.01   # ends with a shorter inner step
+    out = tmp_path / "m.csv"
+    done = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_dir / "Maintenance.fmu"),
+                           "--stop-time", "2.345", "--output-file", str(out)], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith('"time","r[1,1]"') and [line.split(",")[0] for line in lines[1:]] == \
+        ["0.0", "1.0", "2.0", "2.345"]
 
-    with pytest.raises(FMICallException):
-        simulate_fmu(str(fmu_dir / "Maintenance.fmu"), stop_time=1.0, step_size=0.25, output_interval=0.25,
-                     logger=logger)
-    # the message reaches the host's logger although the FMU runs FMPy inside (its own master)
-    assert (3, "doStep: communicationStepSize = 0.25 s must be a whole multiple of inner_step_size = 0.1 s") \
-        in messages
+
+def test_scenario_fmu_outputs_hold_the_initial_state_in_initialization_mode(fmu_dir):
+    """Reconfiguration's seeded random start, read before exitInitializationMode."""
+    d = Driver(fmu_dir / "Reconfiguration.fmu", "reconfiguration")
+    d.slave.setupExperiment(startTime=0.0)
+    d.slave.enterInitializationMode()
+    r0, sigma0 = reconfiguration_start(paper_targets())
+    np.testing.assert_allclose(d.get_array("r", (5, 3)), r0, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(d.get_array("sigma", (5, 3)), sigma0, rtol=0, atol=1e-15)
+    outputs = [v.name for v in d.md.modelVariables if v.causality == "output"]
+    during = [d.get(name) for name in outputs]
+    d.slave.exitInitializationMode()
+    assert [d.get(name) for name in outputs] == during and not d.errors()
+    d.free()
+
+
+def test_scenario_fmu_state_round_trip(fmu_dir):
+    """20 s, get state, 10 s, set state, 10 s again: bitwise the same outputs; the serialised state
+    restores the run in the same instance and in a fresh one."""
+    def run(d, start):
+        rows = []
+        for k in range(10):
+            d.slave.doStep(start + k, 1.0)
+            rows.append(np.concatenate([d.get_array(base, (5, 3)).ravel() for base in ("r", "h", "mu_sin")]
+                                       + [[d.get("status"), d.get("failures"), d.get("residual")]]))
+        return np.array(rows)
+
+    d = Driver(fmu_dir / "Unloading.fmu", "unloading")
+    assert d.md.coSimulation.canGetAndSetFMUstate and d.md.coSimulation.canSerializeFMUstate
+    d.initialise()
+    for k in range(20):
+        d.slave.doStep(float(k), 1.0)
+    state = d.slave.getFMUstate()
+    blob = d.slave.serializeFMUstate(state)
+    first = run(d, 20.0)
+    d.slave.setFMUstate(state)
+    np.testing.assert_array_equal(run(d, 20.0), first)
+    d.slave.setFMUstate(d.slave.deSerializeFMUstate(blob))
+    np.testing.assert_array_equal(run(d, 20.0), first)
+    d.slave.freeFMUstate(state)
+    d.free()
+    fresh = Driver(fmu_dir / "Unloading.fmu", "fresh")
+    fresh.slave.setFMUstate(fresh.slave.deSerializeFMUstate(blob))
+    np.testing.assert_array_equal(run(fresh, 20.0), first)
+    assert not fresh.errors()
+    fresh.free()
 
 
 def test_scenario_fmu_warns_when_an_instantaneous_step_is_not_whole_ac_periods(fmu_dir):
-    def run(inner_step_size):
+    def run(inner_step_size, host_step=0.5):
         messages = []
 
         def logger(component, instance, status, category, message):
             messages.append((status, message.decode()))
 
-        simulate_fmu(str(fmu_dir / "Reconfiguration.fmu"), stop_time=0.5, step_size=0.5, output_interval=0.5,
+        simulate_fmu(str(fmu_dir / "Reconfiguration.fmu"), stop_time=0.5, output_interval=host_step,
                      start_values={"em_model": 1, "inner_step_size": inner_step_size}, logger=logger)
         return [message for status, message in messages if status == 1 and "AC periods" in message]
     assert run(0.1) == ["em_model = 1: inner_step_size = 0.1 s is not a whole number of AC periods (0.125 s): "
                         "the controller samples the AC oscillation at a different phase every step"]
     assert run(0.125) == []
+    assert run(0.25, host_step=0.375) == []              # 0.25 s + 0.125 s: whole periods throughout
+    assert run(0.125, host_step=0.2) == [                  # said once, not at every host step
+        "em_model = 1: communicationStepSize = 0.2 s ends with an inner step of 0.075 s, which is not a whole "
+        "number of AC periods (0.125 s): the controller samples the AC oscillation at a different phase every step"]
 
 
 def test_master_rejects_a_controller_plant_mismatch_before_the_first_step(ssp_dir):
