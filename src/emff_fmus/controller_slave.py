@@ -1,5 +1,9 @@
 """The controller adapters' common part: the formation's parameters and targets, the state as
-inputs and the commands as outputs."""
+inputs and the commands as outputs.
+
+The commands are computed in ``doStep`` from the inputs at its start and held over the step: in
+Initialization Mode, and until the first step, they are zero (a get of an output there validates
+the parameters, see :mod:`fmi_adapter.slave`)."""
 from __future__ import annotations
 
 import numpy as np

@@ -4,6 +4,10 @@ At each ``doStep(t, h)`` the commanded forces and torques sampled at t are turne
 and cosine dipole amplitudes (frame I) for [t, t + h], warm-started from the previous solution.
 A failed allocation holds the last good dipoles, sets ``status`` and logs a warning (or, with
 ``stop_on_failure``, returns fmi2Error).
+
+Initial outputs (in Initialization Mode, from the first get of an output, and after
+``exitInitializationMode``): the allocation of the inputs set so far, or, while the positions are
+all zero (not yet connected), no solution (zero dipoles, ``status`` 2, ``residual`` 1).
 """
 from __future__ import annotations
 

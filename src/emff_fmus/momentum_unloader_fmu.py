@@ -1,5 +1,8 @@
 """MomentumUnloader: FMI 2.0 adapter of the chief's magnetorquer unloading law
-(:mod:`emff_controller.unloading`, paper eq. 4-2-5). Connect ``mu_dc`` to the plant's ``mu_dc``."""
+(:mod:`emff_controller.unloading`, paper eq. 4-2-5). Connect ``mu_dc`` to the plant's ``mu_dc``.
+
+``mu_dc`` is computed in ``doStep`` from the inputs at its start: zero in Initialization Mode and
+until the first step."""
 from __future__ import annotations
 
 import numpy as np

@@ -7,6 +7,8 @@ instantaneous EM model the substep also resolves the AC period (``steps_per_ac_p
 electromagnetic force and torque of the current dipole inputs at the current configuration.
 With ``step_mean_outputs`` the state outputs are the means over the last step (for a controller
 that samples the instantaneous model once per AC period); L, P, f_em, tau_em stay end values.
+In Initialization Mode the outputs hold the initial state of the parameters set so far (with its
+L and P, f_em/tau_em of the dipole inputs and B_earth at the start time).
 """
 from __future__ import annotations
 
