@@ -186,7 +186,7 @@ def test_scenario_fmu_takes_any_host_step_ending_with_a_shorter_inner_step(fmu_d
 def test_scenario_fmu_default_experiment_runs_with_fmpy_defaults(fmu_dir, tmp_path):
     """The DefaultExperiment is the scenario's whole orbits at a 1 s step: ``fmpy simulate`` with no
     options steps 16 s and ends with a shorter step (its last inner step shorter than 0.1 s), which
-    the FMU takes. The full two-orbit run takes ~2 min (measured by hand: docs/ScenarioFMUs.md); here
+    the FMU takes. The full two-orbit run takes ~3 min (run by hand: exit 0, 161 s CPU); here
     the same command with a stop time that also ends with a shorter step."""
     md = read_model_description(str(fmu_dir / "Maintenance.fmu"))
     experiment = md.defaultExperiment
