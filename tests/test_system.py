@@ -175,7 +175,7 @@ def test_scenario_fmu_takes_any_host_step_ending_with_a_shorter_inner_step(fmu_d
             master.step(0.1)
             master.rebase(t + 0.1)
             master.step(0.15 - 0.1)
-        assert master.time == 0.15 + (0.15 - 0.1) + 0.1
+        assert master.time == (0.15 + 0.1) + (0.15 - 0.1)   # rebased, not 0.1 + 0.05 + 0.1 + 0.05
         expected = master.probe(record).arrays()
     for spec, values in zip(record, expected):
         np.testing.assert_array_equal(d.get_array(spec.split(".")[1], (5, 3)).ravel(), values)
