@@ -92,8 +92,8 @@ def test_every_system_runs_its_default_scenario_through_the_master(ssp_dir, syst
 
 def test_gauss_seidel_and_jacobi_agree_closely(ssp_dir):
     """Over 30 s the one-step delay per link of Jacobi stepping moves the formation by < 0.1 mm; over
-    300 s it destabilises the paper's attitude loop at 0.1 s (README: why the scenario FMUs embed
-    the Gauss-Seidel master)."""
+    300 s it destabilises the paper's attitude loop at 0.1 s (docs/validation.md, "Gauss-Seidel
+    versus Jacobi")."""
     out = {}
     for jacobi in (False, True):
         with Master(ssp_dir / "EmffProposed.ssp", jacobi=jacobi) as master:

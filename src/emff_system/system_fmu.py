@@ -101,7 +101,7 @@ class EmffSystemFmu(EmffSlave):
 
     def _warn_if_not_ac_synchronous(self, step: float, what: str) -> bool:
         """In the instantaneous model an inner step of whole AC periods keeps the sampled AC phase
-        fixed (README: "Why one AC period per step"); warn otherwise (``what`` names the step).
+        fixed (docs/validation.md: "Why one AC period per step"); warn otherwise (``what`` names the step).
         Returns whether it warned."""
         drift = ac_phase_drift(step, self.omega_f) if self.em_model else None
         if drift:
