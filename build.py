@@ -116,39 +116,61 @@ def packages_of(script: Path) -> tuple[str, ...]:
     return tuple(sorted({p.relative_to(SRC).parts[0] for p in seen}))
 
 
+RUNTIME_PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "threadpoolctl", "pythonfmu")  # every FMU
+FMPY_IMPORT = re.compile(rb"^\s*(from|import) fmpy\b", re.M)   # the scenario FMUs' master also needs fmpy
+
+
 def compile_shim(model_identifier: str, out: Path) -> None:
-    """Compile src/fmi_adapter/fmi2_shim.c for this interpreter's libpython (see that file)."""
+    """Compile src/fmi_adapter/fmi2_shim.c against this interpreter's headers (see that file)."""
     import fmpy
 
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
-    if not libpython.is_file():
-        raise SystemExit(f"build.py: {libpython} not found: the FMUs need a Python built with "
-                         f"--enable-shared (libpython), as Debian's and pyenv's defaults are")
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        raise SystemExit("build.py: the FMUs need a Python built with --enable-shared (libpython), "
+                         "as Debian's and pyenv's defaults are")
     headers = Path(fmpy.__file__).parent / "c-code"
-    paths = sysconfig.get_paths()
-    site = ":".join(dict.fromkeys((paths["purelib"], paths["platlib"])))
     command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-Wall", f"-I{headers}",
-               f'-DSHIM_INNER="{model_identifier}{INNER_SUFFIX}"', f'-DSHIM_LIBPYTHON="{libpython}"',
-               f'-DSHIM_SITE="{site}"', f'-DSHIM_HOME="{sys.base_prefix}"',
+               f"-I{sysconfig.get_paths()['include']}", f'-DSHIM_INNER="{model_identifier}{INNER_SUFFIX}"',
                str(SRC / "fmi_adapter" / "fmi2_shim.c"), "-o", str(out), "-ldl"]
     subprocess.run(command, check=True)
 
 
+def requirements(needs_fmpy: bool) -> str:
+    """resources/requirements.txt: the packages at this build's versions, and the two header lines
+    the runtime check reads (:mod:`fmi_adapter.runtime`)."""
+    from importlib.metadata import version
+
+    names = RUNTIME_PACKAGES + (("fmpy",) if needs_fmpy else ())
+    return (f"# The Python packages this FMU was built and tested with: pip install -r requirements.txt\n"
+            f"# into a CPython {sys.version_info[0]}.{sys.version_info[1]} with a shared libpython. At run time "
+            f"the same major.minor of each\n# is accepted; these exact versions reproduce the build's results.\n"
+            f"# python: {sys.version_info[0]}.{sys.version_info[1]}\n# build-python: {sys.executable}\n"
+            + "".join(f"{name}=={version(name)}\n" for name in names))
+
+
 def install_shim(fmu: Path, model_identifier: str) -> None:
-    """Put the shim in front of pythonfmu's linux64 binary inside the FMU archive."""
+    """Put the shim in front of pythonfmu's linux64 binary inside the FMU archive, add the runtime
+    check and requirements.txt to its resources and drop pythonfmu's other platforms' binaries
+    (built without the shim and never run)."""
     binary = f"binaries/linux64/{model_identifier}.so"
     with tempfile.TemporaryDirectory(prefix="emff_shim_") as tmp:
         shim = Path(tmp) / "shim.so"
         compile_shim(model_identifier, shim)
         rebuilt = Path(tmp) / fmu.name
         with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as dst:
+            needs_fmpy = False
             for item in src.infolist():
                 data = src.read(item)
+                if item.filename.startswith("binaries/") and not item.filename.startswith("binaries/linux64/"):
+                    continue
+                needs_fmpy |= item.filename.startswith("resources/") and item.filename.endswith(".py") \
+                    and bool(FMPY_IMPORT.search(data))
                 if item.filename == binary:
                     dst.writestr(binary.replace(".so", f"{INNER_SUFFIX}"), data)
                     dst.write(shim, binary)
                 else:
                     dst.writestr(item, data)
+            dst.write(SRC / "fmi_adapter" / "runtime.py", "resources/emff_runtime.py")
+            dst.writestr("resources/requirements.txt", requirements(needs_fmpy))
         shutil.move(rebuilt, fmu)
 
 

@@ -4,28 +4,43 @@
  *    status fmi2Error; pythonfmu itself can only return fmi2Discard for them, which FMPy and other
  *    masters treat as a quiet early stop. The shim returns fmi2Error from any call during which
  *    the instance logged an error, so hosts see a real error together with the message.
- * 2. pythonfmu's binary takes Python's symbols from the host process. Unless the host already
- *    provides them, the shim loads the build environment's libpython with RTLD_GLOBAL first,
- *    sets PYTHONHOME (unless set) to its prefix and puts the build environment's site-packages
- *    on PYTHONPATH, starts the interpreter and
- *    releases the GIL, so C and C++ hosts can load the FMU without any set-up.
- *
+ * 2. pythonfmu's binary takes Python's symbols from the host process. The shim finds a Python
+ *    runtime (docs/runtime.md) before loading it: in a host that already runs Python (FMPy), that
+ *    interpreter, once resources/emff_runtime.py confirms it has the packages of
+ *    resources/requirements.txt (a second libpython cannot be loaded into a process); otherwise
+ *    the first suitable executable of $EMFF_FMI_PYTHON (if set, the only one tried), the build
+ *    environment's Python (requirements.txt's "# build-python:" line) and python3 on PATH. Each is
+ *    run as `python -I emff_runtime.py requirements.txt`, which checks it and prints its libpython,
+ *    prefixes and module search path; the shim loads that libpython with RTLD_GLOBAL, starts it
+ *    from an isolated PyConfig (the host's PYTHONHOME/PYTHONPATH are neither read nor changed) and
+ *    releases the GIL, so C and C++ hosts can load the FMU without any set-up. When nothing is
+ *    suitable, fmi2Instantiate returns NULL after one fmi2Error message naming each candidate and
+ *    why it failed, and what to install.
  * 3. Warnings and errors always reach the host's logger; OK-status messages only while the host
  *    has logging on (pythonfmu itself drops all messages, errors included, while it is off). The
  *    message is passed formatted, as the format string with '%' doubled and no further arguments.
  *
  * Every other call is forwarded unchanged to <modelIdentifier>_pythonfmu.so next to this file.
- * Build-time defines: SHIM_INNER (file name of the inner library), SHIM_LIBPYTHON (path),
- * SHIM_SITE (the build environment's site-packages, ':'-separated), SHIM_HOME (its base prefix).
+ * Compiled against the build Python's headers (the PyConfig layout of that major.minor, which
+ * emff_runtime.py requires of every candidate). Build-time define: SHIM_INNER (file name of the
+ * inner library).
  */
-#define _GNU_SOURCE
+#include <Python.h>
+
 #include <dlfcn.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <spawn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
+
+extern char **environ;
 
 typedef struct {
     fmi2Component inner;
@@ -38,6 +53,17 @@ typedef struct {
 
 static void *inner_lib = NULL;
 static int live_instances = 0;
+static int python_ready = 0;              /* a checked interpreter runs in this process */
+
+/* '%' doubled: the text passed as a format without variadic arguments */
+static void escape_percent(const char *text, char *escaped, size_t size) {
+    size_t j = 0;
+    for (size_t i = 0; text[i] && j + 2 < size; i++) {
+        if (text[i] == '%') escaped[j++] = '%';
+        escaped[j++] = text[i];
+    }
+    escaped[j] = '\0';
+}
 
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                         fmi2String category, fmi2String message, ...) {
@@ -49,51 +75,333 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
     va_start(args, message);
     vsnprintf(text, sizeof text, message, args);
     va_end(args);
-    /* pass the formatted text as the format, '%' escaped, without variadic arguments: hosts that
-     * cannot read varargs (a ctypes callback without FMPy's process-global proxy) still get it */
-    size_t j = 0;
-    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; i++) {
-        if (text[i] == '%') escaped[j++] = '%';
-        escaped[j++] = text[i];
-    }
-    escaped[j] = '\0';
+    /* hosts that cannot read varargs (a ctypes callback without FMPy's process-global proxy) still
+     * get the text */
+    escape_percent(text, escaped, sizeof escaped);
     s->host_logger(s->host_env, name, status, category, escaped);
+}
+
+/* ---- finding the Python runtime ------------------------------------------------------------ */
+
+#define PATH_SIZE 4096
+#define OUTPUT_SIZE 65536
+
+typedef struct {
+    char resources[PATH_SIZE - 64];       /* the FMU's resources folder */
+    char requirements[PATH_SIZE];         /* resources/requirements.txt */
+    char script[PATH_SIZE];               /* resources/emff_runtime.py */
+    char tried[8192];                     /* "1. candidate: verdict; 2. ..." for the message */
+    int count;
+} Search;
+
+static void tried(Search *search, const char *candidate, const char *verdict) {
+    size_t used = strlen(search->tried);
+    snprintf(search->tried + used, sizeof search->tried - used, "%s%d. %s: %s", used ? "; " : "",
+             ++search->count, candidate, verdict);
+}
+
+static int hex(char c) {
+    return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10
+         : c >= 'A' && c <= 'F' ? c - 'A' + 10 : -1;
+}
+
+/* resources folder from fmi2Instantiate's file URI (file:///p, file://localhost/p, file:/p); else
+ * from this library's location, binaries/linux64/../../resources */
+static int resources_folder(const char *uri, char *out, size_t size) {
+    const char *p = NULL;
+    if (uri && strncmp(uri, "file://localhost/", 17) == 0) p = uri + 16;
+    else if (uri && strncmp(uri, "file:///", 8) == 0) p = uri + 7;
+    else if (uri && strncmp(uri, "file:/", 6) == 0) p = uri + 5;
+    if (p) {
+        size_t j = 0;
+        for (; *p && j + 1 < size; p++) {
+            if (*p == '%' && hex(p[1]) >= 0 && hex(p[2]) >= 0) {
+                out[j++] = (char)(hex(p[1]) * 16 + hex(p[2]));
+                p += 2;
+            } else out[j++] = *p;
+        }
+        while (j > 1 && out[j - 1] == '/') j--;
+        out[j] = '\0';
+        return 1;
+    }
+    Dl_info info;
+    if (!dladdr((void *)&resources_folder, &info) || !info.dli_fname) return 0;
+    snprintf(out, size, "%s", info.dli_fname);
+    for (int up = 0; up < 3; up++) {
+        char *slash = strrchr(out, '/');
+        if (!slash) return 0;
+        *slash = '\0';
+    }
+    size_t used = strlen(out);
+    snprintf(out + used, size - used, "/resources");
+    return 1;
+}
+
+/* the value of requirements.txt's "# build-python: PATH" line, or "" */
+static void build_python(const char *requirements, char *out, size_t size) {
+    static const char key[] = "# build-python: ";
+    char line[PATH_SIZE];
+    out[0] = '\0';
+    FILE *file = fopen(requirements, "r");
+    if (!file) return;
+    while (fgets(line, sizeof line, file)) {
+        if (strncmp(line, key, sizeof key - 1) == 0) {
+            line[strcspn(line, "\r\n")] = '\0';
+            snprintf(out, size, "%s", line + sizeof key - 1);
+            break;
+        }
+    }
+    fclose(file);
+}
+
+/* Run `EXECUTABLE -I emff_runtime.py requirements.txt` (no shell; `search_path`: look it up on
+ * PATH), its stdout and stderr into `out`. Returns its exit status, or -1 with `out` saying why it
+ * could not run. */
+static int run_check(const Search *search, const char *executable, int search_path, char *out, size_t size) {
+    char *argv[] = {(char *)executable, "-I", (char *)search->script, (char *)search->requirements, NULL};
+    int fds[2];
+    out[0] = '\0';
+    if (pipe2(fds, O_CLOEXEC) != 0) {
+        snprintf(out, size, "cannot create a pipe: %s", strerror(errno));
+        return -1;
+    }
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_adddup2(&actions, fds[1], 1);
+    posix_spawn_file_actions_adddup2(&actions, fds[1], 2);
+    pid_t pid;
+    int failed = (search_path ? posix_spawnp : posix_spawn)(&pid, executable, &actions, NULL, argv, environ);
+    posix_spawn_file_actions_destroy(&actions);
+    close(fds[1]);
+    if (failed) {
+        close(fds[0]);
+        snprintf(out, size, "%s", failed == ENOENT ? "not found" : strerror(failed));
+        return -1;
+    }
+    size_t used = 0;
+    for (;;) {
+        ssize_t n = read(fds[0], out + used, size - 1 - used);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) break;
+        used += (size_t)n;
+        if (used + 1 >= size) break;
+    }
+    out[used] = '\0';
+    close(fds[0]);
+    int status;
+    while (waitpid(pid, &status, 0) < 0)
+        if (errno != EINTR) return -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
+}
+
+/* The verdict of a check's output: its problem= lines joined, or its last line if it failed
+ * without any (e.g. a Python too old to parse the script). */
+static void problems_of(char *output, int status, char *verdict, size_t size) {
+    verdict[0] = '\0';
+    for (char *line = strtok(output, "\n"); line; line = strtok(NULL, "\n")) {
+        size_t used = strlen(verdict);
+        if (strncmp(line, "problem=", 8) == 0)
+            snprintf(verdict + used, size - used, "%s%s", used ? ", " : "", line + 8);
+        else if (status != 0 && strncmp(line, "libpython=", 10) != 0)
+            snprintf(verdict, size, "the check failed (status %d): %s", status, line);
+    }
+    if (!verdict[0]) snprintf(verdict, size, "the check failed (status %d)", status);
+}
+
+typedef PyStatus (*SetString)(PyConfig *, wchar_t **, const char *);
+typedef PyStatus (*Append)(PyWideStringList *, const wchar_t *);
+typedef wchar_t *(*Decode)(const char *, size_t *);
+
+/* Start the interpreter a successful check describes (`output`, its key=value lines) in this
+ * process; 1 on success, else 0 with `why`. */
+static int start_python(char *output, char *why, size_t size) {
+    const char *lib = NULL;
+    for (char *line = output; line && *line; line = strchr(line, '\n') ? strchr(line, '\n') + 1 : NULL)
+        if (strncmp(line, "libpython=", 10) == 0) {
+            lib = line + 10;
+            break;
+        }
+    const char *end = output + strlen(output);
+    for (char *c = output; *c; c++)
+        if (*c == '\n') *c = '\0';
+    if (!lib) {
+        snprintf(why, size, "the check printed no libpython");
+        return 0;
+    }
+    void *python = dlopen(lib, RTLD_NOW | RTLD_GLOBAL);
+    if (!python) {
+        snprintf(why, size, "cannot load %s: %s", lib, dlerror());
+        return 0;
+    }
+    void (*init_isolated)(PyConfig *) = (void (*)(PyConfig *))dlsym(python, "PyConfig_InitIsolatedConfig");
+    SetString set_string = (SetString)dlsym(python, "PyConfig_SetBytesString");
+    Append append = (Append)dlsym(python, "PyWideStringList_Append");
+    Decode decode = (Decode)dlsym(python, "Py_DecodeLocale");
+    void (*raw_free)(void *) = (void (*)(void *))dlsym(python, "PyMem_RawFree");
+    PyStatus (*initialize)(const PyConfig *) = (PyStatus(*)(const PyConfig *))dlsym(python, "Py_InitializeFromConfig");
+    int (*exception)(PyStatus) = (int (*)(PyStatus))dlsym(python, "PyStatus_Exception");
+    void (*clear)(PyConfig *) = (void (*)(PyConfig *))dlsym(python, "PyConfig_Clear");
+    void *(*save_thread)(void) = (void *(*)(void))dlsym(python, "PyEval_SaveThread");
+    if (!init_isolated || !set_string || !append || !decode || !raw_free || !initialize || !exception ||
+        !clear || !save_thread) {
+        snprintf(why, size, "%s lacks the PyConfig API (Python >= 3.8)", lib);
+        return 0;
+    }
+    PyConfig config;
+    init_isolated(&config);
+    config.site_import = 0;               /* the path below already holds what site added */
+    config.module_search_paths_set = 1;
+    PyStatus status = {0};
+    for (const char *line = output; !exception(status) && line < end; line += strlen(line) + 1) {
+        const char *value = strchr(line, '=');
+        if (!value) continue;
+        size_t key = (size_t)(value++ - line);
+#define FIELD(name)                                                                           \
+        if (key == sizeof #name - 1 && strncmp(line, #name, key) == 0)                        \
+            status = set_string(&config, &config.name, value);
+        FIELD(home) FIELD(prefix) FIELD(exec_prefix) FIELD(base_prefix) FIELD(base_exec_prefix)
+        FIELD(executable)
+#undef FIELD
+        if (key == 4 && strncmp(line, "path", 4) == 0) {
+            wchar_t *entry = decode(value, NULL);
+            if (entry) {
+                status = append(&config.module_search_paths, entry);
+                raw_free(entry);
+            }
+        }
+    }
+    if (!exception(status)) status = initialize(&config);
+    clear(&config);
+    if (exception(status)) {
+        snprintf(why, size, "starting Python %s failed: %s%s%s", lib, status.func ? status.func : "",
+                 status.func ? ": " : "", status.err_msg ? status.err_msg : "");
+        return 0;
+    }
+    /* release the GIL: pythonfmu then finds Python running and never finalises it (finalising
+     * with numpy loaded corrupts the heap at exit) */
+    save_thread();
+    return 1;
+}
+
+/* An executable candidate: check it and start it; 1 if Python now runs. */
+static int try_executable(Search *search, const char *label, const char *executable, int search_path) {
+    static char output[OUTPUT_SIZE];
+    char verdict[2048];
+    int status = run_check(search, executable, search_path, output, sizeof output);
+    if (status == -1) {
+        snprintf(verdict, sizeof verdict, "%s", output);
+    } else if (status != 0) {
+        problems_of(output, status, verdict, sizeof verdict);
+    } else if (start_python(output, verdict, sizeof verdict)) {
+        return 1;
+    }
+    tried(search, label, verdict);
+    return 0;
+}
+
+/* Python already runs in the host: check it under the GIL; 1 if suitable, else 0 with `why`. */
+static int check_host_python(const Search *search, char *why, size_t size) {
+#define SYMBOL(result, name, arguments) result(*p_##name) arguments = (result(*) arguments)dlsym(RTLD_DEFAULT, #name)
+    SYMBOL(int, PyGILState_Ensure, (void));
+    SYMBOL(void, PyGILState_Release, (int));
+    SYMBOL(PyObject *, PyDict_New, (void));
+    SYMBOL(int, PyDict_SetItemString, (PyObject *, const char *, PyObject *));
+    SYMBOL(PyObject *, PyDict_GetItemString, (PyObject *, const char *));
+    SYMBOL(PyObject *, PyUnicode_FromString, (const char *));
+    SYMBOL(const char *, PyUnicode_AsUTF8, (PyObject *));
+    SYMBOL(PyObject *, PyEval_GetBuiltins, (void));
+    SYMBOL(PyObject *, PyRun_String, (const char *, int, PyObject *, PyObject *));
+    SYMBOL(void, Py_DecRef, (PyObject *));
+    SYMBOL(void, PyErr_Clear, (void));
+#undef SYMBOL
+    if (!p_PyGILState_Ensure || !p_PyGILState_Release || !p_PyDict_New || !p_PyDict_SetItemString ||
+        !p_PyDict_GetItemString || !p_PyUnicode_FromString || !p_PyUnicode_AsUTF8 || !p_PyEval_GetBuiltins ||
+        !p_PyRun_String || !p_Py_DecRef || !p_PyErr_Clear) {
+        snprintf(why, size, "its libpython lacks the C API the check needs");
+        return 0;
+    }
+    static const char code[] =
+        "import runpy\n"
+        "problems = '; '.join(runpy.run_path(script, run_name='emff_runtime_check')['problems'](requirements))\n";
+    int gil = p_PyGILState_Ensure();
+    PyObject *scope = p_PyDict_New();
+    PyObject *script = p_PyUnicode_FromString(search->script);
+    PyObject *requirements = p_PyUnicode_FromString(search->requirements);
+    int ok = 0;
+    snprintf(why, size, "the check could not run (is %s there?)", search->script);
+    if (scope && script && requirements && p_PyDict_SetItemString(scope, "__builtins__", p_PyEval_GetBuiltins()) == 0 &&
+        p_PyDict_SetItemString(scope, "script", script) == 0 &&
+        p_PyDict_SetItemString(scope, "requirements", requirements) == 0) {
+        PyObject *result = p_PyRun_String(code, Py_file_input, scope, scope);
+        PyObject *found = result ? p_PyDict_GetItemString(scope, "problems") : NULL;   /* borrowed */
+        const char *text = found ? p_PyUnicode_AsUTF8(found) : NULL;
+        if (text) {
+            ok = !*text;
+            snprintf(why, size, "%s", text);
+        }
+        if (result) p_Py_DecRef(result);
+        else p_PyErr_Clear();
+    }
+    if (scope) p_Py_DecRef(scope);
+    if (script) p_Py_DecRef(script);
+    if (requirements) p_Py_DecRef(requirements);
+    p_PyGILState_Release(gil);
+    return ok;
+}
+
+/* Make a suitable Python run in this process (see the top of this file); 1 on success, else 0
+ * after one fmi2Error message to the host's logger. */
+static int find_python(fmi2String instance, fmi2String resource_uri, const fmi2CallbackFunctions *functions) {
+    if (python_ready) return 1;
+    Search search = {{0}};
+    char why[2 * PATH_SIZE], python[PATH_SIZE];
+    const char *chosen = getenv("EMFF_FMI_PYTHON");
+    int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    int host = is_initialized && is_initialized();
+    if (!resources_folder(resource_uri, search.resources, sizeof search.resources))
+        snprintf(search.resources, sizeof search.resources, "resources");
+    snprintf(search.requirements, sizeof search.requirements, "%s/requirements.txt", search.resources);
+    snprintf(search.script, sizeof search.script, "%s/emff_runtime.py", search.resources);
+    if (host) {
+        if (check_host_python(&search, why, sizeof why)) return python_ready = 1;
+        tried(&search, "the Python running in the host process (a second libpython cannot be loaded into "
+                       "it, so EMFF_FMI_PYTHON and other Pythons do not apply)", why);
+    } else if (chosen && *chosen) {
+        char label[PATH_SIZE + 32];
+        snprintf(label, sizeof label, "EMFF_FMI_PYTHON=%s (when set, the only Python tried)", chosen);
+        if (try_executable(&search, label, chosen, 0)) return python_ready = 1;
+    } else {
+        tried(&search, "EMFF_FMI_PYTHON", "not set");
+        tried(&search, "the host process", "runs no Python");
+        build_python(search.requirements, python, sizeof python);
+        char label[PATH_SIZE + 32];
+        snprintf(label, sizeof label, "the build environment's Python %s", python[0] ? python : "(not recorded)");
+        if (python[0] && try_executable(&search, label, python, 0)) return python_ready = 1;
+        if (!python[0]) tried(&search, label, "no '# build-python:' line in requirements.txt");
+        if (try_executable(&search, "python3 on PATH", "python3", 1)) return python_ready = 1;
+    }
+    char message[16384], escaped[2 * sizeof message];
+    snprintf(message, sizeof message,
+             "No suitable Python runtime for this FMU: it needs CPython %d.%d with a shared libpython and the "
+             "packages of %s. Tried: %s. Fix: pip install -r %s into a Python %d.%d with a shared libpython%s.",
+             PY_MAJOR_VERSION, PY_MINOR_VERSION, search.requirements, search.tried, search.requirements,
+             PY_MAJOR_VERSION, PY_MINOR_VERSION,
+             host ? ", the one this host runs"
+                  : ", then set EMFF_FMI_PYTHON to its python executable (or put it first on PATH as python3)");
+    if (functions && functions->logger) {
+        escape_percent(message, escaped, sizeof escaped);
+        functions->logger(functions->componentEnvironment, instance, fmi2Error, "logStatusError", escaped);
+    } else {
+        fprintf(stderr, "%s\n", message);
+    }
+    return 0;
 }
 
 static int load_inner(void) {
     if (inner_lib) return 1;
-    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
-        /* A host without Python: make libpython's symbols global for pythonfmu and numpy, and let the
-         * interpreter pythonfmu starts find the build environment's packages (numpy, scipy). */
-        void *python = dlopen(SHIM_LIBPYTHON, RTLD_NOW | RTLD_GLOBAL);
-        if (python == NULL) {
-            fprintf(stderr, "FMU shim: cannot load %s: %s\n", SHIM_LIBPYTHON, dlerror());
-            return 0;
-        }
-        int (*is_initialized)(void) = (int (*)(void))dlsym(python, "Py_IsInitialized");
-        void (*initialize)(int) = (void (*)(int))dlsym(python, "Py_InitializeEx");
-        void *(*save_thread)(void) = (void *(*)(void))dlsym(python, "PyEval_SaveThread");
-        if (!is_initialized || !initialize || !save_thread) return 0;
-        if (!is_initialized()) {
-            /* the standard library of the libpython loaded above, whatever python3 is on PATH */
-            setenv("PYTHONHOME", SHIM_HOME, 0);
-            const char *old = getenv("PYTHONPATH");
-            size_t size = strlen(SHIM_SITE) + (old ? strlen(old) + 2 : 1);
-            char *path = (char *)malloc(size);
-            if (path) {
-                snprintf(path, size, old && *old ? "%s:%s" : "%s", SHIM_SITE, old ? old : "");
-                setenv("PYTHONPATH", path, 1);
-                free(path);
-            }
-            /* Start the interpreter here and release the GIL: pythonfmu then finds Python running
-             * and never finalises it (finalising with numpy loaded corrupts the heap at exit). */
-            initialize(0);
-            save_thread();
-        }
-    }
     Dl_info info;
     if (!dladdr((void *)&load_inner, &info) || !info.dli_fname) return 0;
-    char path[4096];
+    char path[PATH_SIZE];
     const char *slash = strrchr(info.dli_fname, '/');
     size_t dir = slash ? (size_t)(slash - info.dli_fname + 1) : 0;
     if (dir + strlen(SHIM_INNER) + 1 > sizeof path) return 0;
@@ -126,7 +434,7 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String guid,
                               fmi2String resourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    if (!load_inner()) return NULL;
+    if (!find_python(instanceName, resourceLocation, functions) || !load_inner()) return NULL;
     Shim *s = (Shim *)calloc(1, sizeof(Shim));
     if (!s) return NULL;
     s->callbacks = *functions;
