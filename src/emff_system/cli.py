@@ -4,6 +4,7 @@ Examples:
     python -m emff_system run ssp/EmffProposed.ssp --scenario maintenance --orbits 2
     python -m emff_system run ssp/EmffConventional.ssp --stop-time 600 --em-model 1
     python -m emff_system paper --orbits-scale 1.0 --results results/
+    python -m emff_system doctor fmus/OrbitPlant.fmu
 """
 from __future__ import annotations
 
@@ -130,6 +131,12 @@ def step_argument(text: str):
     return value
 
 
+def cmd_doctor(args) -> int:
+    from fmi_adapter.runtime import doctor
+
+    return doctor(str(args.fmu))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m emff_system", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -158,6 +165,10 @@ def main(argv=None) -> int:
     paper.add_argument("--results", type=Path, default=ROOT / "results")
     paper.add_argument("--quiet", action="store_true")
     paper.set_defaults(handler=cmd_paper)
+    doctor = sub.add_parser("doctor", help="say whether an FMU can run on this machine: each Python it would "
+                                           "try, in order, and what to install if none fits (docs/runtime.md)")
+    doctor.add_argument("fmu", type=Path, help="an FMU built by build.py")
+    doctor.set_defaults(handler=cmd_doctor)
     args = parser.parse_args(argv)
     try:
         return args.handler(args)

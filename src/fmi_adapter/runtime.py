@@ -7,6 +7,8 @@ interpreter, ``python -I emff_runtime.py REQUIREMENTS``, and reads its output: `
 ``executable``; one ``path`` line per module-search-path entry) when the interpreter is suitable,
 ``problem=...`` lines when it is not. ``python -m emff_system doctor`` uses the same functions.
 
+``python -m emff_system doctor FMU`` (:func:`doctor`) gives the same verdicts before a host tries.
+
 requirements.txt is pip's format with the exact versions the FMU was built and tested with (those
 reproduce the build's results bitwise) and two comment lines read here, ``# python: X.Y`` and
 ``# build-python: PATH`` (the build's interpreter). Rule at run time: CPython X.Y with a shared
@@ -16,9 +18,12 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 import sysconfig
+import tempfile
+import zipfile
 from importlib import metadata
 
 PIN = re.compile(r"^\s*([A-Za-z0-9_.\-]+)\s*==\s*([^\s;#]+)")
@@ -97,6 +102,47 @@ def probe(executable: str, resources: str) -> list[str]:
     if done.returncode and not found:
         found.append(f"the check exited with status {done.returncode}: {done.stderr.strip()[-300:]}")
     return found
+
+
+def doctor(fmu: str) -> int:
+    """Print whether the FMU can run on this machine, candidate by candidate in the shim's order,
+    and what to install if not; 0 if some host can run it, else 1."""
+    with tempfile.TemporaryDirectory(prefix="emff_doctor_") as resources:
+        with zipfile.ZipFile(fmu) as archive:
+            names = set(archive.namelist())
+            for name in ("emff_runtime.py", "requirements.txt"):
+                if f"resources/{name}" not in names:
+                    print(f"{fmu}: no resources/{name}: built before the relocatable runtime, rebuild it")
+                    return 1
+                with open(os.path.join(resources, name), "wb") as out:
+                    out.write(archive.read(f"resources/{name}"))
+        requirements = os.path.join(resources, "requirements.txt")
+        pins, header = read_requirements(requirements)
+        print(f"{fmu} needs CPython {header.get('python')} with a shared libpython and "
+              + ", ".join(f"{n}=={v}" for n, v in pins.items()) + " (same major.minor accepted)")
+        here = problems(requirements)
+        print(f"  Python hosts (FMPy, ...) use their own interpreter; this one, {sys.executable}: "
+              + ("ok" if not here else "; ".join(here)))
+        chosen = os.environ.get("EMFF_FMI_PYTHON")
+        candidates = ([(f"EMFF_FMI_PYTHON={chosen} (when set, the only one tried)", chosen)] if chosen else
+                      [(f"the build environment's Python {header.get('build-python')}", header.get("build-python")),
+                       ("python3 on PATH", shutil.which("python3"))])
+        print("  Hosts without Python (C/C++ tools) use the first suitable one of:")
+        used = None
+        for number, (label, executable) in enumerate(candidates, 1):
+            found = (probe(executable, resources) if executable and os.path.exists(executable)
+                     else ["not found"])
+            used = used or (label if not found else None)
+            print(f"    {number}. {label}: " + ("ok" + (" (used)" if used == label else "") if not found
+                                             else "; ".join(found)))
+    if used or not here:
+        print("runnable: " + ", ".join(filter(None, [used and "in hosts without Python",
+                                                     not here and f"in Python hosts run by {sys.executable}"])))
+        return 0
+    print(f"not runnable here. Fix: pip install -r requirements.txt (unzip -p {fmu} resources/requirements.txt) "
+          f"into a Python {header.get('python')} with a shared libpython, then set EMFF_FMI_PYTHON to its python "
+          f"executable, or run the FMU from that Python (FMPy)")
+    return 1
 
 
 def main(argv: list[str]) -> int:
