@@ -12,26 +12,42 @@ from fmpy import extract, read_model_description, simulate_fmu
 HOST_SOURCE = Path(__file__).parent / "c_host" / "fmu_host.c"
 
 
-@pytest.fixture(scope="module")
-def host(tmp_path_factory):
+def compile_host(folder: Path) -> Path:
+    """tests/c_host/fmu_host.c compiled into ``folder``."""
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         pytest.fail("the C-host test needs a C compiler (cc)")
-    binary = tmp_path_factory.mktemp("c_host") / "fmu_host"
+    binary = folder / "fmu_host"
     headers = Path(fmpy.__file__).parent / "c-code"
     subprocess.run([compiler, f"-I{headers}", str(HOST_SOURCE), "-o", str(binary), "-ldl"], check=True)
     return binary
 
 
-def run_in_c(host, fmu, step, steps, names):
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    return compile_host(tmp_path_factory.mktemp("c_host"))
+
+
+def start_in_c(host, fmu, step, steps, names, env):
+    """Run the FMU with the C host in the environment ``env`` (no other variables); the finished
+    process (stdout "vr value" lines, stderr the log)."""
     md = read_model_description(str(fmu))
     vrs = {v.name: v.valueReference for v in md.modelVariables}
     folder = Path(extract(str(fmu)))
     binary = folder / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    done = subprocess.run([str(host), str(binary), (folder / "resources").as_uri(), md.guid, repr(step), str(steps)]
-                          + [str(vrs[n]) for n in names], capture_output=True, text=True, timeout=600,
-                          env={"PATH": "/usr/bin:/bin"})
+    try:
+        return subprocess.run([str(host), str(binary), (folder / "resources").as_uri(), md.guid, repr(step),
+                               str(steps)] + [str(vrs[n]) for n in names], capture_output=True, text=True,
+                              timeout=600, env=env)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def run_in_c(host, fmu, step, steps, names, env=None):
+    """The outputs ``names`` after ``steps`` steps of ``step`` s in the C host, exact (%.17g)."""
+    done = start_in_c(host, fmu, step, steps, names, env or {"PATH": "/usr/bin:/bin"})
     assert done.returncode == 0, done.stderr
+    vrs = {v.name: v.valueReference for v in read_model_description(str(fmu)).modelVariables}
     values = dict(line.split() for line in done.stdout.splitlines())
     return {n: float(values[str(vrs[n])]) for n in names}
 
