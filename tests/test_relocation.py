@@ -173,8 +173,9 @@ def test_missing_runtime_message_emff_fmi_python(relocated, bare_python):
     message = failed_instantiation(relocated, clean_env(relocated.path, EMFF_FMI_PYTHON=str(bare_python)))
     assert f"1. EMFF_FMI_PYTHON={bare_python} (when set, the only Python tried): numpy missing" in message
     assert "2. " not in message
-    requirements = "/resources/requirements.txt"
-    assert f"Fix: pip install -r " in message and requirements in message and "set EMFF_FMI_PYTHON" in message
+    assert "/resources/requirements.txt. Tried: " in message
+    assert "Fix: pip install -r requirements.txt (the FMU's resources/requirements.txt) into a Python with a " \
+        "shared libpython of that version, then set EMFF_FMI_PYTHON" in message
 
 
 def test_missing_runtime_message_lists_every_candidate(relocated, bare_python):
@@ -207,6 +208,7 @@ def test_host_python_without_the_packages(relocated):
     assert len(messages) == 1, done.stdout
     assert "the Python running in the host process" in messages[0]
     assert "numpy 2." in messages[0] and "needs 0.1.x" in messages[0]
+    assert "into the Python this host runs." in messages[0]
 
 
 def test_doctor_finds_python3_on_path(relocated, monkeypatch, capsys):

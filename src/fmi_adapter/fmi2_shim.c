@@ -383,11 +383,12 @@ static int find_python(fmi2String instance, fmi2String resource_uri, const fmi2C
     char message[16384], escaped[2 * sizeof message];
     snprintf(message, sizeof message,
              "No suitable Python runtime for this FMU: it needs CPython %d.%d with a shared libpython and the "
-             "packages of %s. Tried: %s. Fix: pip install -r %s into a Python %d.%d with a shared libpython%s.",
-             PY_MAJOR_VERSION, PY_MINOR_VERSION, search.requirements, search.tried, search.requirements,
-             PY_MAJOR_VERSION, PY_MINOR_VERSION,
-             host ? ", the one this host runs"
-                  : ", then set EMFF_FMI_PYTHON to its python executable (or put it first on PATH as python3)");
+             "packages of %s. Tried: %s. Fix: pip install -r requirements.txt (the FMU's resources/requirements.txt) "
+             "%s.",
+             PY_MAJOR_VERSION, PY_MINOR_VERSION, search.requirements, search.tried,
+             host ? "into the Python this host runs"
+                  : "into a Python with a shared libpython of that version, then set EMFF_FMI_PYTHON to its python "
+                    "executable (or put it first on PATH as python3)");
     if (functions && functions->logger) {
         escape_percent(message, escaped, sizeof escaped);
         functions->logger(functions->componentEnvironment, instance, fmi2Error, "logStatusError", escaped);
