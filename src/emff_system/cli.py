@@ -1,4 +1,5 @@
-"""Command line: run an SSP scenario with the Gauss-Seidel master, or reproduce the paper's results.
+"""Command line: run an SSP scenario with the Gauss-Seidel master, reproduce the paper's results, or
+check whether an FMU can run on this machine.
 
 Examples:
     python -m emff_system run ssp/EmffProposed.ssp --scenario maintenance --orbits 2

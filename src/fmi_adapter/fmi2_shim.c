@@ -197,15 +197,17 @@ static int run_check(const Search *search, const char *executable, int search_pa
 /* The verdict of a check's output: its problem= lines joined, or its last line if it failed
  * without any (e.g. a Python too old to parse the script). */
 static void problems_of(char *output, int status, char *verdict, size_t size) {
+    const char *last = NULL;
     verdict[0] = '\0';
     for (char *line = strtok(output, "\n"); line; line = strtok(NULL, "\n")) {
         size_t used = strlen(verdict);
         if (strncmp(line, "problem=", 8) == 0)
             snprintf(verdict + used, size - used, "%s%s", used ? ", " : "", line + 8);
-        else if (status != 0 && strncmp(line, "libpython=", 10) != 0)
-            snprintf(verdict, size, "the check failed (status %d): %s", status, line);
+        else
+            last = line;
     }
-    if (!verdict[0]) snprintf(verdict, size, "the check failed (status %d)", status);
+    if (!verdict[0])
+        snprintf(verdict, size, "the check failed (status %d)%s%s", status, last ? ": " : "", last ? last : "");
 }
 
 typedef PyStatus (*SetString)(PyConfig *, wchar_t **, const char *);
