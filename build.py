@@ -14,6 +14,8 @@ import argparse
 import ast
 import atexit
 import hashlib
+import importlib
+import itertools
 import json
 import os
 import re
@@ -25,6 +27,7 @@ import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 ROOT = Path(__file__).resolve().parent
 SRC = ROOT / "src"
@@ -221,7 +224,66 @@ def build_component(component: Component, dest: Path, config: dict, staged: Path
                                         project_files=files, canGetAndSetFMUstate=component.state,
                                         canSerializeFMUstate=component.state))
     install_shim(fmu, component.name)
+    describe(fmu)
     return fmu
+
+
+def project_version() -> str:
+    """The project's version, from its one home, pyproject.toml."""
+    return re.search(r'(?m)^version = "([^"]+)"$', (ROOT / "pyproject.toml").read_text())[1]
+
+
+def describe(fmu: Path) -> None:
+    """Complete what the FMU says about itself: the tool and version that made it in its model
+    description (pythonfmu names only itself), and ``documentation/index.html`` generated from its
+    page in docs/ and its final model description (:func:`emff_system.docs.fmu_documentation`)."""
+    from emff_system.docs import fmu_documentation
+    from pythonfmu import __version__ as pythonfmu_version
+
+    with tempfile.TemporaryDirectory(prefix="emff_describe_") as tmp:
+        rebuilt = Path(tmp) / fmu.name
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as dst:
+            for item in src.infolist():
+                data = src.read(item)
+                if item.filename == "modelDescription.xml":
+                    root = ElementTree.fromstring(data)
+                    root.set("generationTool", f"EMFF-FMI {project_version()} (pythonfmu {pythonfmu_version})")
+                    root.set("version", project_version())
+                    data = ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
+                dst.writestr(item, data)
+        with zipfile.ZipFile(rebuilt, "a", zipfile.ZIP_DEFLATED) as dst:
+            dst.writestr("documentation/index.html", fmu_documentation(rebuilt))
+        shutil.move(rebuilt, fmu)
+
+
+def exercise_kernels(folder: str, prefix: str) -> None:
+    """Run the compiled loops of the project's packages named ``<prefix>orbit_plant…`` (prefix ""
+    for the project's own, ``emff_<hash>.`` for a build's FMUs) as the FMUs and the command line do,
+    so that numba compiles them into the kernel cache (:mod:`orbit_plant.compiled`): two steps of
+    the in-process loop (:mod:`emff_system.reference_loop`) of every scenario FMU's system and
+    scenario, and of the maintenance case in the instantaneous EM model, and the allocator's
+    separation check. ``folder`` (holding the packages) goes first on sys.path."""
+    sys.path.insert(0, folder)
+    loop = importlib.import_module(f"{prefix}emff_system.reference_loop")
+    cases = importlib.import_module(f"{prefix}emff_system.scenarios").scenarios()
+    runs = [(cases[scenario], system, 0) for system in loop.SYSTEMS.values() for scenario in system.scenario_fmus.values()]
+    runs.append((cases["maintenance"], loop.SYSTEMS["EmffProposed"], 1))
+    for case, system, em_model in runs:
+        for _ in itertools.islice(loop.steps(case, system, em_model=em_model), 2):
+            pass
+    importlib.import_module(f"{prefix}orbit_plant.electromagnetics").check_separation(cases["maintenance"].targets, 1e-6)
+
+
+def warm_up(staged: Path) -> None:
+    """Fill the kernel cache so that a first simulation does not compile: :func:`exercise_kernels`
+    in two fresh processes at once, on the FMUs' package ``staged`` and on the project's own (the
+    command line's in-process code), whose loops have other module names and so their own entries.
+    A process that compiles says so (one line)."""
+    runs = [subprocess.Popen([sys.executable, "-c", f"import build; build.exercise_kernels({folder!r}, {prefix!r})"],
+                             cwd=ROOT)
+            for folder, prefix in ((str(staged.parent), f"{staged.name}."), (str(SRC), ""))]
+    if any(run.wait() for run in runs):
+        raise SystemExit("build.py: running the compiled loops failed (above)")
 
 
 def validate(fmu: Path) -> bool:
@@ -257,6 +319,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--rw-count must lie in 1..{n}, got {rw_count}")
     config = {"satellites": n, "rw_count": rw_count}
     staged = stage(namespace())
+    warm_up(staged)
 
     args.dest.mkdir(parents=True, exist_ok=True)
     ok = True

@@ -9,8 +9,12 @@ table is the text between :data:`BEGIN` and :data:`END`; the rest of a page is w
 
 Array elements ``r[1,1]`` … ``r[5,3]`` collapse into one row ``r[j,k]``: its shape, and the
 description of the first element with the parts that follow the indices generalised ("satellite 1"
-→ "satellite j", "B_1" → "B_j", "x" → "component k"). The same rows render as HTML
-(:func:`html_table`) for documentation shipped inside an FMU.
+→ "satellite j", "B_1" → "B_j", "x" → "component k").
+
+Each FMU carries its page as ``documentation/index.html`` (:func:`fmu_documentation`, called by
+build.py): the same Markdown converted to standalone HTML, with the table of that FMU's own model
+description (:func:`html_table`, right for any number of satellites), its runtime requirements and
+a command that runs it.
 """
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ import html
 import os
 import re
 import sys
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -173,6 +178,12 @@ def replace_table(page: str, table: str) -> str:
     return page[:start + len(BEGIN)] + "\n\n" + table + "\n\n" + page[end:]
 
 
+def page_of(model: str, docs: Path) -> Path:
+    """The page of the FMU ``model``: ``docs/<model>.md``, else the scenario FMUs' page."""
+    own = docs / f"{model}.md"
+    return own if own.exists() else docs / SYSTEM_PAGE
+
+
 def tables(fmus: Path, docs: Path) -> dict[Path, str]:
     """The generated table of each page, keyed by the page's path."""
     rows = {}
@@ -181,12 +192,92 @@ def tables(fmus: Path, docs: Path) -> dict[Path, str]:
         rows[md.modelName] = variable_rows(md)
     if not rows:
         raise FileNotFoundError(f"no FMUs in {fmus}: build them first (python build.py)")
-    pages = {docs / f"{model}.md": markdown_table(r) for model, r in rows.items() if (docs / f"{model}.md").exists()}
-    systems = {model: r for model, r in rows.items() if docs / f"{model}.md" not in pages}
+    pages = {page_of(model, docs): markdown_table(r) for model, r in rows.items() if page_of(model, docs).name != SYSTEM_PAGE}
+    systems = {model: r for model, r in rows.items() if page_of(model, docs).name == SYSTEM_PAGE}
     if systems:
         pages[docs / SYSTEM_PAGE] = system_section(SYSTEM_REFERENCE if SYSTEM_REFERENCE in systems
                                                    else min(systems), systems)
     return pages
+
+
+REQUIREMENTS = "resources/requirements.txt"
+PAGE_LINK = re.compile(r"\[([^\]]+)\]\(([\w.-]+\.md)\)")   # a link to another page of docs/
+STYLE = """body { font-family: sans-serif; max-width: 60em; margin: 2em auto; padding: 0 1em; line-height: 1.4 }
+table { border-collapse: collapse; font-size: 90% } th, td { border: 1px solid #bbb; padding: 0.2em 0.4em }
+th { background: #eee } pre { background: #f4f4f4; padding: 0.6em; overflow-x: auto } code { font-size: 95% }
+.fmu { border-left: 4px solid #48c; padding-left: 0.8em }"""
+
+
+def _unlinked(page: str) -> str:
+    """``page`` with its links to other pages of docs/ as text: an FMU holds only its own page."""
+    def text(match):
+        label, target = match.groups()
+        return f"docs/{target}" if label == target else f"{label} (docs/{target})"
+    return PAGE_LINK.sub(text, page)
+
+
+def runtime_section(model: str, requirements: list[str] | None, platforms: list[str]) -> str:
+    """HTML: what the FMU needs to run, from its archive (``requirements``: the lines of
+    resources/requirements.txt, ``platforms``: its binaries' folders), and a command that runs it."""
+    python = f"{sys.version_info.major}.{sys.version_info.minor}"
+    pins = [line for line in requirements or () if line.strip() and not line.startswith("#")]
+    packages = ("<ul>\n" + "".join(f"<li><code>{html.escape(p)}</code></li>\n" for p in pins) + "</ul>"
+                if pins else "")
+    return f"""<h2>Runtime requirements</h2>
+<p>This FMU runs its model, the Python sources in <code>resources/</code>, inside the host process:
+its binary ({", ".join(f"<code>binaries/{p}</code>" for p in platforms)}) starts an embedded Python
+interpreter. It needs:</p>
+<ul>
+<li>CPython {python} with its shared library <code>libpython{python}.so</code> (a Python built with
+<code>--enable-shared</code>);</li>
+<li>the packages of <code>{REQUIREMENTS}</code>, which this FMU was built and tested with
+(<code>pip install -r requirements.txt</code>):{packages}</li>
+</ul>
+<p>How the FMU finds that Python, and how to point it at one, is described in docs/runtime.md in the
+project; there, <code>python -m emff_system doctor {model}.fmu</code> says whether this machine can run
+the FMU and, if not, what to install.</p>
+<p><code>needsExecutionTool</code> is <code>false</code>: in FMI 2.0 it means that the FMU only
+communicates with a tool that executes the model. This FMU contains its model and executes it itself,
+in-process; the Python runtime it loads is a library dependency, listed above.</p>
+<p>The first simulation with a new version of the FMUs compiles their numba kernels (10&ndash;20 s,
+announced by one line on stderr) unless the machine's kernel cache (<code>~/.cache/emff-fmi</code>, or
+<code>$EMFF_CACHE_DIR</code>) already holds them; building the FMUs fills it on the build machine.</p>
+<h2>Running it</h2>
+<pre><code>fmpy simulate {model}.fmu --stop-time 60 --output-interval 1 --output-file {model}.csv</code></pre>
+<p>(FMPy: <code>pip install fmpy</code>; any FMI 2.0 co-simulation host will do.)</p>"""
+
+
+def fmu_documentation(fmu: Path, docs: Path = ROOT / "docs") -> str:
+    """``documentation/index.html`` of the built ``fmu``: its page of ``docs`` as standalone HTML,
+    the variable table of its own model description, and its runtime requirements."""
+    import markdown
+
+    md = read_model_description(str(fmu))
+    with zipfile.ZipFile(fmu) as archive:
+        names = archive.namelist()
+        requirements = archive.read(REQUIREMENTS).decode().splitlines() if REQUIREMENTS in names else None
+    platforms = sorted({name.split("/")[1] for name in names if name.startswith("binaries/") and name.count("/") > 1})
+    page = replace_table(page_of(md.modelName, docs).read_text(encoding="utf-8"), html_table(variable_rows(md)))
+    body = markdown.markdown(_unlinked(page), extensions=["tables", "fenced_code"])
+    title = html.escape(md.modelName)
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>{title} (EMFF-FMI)</title>
+<style>
+{STYLE}
+</style>
+</head>
+<body>
+<p class="fmu"><b>{title}</b>: {html.escape((md.description or "").rstrip("."))}.<br>
+FMI {md.fmiVersion} co-simulation FMU, version {html.escape(md.version or "")}, generated by
+{html.escape(md.generationTool or "")} on {html.escape(md.generationDateAndTime or "")}.</p>
+{body}
+{runtime_section(md.modelName, requirements, platforms)}
+</body>
+</html>
+"""
 
 
 def write(fmus: Path, docs: Path) -> list[Path]:

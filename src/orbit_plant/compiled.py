@@ -11,15 +11,25 @@ cached code refers to modules by name, and an FMU's copy has its build's package
 
 A compiled module imports what its loops use (other compiled modules' loops and constants) at its
 top, before its first :func:`jit`.
+
+A process that has to compile says so in one line on stderr (:func:`_announce_compiles`); a cache
+folder that cannot be written is replaced by a per-user folder in the temporary directory, with a
+one-line warning (:func:`cache_directory`). Both lines are printed once per process, however many
+copies of this module (the project's, each build's FMUs') it holds.
 """
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import importlib.util
 import os
+import re
+import stat
 import sys
+import tempfile
 
+import numba
 from numba import njit
 
 _keys: dict[str, str] = {}      # module name → content key
@@ -28,11 +38,66 @@ _folders: dict[str, str] = {}   # source file → cache folder
 _njit = njit(cache=True, error_model="numpy")   # non-finite results propagate and are named by callers
 
 
-def cache_directory() -> str:
-    """Root of the compiled code: ``$EMFF_CACHE_DIR``, else ``$XDG_CACHE_HOME/emff-fmi``
-    (``~/.cache/emff-fmi``)."""
+def _say_once(kind: str, message: str) -> None:
+    """Print ``message`` to stderr, the first time per process that a message of ``kind`` comes.
+    The record is kept on the numba module, the one object every copy of this module shares."""
+    said = numba.__dict__.setdefault("_emff_fmi_said", set())
+    if kind not in said:
+        said.add(kind)
+        print(message, file=sys.stderr, flush=True)
+
+
+def _configured_directory() -> str:
+    """``$EMFF_CACHE_DIR``, else ``$XDG_CACHE_HOME/emff-fmi`` (``~/.cache/emff-fmi``)."""
     return os.environ.get("EMFF_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "emff-fmi")
+
+
+def _fallback_directory() -> str:
+    """A folder of this user in the temporary directory: ``<tmp>/emff-fmi-<uid>``."""
+    user = os.getuid() if hasattr(os, "getuid") else os.environ.get("USERNAME", "user")
+    return os.path.join(tempfile.gettempdir(), f"emff-fmi-{user}")
+
+
+def _writable(folder: str, mode: int = 0o777) -> OSError | None:
+    """None if ``folder`` exists or can be made (with ``mode``), and a file can be written in it;
+    else the error."""
+    try:
+        os.makedirs(folder, mode=mode, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError as error:
+        return error
+    return None
+
+
+def _private(folder: str) -> bool:
+    """Whether ``folder`` (in a shared temporary directory) is this user's and not writable by others:
+    numba's cache holds pickled code, which must come from no one else. (Without POSIX users, as on
+    Windows, the temporary directory is the user's own.)"""
+    if not hasattr(os, "getuid"):
+        return True
+    info = os.lstat(folder)
+    return (info.st_uid == os.getuid() and stat.S_ISDIR(info.st_mode)
+            and not info.st_mode & (stat.S_IWGRP | stat.S_IWOTH))
+
+
+@functools.cache
+def cache_directory() -> str | None:
+    """Root of the compiled code, decided once per process: :func:`_configured_directory`; if that
+    cannot be written, the per-user :func:`_fallback_directory` (one warning line); None if neither
+    can be used (then numba's own cache applies, keyed by path: each FMU extraction compiles again)."""
+    configured = _configured_directory()
+    error = _writable(configured)
+    if error is None:
+        return configured
+    fallback = _fallback_directory()
+    if _writable(fallback, 0o700) is None and _private(fallback):
+        _say_once("cache", f"emff: cannot write the kernel cache {configured} ({error.strerror or error}); "
+                           f"using {fallback} (set EMFF_CACHE_DIR to a writable folder to keep it)")
+        return fallback
+    _say_once("cache", f"emff: cannot write the kernel cache {configured} ({error.strerror or error}) nor "
+                       f"{fallback}; the numba kernels are compiled again in every process")
+    return None
 
 
 def _imported(source: bytes, package: str) -> set[str]:
@@ -58,7 +123,9 @@ def _register(module) -> None:
     for name in sorted(_imported(source, module.__package__ or "") & _keys.keys()):
         digest.update(_keys[name].encode())
     key = _keys[module.__name__] = digest.hexdigest()[:16]
-    _folders[os.path.abspath(module.__file__)] = os.path.join(cache_directory(), f"{module.__name__}-{key}")
+    root = cache_directory()
+    if root is not None:
+        _folders[os.path.abspath(module.__file__)] = os.path.join(root, f"{module.__name__}-{key}")
 
 
 def jit(func):
@@ -106,4 +173,26 @@ def _register_cache_locator() -> None:
     impl._locator_classes = [ContentCacheLocator] + list(impl._locator_classes)
 
 
+def _announce_compiles() -> None:
+    """Print one line when a loop of a compiled module is compiled rather than loaded from the
+    cache (numba's ``numba:compile`` event fires on a cache miss only): the first time per process."""
+    from numba.core import event
+
+    class CompileNotice(event.Listener):
+        def on_start(self, event):
+            function = getattr((event.data or {}).get("dispatcher"), "py_func", None)
+            module = getattr(function, "__module__", None)
+            if module in _keys:
+                short = re.sub(r"^emff_[0-9a-f]{12}\.", "", module)   # without the build's package name
+                _say_once("compile", f"emff: compiling the numba kernels ({short} first) into "
+                                     f"{cache_directory() or 'no cache'}: once per version of the sources, "
+                                     f"10-20 s...")
+
+        def on_end(self, event):
+            pass
+
+    event.register("numba:compile", CompileNotice())
+
+
 _register_cache_locator()
+_announce_compiles()
