@@ -27,7 +27,8 @@ TIERS = {
              "test_core_electromagnetics", "test_core_environment", "test_core_kernels", "test_core_purity",
              "test_core_swap_ins", "test_metrics"),
     "adapter": ("test_plant_adapter", "test_control_adapters"),
-    "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs"),
+    "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
+            "test_fmu_docs"),
     "system": ("test_system", "test_libcosim", "test_paper_results"),
 }
 TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}

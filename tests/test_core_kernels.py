@@ -1,6 +1,8 @@
 """Core tier: the compiled loops' cache (orbit_plant.compiled) is keyed by module name and content,
 not by path, so an FMU's freshly extracted copy of the packages reuses the code compiled by an
-earlier process; and a compiled module's key covers the compiled modules it imports."""
+earlier process; a compiled module's key covers the compiled modules it imports; a process that
+compiles says so in one line; a cache folder that cannot be written falls back to a per-user
+temporary folder with a one-line warning."""
 import json
 import os
 import shutil
@@ -23,12 +25,12 @@ print(json.dumps({"value": float(value[0]) if isinstance(value, tuple) else floa
 """
 
 
-def probe(folder: Path, cache: Path, module: str, function: str) -> dict:
-    env = {**os.environ, "EMFF_CACHE_DIR": str(cache)}
+def probe(folder: Path, cache: Path, module: str, function: str, **env) -> dict:
+    env = {**os.environ, "EMFF_CACHE_DIR": str(cache), **env}
     result = subprocess.run([sys.executable, "-c", PROBE, str(folder), module, function], capture_output=True,
                             text=True, env=env, timeout=300)
     assert result.returncode == 0, result.stderr
-    return json.loads(result.stdout.strip().splitlines()[-1])
+    return {**json.loads(result.stdout.strip().splitlines()[-1]), "stderr": result.stderr}
 
 
 def test_a_copy_in_another_folder_reuses_the_compiled_loops(tmp_path):
@@ -84,3 +86,51 @@ def test_editing_an_imported_compiled_module_invalidates_the_importer(tmp_path):
     assert (second["value"], second["hits"], second["misses"]) == (30.0, 0, 1)
     users = [folder for folder in os.listdir(cache) if folder.startswith("copied.user-")]
     assert len(users) == 2
+
+
+TWO_LOOPS = """from .compiled import jit
+
+
+@jit
+def first(r):
+    return r[1, 0]
+
+
+@jit
+def second(r):
+    return first(r) + r[1, 1]
+"""
+
+
+def test_a_process_that_compiles_says_so_once(tmp_path):
+    package = tmp_path / "src" / "copied"
+    package.mkdir(parents=True)
+    shutil.copy(PLANT / "compiled.py", package / "compiled.py")
+    (package / "loops.py").write_text(TWO_LOOPS)
+    cold = probe(tmp_path / "src", tmp_path / "cache", "copied.loops", "second")
+    warm = probe(tmp_path / "src", tmp_path / "cache", "copied.loops", "second")
+    assert cold["misses"] == 1 and cold["value"] == 7.0
+    lines = cold["stderr"].splitlines()
+    assert len(lines) == 1 and lines[0].startswith("emff: compiling the numba kernels (copied.loops first)"), lines
+    assert str(tmp_path / "cache") in lines[0]
+    assert warm["hits"] == 1 and warm["stderr"] == ""
+
+
+def test_an_unwritable_cache_falls_back_to_a_temporary_folder(tmp_path):
+    """As root, permissions do not stop writes: the cache is asked for below a regular file."""
+    (tmp_path / "first" / "copied").mkdir(parents=True)
+    for source in ("compiled.py", "electromagnetics.py", "errors.py"):
+        shutil.copy(PLANT / source, tmp_path / "first" / "copied" / source)
+    (tmp_path / "file").write_text("")
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
+    results = [probe(tmp_path / "first", tmp_path / "file" / "sub", "copied.electromagnetics", "closest_pair",
+                     TMPDIR=str(temporary)) for _ in range(2)]
+    fallback = temporary / f"emff-fmi-{os.getuid()}"
+    for result, compiles in zip(results, (1, 0)):
+        lines = result["stderr"].splitlines()
+        assert lines[0] == (f"emff: cannot write the kernel cache {tmp_path / 'file' / 'sub'} (Not a directory); "
+                            f"using {fallback} (set EMFF_CACHE_DIR to a writable folder to keep it)")
+        assert len(lines) == 1 + compiles and result["misses"] == compiles   # then loaded from the fallback
+    assert [p.name.split("-")[0] for p in fallback.iterdir()] == ["copied.electromagnetics"]
+    assert oct(fallback.stat().st_mode & 0o777) == "0o700"
