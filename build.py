@@ -259,18 +259,18 @@ def describe(fmu: Path) -> None:
 def exercise_kernels(folder: str, prefix: str) -> None:
     """Run the compiled loops of the project's packages named ``<prefix>orbit_plant…`` (prefix ""
     for the project's own, ``emff_<hash>.`` for a build's FMUs) as the FMUs and the command line do,
-    so that numba compiles them into the kernel cache (:mod:`orbit_plant.compiled`): two steps of
-    the in-process loop (:mod:`emff_system.reference_loop`) of every scenario FMU's system and
-    scenario, and of the maintenance case in the instantaneous EM model, and the allocator's
-    separation check. ``folder`` (holding the packages) goes first on sys.path."""
+    so that numba compiles them into the kernel cache (:mod:`orbit_plant.compiled`): two steps (a
+    cold and a warm allocation) of the in-process loop (:mod:`emff_system.reference_loop`) of every
+    scenario FMU's system and scenario, and the allocator's separation check. (The instantaneous EM
+    model runs the same loops with other values.) ``folder`` (holding the packages) goes first on
+    sys.path."""
     sys.path.insert(0, folder)
     loop = importlib.import_module(f"{prefix}emff_system.reference_loop")
     cases = importlib.import_module(f"{prefix}emff_system.scenarios").scenarios()
-    runs = [(cases[scenario], system, 0) for system in loop.SYSTEMS.values() for scenario in system.scenario_fmus.values()]
-    runs.append((cases["maintenance"], loop.SYSTEMS["EmffProposed"], 1))
-    for case, system, em_model in runs:
-        for _ in itertools.islice(loop.steps(case, system, em_model=em_model), 2):
-            pass
+    for system in loop.SYSTEMS.values():
+        for scenario in system.scenario_fmus.values():
+            for _ in itertools.islice(loop.steps(cases[scenario], system), 2):
+                pass
     importlib.import_module(f"{prefix}orbit_plant.electromagnetics").check_separation(cases["maintenance"].targets, 1e-6)
 
 
