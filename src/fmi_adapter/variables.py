@@ -183,11 +183,12 @@ class VariableTable:
         output has ``dependencies=""``; at initialisation they depend on the parameters.
 
         ``description`` is the instance's if set, else the class's (pythonfmu prefers the class
-        attribute; the scenario FMUs set their instance's from the build configuration). ``needsExecutionTool`` is false:
-        in FMI 2.0 it means that the FMU only holds the communication with a tool that executes the
-        model; these FMUs hold their model (the Python sources in resources/) and execute it in the
-        host process, in a Python interpreter their binary loads, a library dependency documented in
-        the FMU (documentation/index.html, resources/requirements.txt).
+        attribute; the scenario FMUs set their instance's from the build configuration).
+        ``needsExecutionTool`` is false: in FMI 2.0 it means that the FMU only holds the
+        communication with a tool that executes the model; these FMUs hold their model (the Python
+        sources in resources/) and execute it in the host process, in a Python interpreter their
+        binary loads, a library dependency documented in the FMU (documentation/index.html,
+        resources/requirements.txt).
         """
         root.set("description", self.slave.description or type(self.slave).description)
         root.find("CoSimulation").set("needsExecutionTool", "false")
