@@ -46,7 +46,9 @@ def namespace_of(fmu: Path) -> str:
 def variant_plant(fmu_dir, tmp_path_factory) -> Path:
     """OrbitPlant.fmu built from a copy of the project with R_E one kilometre larger."""
     tree = tmp_path_factory.mktemp("variant")
-    shutil.copy2(ROOT / "build.py", tree)
+    for name in ("build.py", "pyproject.toml"):   # the build reads the version from pyproject.toml
+        shutil.copy2(ROOT / name, tree)
+    shutil.copytree(ROOT / "docs", tree / "docs")   # the FMUs' documentation
     shutil.copytree(ROOT / "src", tree / "src", ignore=shutil.ignore_patterns("__pycache__"))
     env = tree / "src" / "orbit_plant" / "environment.py"
     text = env.read_text()
