@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from importlib import metadata
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -106,7 +107,8 @@ def relocated(tmp_path_factory):
     pins = tmp / "build-requirements.txt"
     pins.write_text(build.requirements(needs_fmpy=True))
     built, moved = tmp / "built", tmp / "moved"
-    build_python = venv(tmp / "build-venv", "-r", pins, *(() if ecos_skip else ("ecospy",)))
+    build_only = f"markdown=={metadata.version('markdown')}"   # the FMUs' documentation, at build time only
+    build_python = venv(tmp / "build-venv", "-r", pins, build_only, *(() if ecos_skip else ("ecospy",)))
     run([build_python, build.ROOT / "build.py", "--dest", built, "--ssp-dest", built / "ssp"], env=clean_env())
     reference = {}
     for name in RUNS:
