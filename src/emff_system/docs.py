@@ -235,9 +235,13 @@ interpreter. It needs:</p>
 <li>the packages of <code>{REQUIREMENTS}</code>, which this FMU was built and tested with
 (<code>pip install -r requirements.txt</code>):{packages}</li>
 </ul>
-<p>How the FMU finds that Python, and how to point it at one, is described in docs/runtime.md in the
-project; there, <code>python -m emff_system doctor {model}.fmu</code> says whether this machine can run
-the FMU and, if not, what to install.</p>
+<p>The FMU takes, in this order: the Python running in the host process (FMPy and other Python
+hosts: the only possibility there); else the Python executable whose path is in
+<code>$EMFF_FMI_PYTHON</code> (then the only one tried); else the build environment's Python, if it
+still exists; else <code>python3</code> on <code>PATH</code>. If none fits, instantiation fails with one
+message listing what was tried and how to fix it. More in docs/runtime.md in the project, where
+<code>python -m emff_system doctor {model}.fmu</code> says whether this machine can run the FMU and,
+if not, what to install.</p>
 <p><code>needsExecutionTool</code> is <code>false</code>: in FMI 2.0 it means that the FMU only
 communicates with a tool that executes the model. This FMU contains its model and executes it itself,
 in-process; the Python runtime it loads is a library dependency, listed above.</p>

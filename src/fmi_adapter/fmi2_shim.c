@@ -230,7 +230,8 @@ static int start_python(char *output, char *why, size_t size) {
         snprintf(why, size, "the check printed no libpython");
         return 0;
     }
-    void *python = dlopen(lib, RTLD_NOW | RTLD_GLOBAL);
+    /* local until it runs: a candidate that fails to start must not lend its symbols to pythonfmu */
+    void *python = dlopen(lib, RTLD_NOW | RTLD_LOCAL);
     if (!python) {
         snprintf(why, size, "cannot load %s: %s", lib, dlerror());
         return 0;
@@ -247,6 +248,7 @@ static int start_python(char *output, char *why, size_t size) {
     if (!init_isolated || !set_string || !append || !decode || !raw_free || !initialize || !exception ||
         !clear || !save_thread) {
         snprintf(why, size, "%s lacks the PyConfig API (Python >= 3.8)", lib);
+        dlclose(python);
         return 0;
     }
     PyConfig config;
@@ -277,6 +279,11 @@ static int start_python(char *output, char *why, size_t size) {
     if (exception(status)) {
         snprintf(why, size, "starting Python %s failed: %s%s%s", lib, status.func ? status.func : "",
                  status.func ? ": " : "", status.err_msg ? status.err_msg : "");
+        return 0;
+    }
+    /* now global, for pythonfmu and the extension modules (numpy, ...) */
+    if (!dlopen(lib, RTLD_NOW | RTLD_NOLOAD | RTLD_GLOBAL)) {
+        snprintf(why, size, "cannot make %s global: %s", lib, dlerror());
         return 0;
     }
     /* release the GIL: pythonfmu then finds Python running and never finalises it (finalising
@@ -351,6 +358,17 @@ static int check_host_python(const Search *search, char *why, size_t size) {
     return ok;
 }
 
+/* One fmi2Error message to the host's logger (stderr without one). */
+static void report(fmi2String instance, const fmi2CallbackFunctions *functions, const char *message) {
+    static char escaped[2 * 16384];
+    if (functions && functions->logger) {
+        escape_percent(message, escaped, sizeof escaped);
+        functions->logger(functions->componentEnvironment, instance, fmi2Error, "logStatusError", escaped);
+    } else {
+        fprintf(stderr, "%s\n", message);
+    }
+}
+
 /* Make a suitable Python run in this process (see the top of this file); 1 on success, else 0
  * after one fmi2Error message to the host's logger. */
 static int find_python(fmi2String instance, fmi2String resource_uri, const fmi2CallbackFunctions *functions) {
@@ -382,7 +400,7 @@ static int find_python(fmi2String instance, fmi2String resource_uri, const fmi2C
         if (!python[0]) tried(&search, label, "no '# build-python:' line in requirements.txt");
         if (try_executable(&search, "python3 on PATH", "python3", 1)) return python_ready = 1;
     }
-    char message[16384], escaped[2 * sizeof message];
+    char message[16384];
     snprintf(message, sizeof message,
              "No suitable Python runtime for this FMU: it needs CPython %d.%d with a shared libpython and the "
              "packages of %s. Tried: %s. Fix: pip install -r requirements.txt (the FMU's resources/requirements.txt) "
@@ -391,16 +409,11 @@ static int find_python(fmi2String instance, fmi2String resource_uri, const fmi2C
              host ? "into the Python this host runs"
                   : "into a Python with a shared libpython of that version, then set EMFF_FMI_PYTHON to its python "
                     "executable (or put it first on PATH as python3)");
-    if (functions && functions->logger) {
-        escape_percent(message, escaped, sizeof escaped);
-        functions->logger(functions->componentEnvironment, instance, fmi2Error, "logStatusError", escaped);
-    } else {
-        fprintf(stderr, "%s\n", message);
-    }
+    report(instance, functions, message);
     return 0;
 }
 
-static int load_inner(void) {
+static int load_inner(fmi2String instance, const fmi2CallbackFunctions *functions) {
     if (inner_lib) return 1;
     Dl_info info;
     if (!dladdr((void *)&load_inner, &info) || !info.dli_fname) return 0;
@@ -411,7 +424,11 @@ static int load_inner(void) {
     memcpy(path, info.dli_fname, dir);
     strcpy(path + dir, SHIM_INNER);
     inner_lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!inner_lib) fprintf(stderr, "FMU shim: cannot load %s: %s\n", path, dlerror());
+    if (!inner_lib) {
+        char message[PATH_SIZE + 1024];
+        snprintf(message, sizeof message, "FMU shim: cannot load %s: %s", path, dlerror());
+        report(instance, functions, message);
+    }
     return inner_lib != NULL;
 }
 
@@ -437,7 +454,7 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String guid,
                               fmi2String resourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    if (!find_python(instanceName, resourceLocation, functions) || !load_inner()) return NULL;
+    if (!find_python(instanceName, resourceLocation, functions) || !load_inner(instanceName, functions)) return NULL;
     Shim *s = (Shim *)calloc(1, sizeof(Shim));
     if (!s) return NULL;
     s->callbacks = *functions;

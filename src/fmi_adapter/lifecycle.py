@@ -32,10 +32,12 @@ class Guard:
             work()
             return True
         except ModelError as exc:  # bad parameters, inputs or states: the user-facing message
-            self.error = str(exc)
+            reason = str(exc)
         except Exception as exc:  # a defect: report it with its traceback, never crash the host
-            self.error = f"internal error {type(exc).__name__}: {exc}\n{traceback.format_exc()}"
-        self.slave.log(f"{what}: {self.error}", Fmi2Status.error)
+            reason = f"internal error {type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+        if self.error is None:   # the first failure stays the instance's reason
+            self.error = reason
+        self.slave.log(f"{what}: {reason}", Fmi2Status.error)
         return False
 
 

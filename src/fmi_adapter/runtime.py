@@ -97,6 +97,8 @@ def probe(executable: str, resources: str) -> list[str]:
                               timeout=120)
     except OSError as exc:
         return [f"cannot run: {exc.strerror}"]
+    except subprocess.TimeoutExpired:
+        return ["the check did not finish within 120 s"]
     lines = done.stdout.splitlines()
     found = [line.removeprefix("problem=") for line in lines if line.startswith("problem=")]
     if done.returncode and not found:
@@ -107,6 +109,9 @@ def probe(executable: str, resources: str) -> list[str]:
 def doctor(fmu: str) -> int:
     """Print whether the FMU can run on this machine, candidate by candidate in the shim's order,
     and what to install if not; 0 if some host can run it, else 1."""
+    if not zipfile.is_zipfile(fmu):
+        print(f"{fmu}: not an FMU (no such file, or not a zip archive)")
+        return 1
     with tempfile.TemporaryDirectory(prefix="emff_doctor_") as resources:
         with zipfile.ZipFile(fmu) as archive:
             names = set(archive.namelist())

@@ -173,14 +173,23 @@ class EmffSlave(Fmi2Slave):
         return state
 
     def _set_fmu_state(self, state):
-        state = dict(state)
-        lifecycle = state.pop("_lifecycle")
-        super()._set_fmu_state(state)
-        self.clock.restore(lifecycle["clock"])
-        self.initialised = lifecycle["initialised"]
+        set_variables = super()._set_fmu_state
+        recorded = []
+
+        def restore():
+            values = dict(state)
+            lifecycle = values.pop("_lifecycle", None)
+            if not isinstance(lifecycle, dict) or not {"clock", "initialised", "internal", "error"} <= lifecycle.keys():
+                raise ModelInputError("this FMU state was not saved by this FMU")
+            set_variables(values)
+            self.clock.restore(lifecycle["clock"])
+            self.initialised = lifecycle["initialised"]
+            self._restore_lifecycle(lifecycle["internal"])
+            recorded.append(lifecycle["error"])
+
         self.guard.error = None   # a state from before a failure recovers from it (FMI 2.0 rollback)
-        if self.guard.run("setFMUstate", lambda: self._restore_lifecycle(lifecycle["internal"])):
-            self.guard.error = lifecycle["error"]
+        if self.guard.run("setFMUstate", restore):
+            self.guard.error = recorded[0]
 
     def _restore_lifecycle(self, internal: dict | None) -> None:
         if internal is None:
