@@ -284,6 +284,8 @@ class Master:
             start_time: float = 0.0, overrides: dict | None = None, progress: bool = False) -> Recording:
         """Initialise, step to ``stop_time`` and return the recording of ``record``."""
         h = float(step_size or self.step_size)
+        if stop_time is None and self.stop_time is None:
+            raise MasterError("no stop time: the SSP's DefaultExperiment gives none, so pass one")
         stop = float(stop_time if stop_time is not None else self.stop_time)
         if not (h > 0.0 and np.isfinite(stop) and stop > start_time):
             raise MasterError(f"need a positive step size and stop time > start time, got h = {h}, stop = {stop}")

@@ -82,7 +82,7 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
         order=tuple(settings.get("order", "").split()) or tuple(c.name for c in components),
         shared_parameters=tuple(settings.get("sharedParameters", "").split()),
         scenario=scenario,
-        stop_time=float(experiment.get("stopTime")) if experiment is not None else None)
+        stop_time=float(experiment.get("stopTime")) if experiment is not None and experiment.get("stopTime") else None)
 
 
 def _bound_parameters(element, path: Path, folder: Path, scenario: str | None, default: str | None) -> dict:
