@@ -112,20 +112,71 @@ class Master:
         self.order = list(order or system.order)
         if set(self.order) ^ set(self.components):
             raise MasterError(f"stepping order {self.order} does not match the components {list(self.components)}")
+        self.notes: list[str] = []              # info lines: optional variables a component lacks
         self.outputs: dict[str, Outputs] = {}   # by source component
-        self.links = self._links(system.connections)
+        self.links = self._links(self._present(system.connections))
         self.time = 0.0
 
     # -- set-up ------------------------------------------------------------------------------
+    def _present(self, connections) -> list:
+        """The connections, and (in :attr:`parameters`) the bound values, whose variables the
+        components have. A variable a component lacks is skipped, with an info line on stderr, if
+        its role's contract marks it optional (:mod:`emff_system.contract`: the ``controller``'s);
+        every other one is missing, and all of them are reported in one :class:`MasterError`."""
+        lacking: dict[tuple[str, str], list[str]] = {}    # (component, what) -> variable names
+        ends: dict[tuple[str, str], set[str]] = {}        # -> the components at the other end
+        kept = []
+        for c in connections:
+            ok = True
+            for name, variable, what, other in ((c.source, c.output, "output", c.target),
+                                                (c.target, c.input, "input", c.source)):
+                if variable not in self.components[name].variables:
+                    lacking.setdefault((name, what), []).append(variable)
+                    ends.setdefault((name, what), set()).add(other)
+                    ok = False
+            if ok:
+                kept.append(c)
+        for name, values in self.parameters.items():
+            for variable in [v for v in values if v not in self.components[name].variables]:
+                del values[variable]
+                lacking.setdefault((name, "parameter"), []).append(variable)
+        if lacking:
+            self._report(lacking, ends)
+        return kept
+
+    def _report(self, lacking: dict[tuple[str, str], list[str]], ends: dict[tuple[str, str], set[str]]) -> None:
+        """Info lines for the optional variables of ``lacking``; a MasterError for the others."""
+        from .contract import ROLE, is_optional, span   # the contract builds the project's variable tables
+        from .ssp.write import split
+
+        missing, notes = [], []
+        for (name, what), variables in lacking.items():
+            inst = self.components[name]
+            groups: dict[str, list[str]] = {}
+            for variable in variables:
+                groups.setdefault(split(variable)[0], []).append(variable)
+            for base, names in groups.items():
+                has = inst.find(base)
+                detail = f" (it has {span(has)})" if has else ""
+                if is_optional(name, base) and not has:
+                    notes.append(f"{name} ({inst.md.modelName}) has no {what} {span(names)}: "
+                                 + ("not set" if what == "parameter" else "not connected"))
+                    continue
+                where = {"output": " connected to ", "input": " connected from ", "parameter": " bound in the SSP"}[what]
+                where += " and ".join(sorted(ends.get((name, what), ())))
+                missing.append((name, f"{name} ({inst.md.modelName}) has no {what} {span(names)}{detail},{where}"))
+        if missing:
+            raise MasterError(f"{self.ssp}: " + "; ".join(text for _, text in missing) + (
+                " (required by the controller contract, docs/ControllerContract.md)"
+                if any(name == ROLE for name, _ in missing) else ""))
+        self.notes += notes
+        for note in notes:
+            print(f"info: {note}", file=sys.stderr)
+
     def _links(self, connections) -> dict[str, list[Link]]:
         grouped: dict[tuple[str, str], list[tuple[int, int]]] = {}
         for c in connections:
             src, dst = self.components[c.source], self.components[c.target]
-            for inst, name in ((src, c.output), (dst, c.input)):
-                if name not in inst.variables:
-                    raise MasterError(f"connection {c.source}.{c.output} -> {c.target}.{c.input}: {inst.name} "
-                                      f"({inst.md.modelName}) has no variable {name!r} (FMUs built for "
-                                      f"different formations?)")
             a, b = src.variables[c.output], dst.variables[c.input]
             if a.type != "Real" or b.type != "Real":
                 raise MasterError(f"connection {c.source}.{c.output} -> {c.target}.{c.input}: only Real "
@@ -192,7 +243,7 @@ class Master:
                 elif full != first[1]:
                     raise MasterError(f"parameter {base} differs in size between components: {first[0]} has "
                                       f"{len(first[1])} elements, {name} has {len(full)} (FMUs built for "
-                                      f"different formations?)")
+                                      f"different numbers of satellites)")
                 for vname, value in zip(full, inst.get_values(full, self.time)):
                     if vname in values and values[vname][1] != value:
                         raise MasterError(f"parameter {vname} differs between components: {values[vname][0]} = "

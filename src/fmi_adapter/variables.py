@@ -192,32 +192,58 @@ class VariableTable:
         """
         root.set("description", self.slave.description or type(self.slave).description)
         root.find("CoSimulation").set("needsExecutionTool", "false")
-        variables = root.find("ModelVariables")
-        index_of = {}
-        for i, sv in enumerate(variables.findall("ScalarVariable"), start=1):
-            index_of[sv.get("name")] = i
-            unit = self.units.get(sv.get("name"))
-            if unit is not None:
-                sv.find("Real").set("unit", unit)
-        used = sorted(set(self.units.values()))
-        if used:
-            defs = Element("UnitDefinitions")
-            for unit in used:
-                u = SubElement(defs, "Unit", name=unit)
-                SubElement(u, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
-            position = list(root).index(root.find("CoSimulation")) + 1
-            root.insert(position, defs)
-        structure = root.find("ModelStructure")
-        for child in list(structure):
-            structure.remove(child)
-        if self.output_dependencies:
-            outputs = SubElement(structure, "Outputs")
-            initial = SubElement(structure, "InitialUnknowns")
-            for name, deps in self.output_dependencies.items():
-                SubElement(outputs, "Unknown", index=str(index_of[name]),
-                           dependencies=" ".join(str(index_of[d]) for d in deps))
-                SubElement(initial, "Unknown", index=str(index_of[name]))
+        add_units(root, self.units)
+        write_model_structure(root, self.output_dependencies)
         return root
+
+
+def add_units(root: Element, units: dict[str, str]) -> list[str]:
+    """Set ``unit`` on the ``<Real>`` of each variable ``units`` names (name → unit of :data:`UNITS`)
+    and define every unit used that ``<UnitDefinitions>`` lacks (created after the
+    ``<CoSimulation>``/``<ModelExchange>`` element when missing). Returns the variables changed."""
+    changed = []
+    for sv in root.find("ModelVariables").findall("ScalarVariable"):
+        unit = units.get(sv.get("name"))
+        if unit is not None:
+            sv.find("Real").set("unit", unit)
+            changed.append(sv.get("name"))
+    defs = root.find("UnitDefinitions")
+    defined = set() if defs is None else {u.get("name") for u in defs.findall("Unit")}
+    new = sorted(set(units.values()) - defined)
+    if new and defs is None:
+        defs = Element("UnitDefinitions")
+        kinds = [child for child in root if child.tag in ("ModelExchange", "CoSimulation")]
+        root.insert(list(root).index(kinds[-1]) + 1, defs)
+    for unit in new:
+        SubElement(SubElement(defs, "Unit", name=unit), "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+    return changed
+
+
+def write_model_structure(root: Element, outputs: dict[str, list[str] | None]) -> None:
+    """Replace ``<ModelStructure>`` by ``<Outputs>`` listing ``outputs`` (name → names of the variables
+    it depends on; None: unknown, i.e. on all, no ``dependencies`` attribute) and
+    ``<InitialUnknowns>`` listing those of them whose ``initial`` is not ``exact``."""
+    variables = root.find("ModelVariables").findall("ScalarVariable")
+    index_of = {sv.get("name"): i for i, sv in enumerate(variables, start=1)}
+    initial = {sv.get("name"): sv.get("initial") for sv in variables}
+    structure = root.find("ModelStructure")
+    if structure is None:
+        structure = SubElement(root, "ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    if not outputs:
+        return
+    listed = SubElement(structure, "Outputs")
+    unknowns = SubElement(structure, "InitialUnknowns")
+    for name, deps in outputs.items():
+        attributes = {"index": str(index_of[name])}
+        if deps is not None:
+            attributes["dependencies"] = " ".join(str(index_of[d]) for d in deps)
+        SubElement(listed, "Unknown", attributes)
+        if initial[name] != "exact":
+            SubElement(unknowns, "Unknown", index=str(index_of[name]))
+    if not len(unknowns):
+        structure.remove(unknowns)
 
 
 class DeclaredParameters:

@@ -10,6 +10,7 @@ NS = {
 # the communication step (s), the Gauss-Seidel order and the shared parameters' base names
 # (space-separated), the scenario the SSD binds
 MASTER_ANNOTATION = "org.emff-fmi.master"
+SSD = "SystemStructure.ssd"   # the archive's system structure
 
 
 def q(tag: str) -> str:

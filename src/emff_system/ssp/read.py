@@ -11,7 +11,7 @@ from xml.etree import ElementTree as ET
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
 from ..errors import MasterError
-from .names import MASTER_ANNOTATION, NS
+from .names import MASTER_ANNOTATION, NS, SSD
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,8 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
     try:
         ssd = read_ssd(str(path))
         with zipfile.ZipFile(path) as archive:
-            root = ET.fromstring(archive.read("SystemStructure.ssd"))
+            root = ET.fromstring(archive.read(SSD))
+            names = archive.namelist()
             archive.extractall(folder)
     except (zipfile.BadZipFile, KeyError, ET.ParseError) as exc:
         raise MasterError(f"{path}: not a readable SSP archive ({exc})") from None
@@ -67,6 +68,9 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
     settings = _annotation(root)
     default = settings.get("defaultScenario")
     scenario = scenario or default
+    valid = scenario_names(names)
+    if scenario is not None and default is not None and scenario not in valid:
+        raise MasterError(f"{path}: unknown scenario {scenario!r}; its scenarios are {', '.join(valid)}")
     components = []
     for element in ssd.system.elements:
         fmu = folder / element.source
@@ -83,6 +87,13 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
         shared_parameters=tuple(settings.get("sharedParameters", "").split()),
         scenario=scenario,
         stop_time=float(experiment.get("stopTime")) if experiment is not None and experiment.get("stopTime") else None)
+
+
+def scenario_names(files) -> list[str]:
+    """The scenarios of an archive with the file names ``files``: the folders ``resources/<name>/``
+    holding parameter sets (``.ssv``)."""
+    return sorted({name.split("/")[1] for name in files
+                   if name.startswith("resources/") and name.endswith(".ssv") and name.count("/") == 2})
 
 
 def _bound_parameters(element, path: Path, folder: Path, scenario: str | None, default: str | None) -> dict:

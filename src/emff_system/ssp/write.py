@@ -18,12 +18,12 @@ from fmpy import read_model_description
 
 from ..scenarios import DEFAULT_SCENARIO, Scenario, scenarios
 from ..systems import SYSTEMS, System
-from .names import MASTER_ANNOTATION, NS, q
+from .names import MASTER_ANNOTATION, NS, SSD, q
 
 for prefix, uri in NS.items():
     ET.register_namespace(prefix, uri)
 
-TYPE_TAG = {"Real": "ssc:Real", "Integer": "ssc:Integer", "Boolean": "ssc:Boolean"}
+TYPE_TAG = {"Real": "ssc:Real", "Integer": "ssc:Integer", "Boolean": "ssc:Boolean", "String": "ssc:String"}
 KIND = ("input", "output", "parameter")
 
 
@@ -58,13 +58,16 @@ def connections(system: System, descriptions: dict) -> list[tuple[str, str, str,
     return result
 
 
-def _connectors(parent, md):
-    connectors = ET.SubElement(parent, q("ssd:Connectors"))
+def connectors(md) -> ET.Element:
+    """The ``<ssd:Connectors>`` of an FMU: every input, output and parameter of a type in
+    :data:`TYPE_TAG`, with its unit."""
+    element = ET.Element(q("ssd:Connectors"))
     for v in md.modelVariables:
-        if v.causality in KIND:
-            c = ET.SubElement(connectors, q("ssd:Connector"), name=v.name, kind=v.causality)
+        if v.causality in KIND and v.type in TYPE_TAG:
+            c = ET.SubElement(element, q("ssd:Connector"), name=v.name, kind=v.causality)
             attrs = {"unit": v.unit} if v.type == "Real" and v.unit else {}
             ET.SubElement(c, q(TYPE_TAG[v.type]), attrs)
+    return element
 
 
 def parameter_set(name: str, md, values: dict) -> bytes:
@@ -102,7 +105,7 @@ def system_structure(system: System, descriptions: dict, stop_time: float, step_
     for element, md in descriptions.items():
         comp = ET.SubElement(elements, q("ssd:Component"), name=element, type="application/x-fmu-sharedlibrary",
                              source=f"resources/{md.modelName}.fmu")
-        _connectors(comp, md)
+        comp.append(connectors(md))
         bindings = ET.SubElement(comp, q("ssd:ParameterBindings"))
         ET.SubElement(bindings, q("ssd:ParameterBinding"), source=f"resources/{DEFAULT_SCENARIO}/{element}.ssv")
     conns = ET.SubElement(sys_el, q("ssd:Connections"))
@@ -127,7 +130,7 @@ def write_ssp(system: System, fmu_dir: Path, dest: Path) -> Path:
     dest.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(path.name + ".partial")   # replaced whole, never left half-written
     with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("SystemStructure.ssd",
+        archive.writestr(SSD,
                          system_structure(system, descriptions, default.stop_time, default.step_size))
         for model in sorted(set(system.instances.values())):
             archive.write(fmu_dir / f"{model}.fmu", f"resources/{model}.fmu")
