@@ -6,6 +6,8 @@ Examples:
     python -m emff_system run ssp/EmffConventional.ssp --stop-time 600 --em-model 1
     python -m emff_system paper --orbits-scale 1.0 --results results/
     python -m emff_system doctor fmus/OrbitPlant.fmu
+    python -m emff_system complete MyController.fmu
+    python -m emff_system swap ssp/EmffProposed.ssp controller=MyController.fmu -o Mine.ssp
 """
 from __future__ import annotations
 
@@ -21,8 +23,10 @@ from orbit_plant.environment import Orbit
 
 from . import metrics, plots
 from .errors import MasterError
+from .complete import complete_fmu
 from .master import Master
 from .scenarios import ac_phase_drift, scenarios
+from .swap import replaced, swap_ssp
 from .systems import systems_running
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -77,10 +81,11 @@ def _print_summary(summary: dict) -> None:
 
 
 def cmd_run(args) -> int:
-    result = run_case(args.ssp, args.scenario, args.results, orbits=args.orbits, stop_time=args.stop_time,
-                      step_size=args.step_size, output_interval=args.output_interval, em_model=args.em_model,
-                      step_mean=args.step_mean,
-                      jacobi=args.jacobi, plot=not args.no_plot, progress=not args.quiet)
+    with replaced(args.ssp, dict(args.replace or [])) as ssp:
+        result = run_case(ssp, args.scenario, args.results, orbits=args.orbits, stop_time=args.stop_time,
+                          step_size=args.step_size, output_interval=args.output_interval, em_model=args.em_model,
+                          step_mean=args.step_mean,
+                          jacobi=args.jacobi, plot=not args.no_plot, progress=not args.quiet)
     _print_summary(result["summary"])
     print(f"wrote {args.results / (result['stem'] + '.csv')}" + ("" if args.no_plot else " and .png"))
     return 0
@@ -138,6 +143,29 @@ def cmd_doctor(args) -> int:
     return doctor(str(args.fmu))
 
 
+def replacement(text: str) -> tuple[str, Path]:
+    """``COMPONENT=FMU`` → (component, FMU path)."""
+    component, sep, fmu = text.partition("=")
+    if not (sep and component and fmu):
+        raise argparse.ArgumentTypeError(f"{text!r} is not COMPONENT=FMU (e.g. controller=MyController.fmu)")
+    return component, Path(fmu)
+
+
+REPLACE_HELP = ("COMPONENT=FMU: the SSP's component (controller, plant, allocator, unloader) runs FMU instead, "
+                "checked against its contract (docs/ControllerContract.md)")
+
+
+def cmd_complete(args) -> int:
+    complete_fmu(args.fmu, args.output)
+    return 0
+
+
+def cmd_swap(args) -> int:
+    swap_ssp(args.ssp, dict(args.replacements), args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m emff_system", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -155,6 +183,8 @@ def main(argv=None) -> int:
     run.add_argument("--results", type=Path, default=ROOT / "results")
     run.add_argument("--no-plot", action="store_true")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--replace", type=replacement, action="append", metavar="COMPONENT=FMU",
+                     help=REPLACE_HELP + ", for this run only (repeatable)")
     run.set_defaults(handler=cmd_run)
     paper = sub.add_parser("paper", help="run the paper's cases, plot them and check the acceptance numbers")
     paper.add_argument("--ssp-dir", type=Path, default=ROOT / "ssp")
@@ -170,6 +200,17 @@ def main(argv=None) -> int:
                                            "try, in order, and what to install if none fits (docs/runtime.md)")
     doctor.add_argument("fmu", type=Path, help="an FMU built by build.py")
     doctor.set_defaults(handler=cmd_doctor)
+    complete = sub.add_parser("complete", help="add units, explicit variabilities and the ModelStructure to an "
+                                               "FMU (e.g. made with pythonfmu) so that it passes fmpy validate")
+    complete.add_argument("fmu", type=Path, help="the FMU to complete (rewritten in place without -o)")
+    complete.add_argument("-o", "--output", type=Path, help="write the completed FMU here instead")
+    complete.set_defaults(handler=cmd_complete)
+    swap = sub.add_parser("swap", help="write an SSP with other FMUs in some components, checked against "
+                                       "the controller contract (docs/ControllerContract.md)")
+    swap.add_argument("ssp", type=Path, help="the SSP to start from, e.g. ssp/EmffProposed.ssp")
+    swap.add_argument("replacements", type=replacement, nargs="+", metavar="COMPONENT=FMU", help=REPLACE_HELP)
+    swap.add_argument("-o", "--output", type=Path, required=True, help="the SSP to write")
+    swap.set_defaults(handler=cmd_swap)
     args = parser.parse_args(argv)
     try:
         return args.handler(args)

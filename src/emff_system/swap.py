@@ -294,11 +294,12 @@ def _validate(path: Path, name: Path) -> None:
 @contextlib.contextmanager
 def replaced(ssp: Path, replacements: dict[str, Path]):
     """A temporary copy of ``ssp`` with ``replacements`` (:func:`swap_ssp`), removed afterwards;
-    yields its path (same file name). Without replacements, ``ssp`` itself."""
+    yields its path, ``<ssp stem>+<FMU stem>….ssp`` (results named after it say what ran).
+    Without replacements, ``ssp`` itself."""
     if not replacements:
         yield Path(ssp)
         return
     with tempfile.TemporaryDirectory(prefix="emff_replaced_") as tmp:
-        out = Path(tmp) / Path(ssp).name
+        out = Path(tmp) / (Path(ssp).stem + "".join(f"+{Path(fmu).stem}" for fmu in replacements.values()) + ".ssp")
         swap_ssp(ssp, replacements, out)
         yield out
