@@ -11,6 +11,9 @@ Array elements ``r[1,1]`` … ``r[5,3]`` collapse into one row ``r[j,k]``: its s
 description of the first element with the parts that follow the indices generalised ("satellite 1"
 → "satellite j", "B_1" → "B_j", "x" → "component k").
 
+The controller contract's page ``docs/ControllerContract.md`` gets the tables of
+:func:`contract_section`, generated from the project's FMU adapters (no build needed).
+
 Each FMU carries its page as ``documentation/index.html`` (:func:`fmu_documentation`, called by
 build.py): the same Markdown converted to standalone HTML, with the table of that FMU's own model
 description (:func:`html_table`, right for any number of satellites), its runtime requirements and
@@ -139,14 +142,16 @@ def _cells(row: Row) -> tuple[str, ...]:
     return (row.name, row.shape, row.causality, row.variability, row.type, row.unit, row.start, row.description)
 
 
+def _cell(text: str, code: bool = False) -> str:
+    """``text`` escaped for a Markdown table cell, as code if ``code``."""
+    text = text.replace("|", "\\|").replace("*", "\\*").replace("<", "&lt;")
+    return f"`{text}`" if text and code else text
+
+
 def markdown_table(rows: list[Row]) -> str:
     """A GitHub-flavoured Markdown table of ``rows``."""
-    def cell(i: int, text: str) -> str:
-        text = text.replace("|", "\\|").replace("*", "\\*").replace("<", "&lt;")
-        return f"`{text}`" if text and i in (0, 5) else text
-
     lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
-    lines += ["| " + " | ".join(cell(i, c) for i, c in enumerate(_cells(row))) + " |" for row in rows]
+    lines += ["| " + " | ".join(_cell(c, i in (0, 5)) for i, c in enumerate(_cells(row))) + " |" for row in rows]
     return "\n".join(lines)
 
 
@@ -170,6 +175,31 @@ def system_section(reference: str, rows: dict[str, list[Row]]) -> str:
         if missing:
             parts += ["", f"`{model}` has no " + ", ".join(f"`{name}`" for name in missing) + "."]
     return "\n".join(parts)
+
+
+CONTRACT_PAGE = "ControllerContract.md"
+CONTRACT_SECTIONS = (("Required inputs", "input", True), ("Required outputs", "output", True),
+                     ("Optional inputs", "input", False), ("Optional parameters", "parameter", False))
+
+
+def contract_section() -> str:
+    """The tables of the controller contract (:mod:`emff_system.contract`), one per section."""
+    from .contract import controller_contract
+
+    parts = []
+    for title, kind, required in CONTRACT_SECTIONS:
+        terms = [t for t in controller_contract() if t.kind == kind and t.required == required]
+        parts += [f"### {title}", "", "| variable | shape | type | unit | description | in the project |",
+                  "|---|---|---|---|---|---|"]
+        for t in terms:
+            where = "; ".join(([f"read by {', '.join(t.models)}"] if t.models and kind == "input" else
+                               [", ".join(t.models)] if t.models else [])
+                              + [f"output of {', '.join(t.sources)}"] * bool(t.sources))
+            shape = "×".join(str(size) for size in t.shape)
+            parts.append(f"| {_cell(t.label, True)} | {shape} | {t.type} | {_cell(t.unit, True)} | "
+                         f"{_cell(t.description)} | {where} |")
+        parts.append("")
+    return "\n".join(parts).rstrip()
 
 
 def replace_table(page: str, table: str) -> str:
@@ -199,6 +229,7 @@ def tables(fmus: Path, docs: Path) -> dict[Path, str]:
     if systems:
         pages[docs / SYSTEM_PAGE] = system_section(SYSTEM_REFERENCE if SYSTEM_REFERENCE in systems
                                                    else min(systems), systems)
+    pages[docs / CONTRACT_PAGE] = contract_section()
     return pages
 
 
