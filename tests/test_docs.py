@@ -1,7 +1,8 @@
 """Documentation: the FMU pages' variable tables match the built FMUs, and the repository stands alone.
 
 Validated: regenerating every table in ``docs/`` from a fresh build of all FMUs (``fmu_dir``) changes
-nothing, i.e. the tables are those of ``python -m emff_system.docs``; array elements collapse into one
+nothing, i.e. the tables are those of ``python -m emff_system.docs`` (the controller contract's
+page too, and a stale contract table is found); array elements collapse into one
 row with a generalised description; no tracked file points outside the repository.
 """
 from __future__ import annotations
@@ -28,9 +29,19 @@ def test_docs_tables_are_up_to_date(fmu_dir, tmp_path):
                        "run python build.py && python -m emff_system.docs")
 
 
+def test_a_stale_contract_table_is_found(fmu_dir, tmp_path):
+    copy = tmp_path / "docs"
+    shutil.copytree(ROOT / "docs", copy)
+    page = copy / docs.CONTRACT_PAGE
+    page.write_text(page.read_text(encoding="utf-8").replace("| `B_earth[k]` | 3 | Real | `T` |",
+                                                             "| `B_earth[k]` | 3 | Real | `mT` |"), encoding="utf-8")
+    assert docs.write(fmu_dir, copy) == [page]
+
+
 def test_every_fmu_page_has_a_table(fmu_dir):
     pages = docs.tables(fmu_dir, ROOT / "docs")
     assert ROOT / "docs" / docs.SYSTEM_PAGE in pages
+    assert ROOT / "docs" / docs.CONTRACT_PAGE in pages
     for path in pages:
         text = path.read_text(encoding="utf-8")
         assert text.count(docs.BEGIN) == 1 and text.count(docs.END) == 1, path.name

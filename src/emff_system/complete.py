@@ -114,6 +114,7 @@ def complete_fmu(fmu: Path, out: Path | None = None) -> Path:
     if outputs:
         changes.append(f"ModelStructure: {len(outputs)} outputs, {len(initial)} initial unknowns")
     changed = ET.tostring(root) != before
+    ET.indent(root, space="\t")
     _write(fmu, out, ET.tostring(root, xml_declaration=True, encoding="UTF-8") if changed else None)
     print(f"{out}: " + ("; ".join(changes) if changed else "nothing to complete"))
     problems = validate_fmu(str(out))

@@ -61,7 +61,7 @@ def contract_problems(role: str, md, n: int | None, needed: dict[str, str]) -> l
     formation of ``n`` satellites; ``needed``: variable → causality the SSP connects or binds
     there (all required for a role without a contract)."""
     variables = {v.name: v for v in md.modelVariables}
-    problems = []
+    problems, sizes = [], {}
     terms = contract(role)
     for term in terms.values():
         present = [name for name in variables if split(name)[0] == term.name]
@@ -71,8 +71,7 @@ def contract_problems(role: str, md, n: int | None, needed: dict[str, str]) -> l
                                 f"required by the controller contract")
             continue
         if n is not None and sorted(present) != sorted(term.elements(n)):
-            problems.append(f"{_grouped(present)[0]} is not {term.label} for {n} satellites (shape "
-                            f"{'×'.join(str(n if s == 'n' else s) for s in term.shape) or 'scalar'})")
+            sizes[span(present)] = f"{term.label} for {n} satellites is {span(term.elements(n))}"
         wrong = [name for name in present if variables[name].causality != term.kind]
         if wrong:
             problems.append(f"{span(wrong)} is {variables[wrong[0]].causality}, the contract needs {term.kind}")
@@ -81,11 +80,15 @@ def contract_problems(role: str, md, n: int | None, needed: dict[str, str]) -> l
             problems.append(f"{span(units)} has unit {variables[units[0]].unit!r}, the contract needs {term.unit!r}")
         if term.kind != "parameter" and any(variables[name].type != term.type for name in present):
             problems.append(f"{term.label} is {variables[present[0]].type}, the contract needs {term.type}")
+    if sizes:
+        problems.insert(0, f"sized for another formation than the SSP's {n} satellites: has "
+                        + ", ".join(sizes) + f" ({next(iter(sizes.values()))}, …)")
     if not terms:
         missing = [name for name in needed if name not in variables]
         wrong = [name for name in needed if name in variables and variables[name].causality != needed[name]]
         problems += [f"no {needed[group.split('..')[0]]} {group}" for group in _grouped(missing)]
-        problems += [f"{span([name])} is {variables[name].causality}, the SSP needs {needed[name]}" for name in wrong]
+        problems += [f"{group} is {variables[group.split('..')[0]].causality}, the SSP needs "
+                     f"{needed[group.split('..')[0]]}" for group in _grouped(wrong)]
     return problems
 
 
