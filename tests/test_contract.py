@@ -35,6 +35,7 @@ N = 5
 # keeps the angular momentum (so the allocator with objective 0 can realise it).
 SOURCE = '''
 import numpy as np
+import pythonfmu
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
 
@@ -45,6 +46,9 @@ class {name}(Fmi2Slave):
         super().__init__(**kwargs)
         self.kd = 0.02
         self.register_variable(Real("kd", causality=Fmi2Causality.parameter))
+        for name, kind in {parameters}:
+            setattr(self, name, 0)
+            self.register_variable(getattr(pythonfmu, kind)(name, causality=Fmi2Causality.parameter))
         self.arrays = {{}}
         for name, causality in {variables}:
             array = self.arrays[name] = np.zeros(({n}, 3))
@@ -68,11 +72,12 @@ class {name}(Fmi2Slave):
 '''
 
 
-def build_user_fmu(folder: Path, name: str, inputs=STATE, outputs=COMMANDS, n=N) -> Path:
-    """A pythonfmu FMU ``folder/<name>.fmu`` with these inputs and outputs (n × 3 each)."""
+def build_user_fmu(folder: Path, name: str, inputs=STATE, outputs=COMMANDS, n=N, parameters=()) -> Path:
+    """A pythonfmu FMU ``folder/<name>.fmu`` with these inputs and outputs (n × 3 each) and scalar
+    ``parameters`` ((name, pythonfmu type name), …)."""
     variables = [(v, "input") for v in inputs] + [(v, "output") for v in outputs]
     script = folder / f"{name}.py"
-    script.write_text(SOURCE.format(name=name, variables=variables, n=n))
+    script.write_text(SOURCE.format(name=name, variables=variables, n=n, parameters=list(parameters)))
     subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(folder)],
                    check=True, capture_output=True, cwd=folder)
     return folder / f"{name}.fmu"
@@ -183,6 +188,22 @@ def test_swap_in_a_pythonfmu_controller_and_run_it(user_fmu, ssp_dir, tmp_path):
         recording = master.run(stop_time=20.0, record=["controller.f_cmd", "allocator.failures", "plant.v"])
     assert recording.column("allocator.failures")[-1] == 0
     assert np.abs(recording.column("controller.f_cmd[2,1]")).max() > 0.0
+
+
+def test_swap_types_the_values_after_the_new_fmu(ssp_dir, tmp_path):
+    real = build_user_fmu(tmp_path, "RealCount", parameters=[("rw_count", "Real")])
+    complete_fmu(real)
+    out = tmp_path / "Real.ssp"
+    swap_ssp(ssp_dir / "EmffProposed.ssp", {"controller": real}, out)
+    with zipfile.ZipFile(out) as archive:
+        root = ET.fromstring(archive.read("resources/maintenance/controller.ssv"))
+    value = root.find("ssv:Parameters/ssv:Parameter[@name='rw_count']/ssv:Real", NS)
+    assert float(value.get("value")) == float(ssv(ssp_dir / "EmffProposed.ssp", "resources/maintenance/controller.ssv")["rw_count"])
+    boolean = build_user_fmu(tmp_path, "BoolCount", parameters=[("rw_count", "Boolean")])
+    complete_fmu(boolean)
+    with pytest.raises(MasterError, match=r"controller\.rw_count = 5 \(Integer\) in resources/maintenance/controller.ssv "
+                                          r"cannot become a Boolean"):
+        swap_ssp(ssp_dir / "EmffProposed.ssp", {"controller": boolean}, tmp_path / "Bool.ssp")
 
 
 def test_run_replace_runs_a_one_off_swap(user_fmu, ssp_dir, tmp_path, capsys):

@@ -99,28 +99,33 @@ def complete_fmu(fmu: Path, out: Path | None = None) -> Path:
     fmu = Path(fmu)
     out = Path(out) if out is not None else fmu
     root = _read(fmu)
-    before = ET.tostring(root)
+    ET.indent(root, space="\t")
+    structure = _structure(root)
     units = contract_units(root)
     unit_names = add_units(root, units)
     variability = explicit_variability(root)
     outputs = output_dependencies(root)
     write_model_structure(root, outputs)
-    initial = root.findall("ModelStructure/InitialUnknowns/Unknown")
+    ET.indent(root, space="\t")
     changes = []
     if unit_names:
         changes.append(f"units on {len(unit_names)} variables ({', '.join(sorted(set(units.values())))})")
     if variability:
         changes.append(f"explicit variability on {len(variability)} variables ({_names(variability)})")
-    if outputs:
-        changes.append(f"ModelStructure: {len(outputs)} outputs, {len(initial)} initial unknowns")
-    changed = ET.tostring(root) != before
-    ET.indent(root, space="\t")
-    _write(fmu, out, ET.tostring(root, xml_declaration=True, encoding="UTF-8") if changed else None)
-    print(f"{out}: " + ("; ".join(changes) if changed else "nothing to complete"))
+    if _structure(root) != structure:
+        changes.append(f"ModelStructure: {len(outputs)} outputs, "
+                       f"{len(root.findall('ModelStructure/InitialUnknowns/Unknown'))} initial unknowns")
+    _write(fmu, out, ET.tostring(root, xml_declaration=True, encoding="UTF-8") if changes else None)
+    print(f"{out}: " + ("; ".join(changes) if changes else "nothing to complete"))
     problems = validate_fmu(str(out))
     if problems:
         raise MasterError(f"{out} still fails fmpy validate: " + " ".join(p.strip() for p in problems))
     return out
+
+
+def _structure(root: ET.Element) -> bytes:
+    structure = root.find("ModelStructure")
+    return b"" if structure is None else ET.tostring(structure)
 
 
 def _names(names: list[str]) -> str:

@@ -92,16 +92,17 @@ def contract_problems(role: str, md, n: int | None, needed: dict[str, str]) -> l
     return problems
 
 
-def _typed(value: str, old: str, new: str, name: str):
-    """The SSV value ``value`` of type ``old`` as a value of type ``new`` (no lossy conversion)."""
+def _typed(value: str, old: str, new: str):
+    """The SSV value ``value`` of type ``old`` as a value of type ``new``, or None if that would
+    change it."""
     number = (value == "true") if old == "Boolean" else float(value)
     if new == "Real":
         return float(number)
     if new == "Integer" and float(number).is_integer():
         return int(number)
-    if new == "Boolean" and number in (0, 1):
+    if new == "Boolean" and old == "Boolean":
         return bool(number)
-    raise MasterError(f"parameter {name} = {value} ({old}) cannot become a {new}")
+    return None
 
 
 class _Archive:
@@ -226,7 +227,11 @@ def _replace(archive: _Archive, name: str, fmu: Path, md, notes: list[str]) -> N
             if v is None or v.causality != "parameter":
                 unset.setdefault(key, []).append(path)
                 continue
-            values[key] = _typed(kind.get("value"), kind.tag.split("}")[1], v.type, f"{name}.{key} in {path}")
+            old_type = kind.tag.split("}")[1]
+            values[key] = _typed(kind.get("value"), old_type, v.type)
+            if values[key] is None:
+                raise MasterError(f"{name}.{key} = {kind.get('value')} ({old_type}) in {path} cannot become a "
+                                  f"{v.type}, its type in {fmu.name}")
         archive.files[path] = parameter_set(parameter_root.get("name"), md, values)
     notes += [f"{who} has no parameter {group}: dropped from {len(unset[group.split('..')[0]])} parameter set(s)"
               for group in _grouped(list(unset))]
