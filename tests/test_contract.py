@@ -285,6 +285,6 @@ def test_master_lists_every_missing_required_variable(ssp_dir, tmp_path):
 
 
 def test_unknown_scenario_lists_the_valid_ones(ssp_dir):
-    with pytest.raises(MasterError, match="unknown scenario 'maintenance2'; its scenarios are maintenance, "
-                                          "reconfiguration, unloading"):
+    with pytest.raises(MasterError, match="scenario 'maintenance2' has no parameter set in this SSP; valid "
+                                          "scenarios: maintenance, reconfiguration, unloading"):
         Master(ssp_dir / "EmffProposed.ssp", scenario="maintenance2")

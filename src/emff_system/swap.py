@@ -117,9 +117,11 @@ class _Archive:
             self.root = ET.fromstring(self.files[SSD])
         except (zipfile.BadZipFile, KeyError, ET.ParseError) as exc:
             raise MasterError(f"{path}: not a readable SSP archive ({exc})") from None
-        self.path = path
         self.components = {c.get("name"): c for c in self.root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS)}
-        self.connections = self.root.find("ssd:System/ssd:Connections", NS)
+        system = self.root.find("ssd:System", NS)
+        self.connections = system.find("ssd:Connections", NS)
+        if self.connections is None:
+            self.connections = ET.SubElement(system, q("ssd:Connections"))
         self.scenarios = scenario_names(self.files)
 
     def parameter_sets(self, component: ET.Element) -> list[str]:
@@ -164,61 +166,68 @@ def _unique(name: str, taken: set[str]) -> str:
 
 
 def _replace(archive: _Archive, name: str, fmu: Path, md, notes: list[str]) -> None:
+    """Put ``fmu`` (model description ``md``) into component ``name``; info lines into ``notes``."""
     component = archive.components[name]
-    who = f"{name} ({md.modelName})"
-    variables = {v.name: v for v in md.modelVariables}
-    old_source = component.get("source")
-    # the FMU
     others = {c.get("source") for key, c in archive.components.items() if key != name}
-    if old_source not in others:
-        archive.files.pop(old_source, None)
+    if component.get("source") not in others:
+        archive.files.pop(component.get("source"), None)
     source = _unique(fmu.name, set(archive.files))
     archive.files[source] = fmu.read_bytes()
     component.set("source", source)
-    # connectors
     old = component.find("ssd:Connectors", NS)
     position = list(component).index(old) if old is not None else 0
     if old is not None:
         component.remove(old)
     component.insert(position, connectors(md))
-    # connections
-    dropped: dict[tuple[str, str], list[str]] = {}   # (what, the other component) -> variables
+    who = f"{name} ({md.modelName})"
+    notes += _rewire(archive, name, md, who)
+    notes += _rewrite_parameter_sets(archive, name, fmu, md, who)
+
+
+def _rewire(archive: _Archive, name: str, md, who: str) -> list[str]:
+    """Drop the connections of component ``name`` to variables ``md`` lacks; connect each of its
+    unconnected Real inputs that exactly one other component outputs under the same name."""
+    variables = {v.name for v in md.modelVariables}
+    dropped: dict[tuple[str, str], list[str]] = {}   # (kind, direction, other component) -> variables
     connected = set()
     for c in list(archive.connections):
-        for element, connector, other, what in (("endElement", "endConnector", "startElement", "input from"),
-                                                ("startElement", "startConnector", "endElement", "output to")):
+        for element, connector, other, how in (("endElement", "endConnector", "startElement", "input from"),
+                                               ("startElement", "startConnector", "endElement", "output to")):
             if c.get(element) == name and c.get(connector) not in variables:
                 archive.connections.remove(c)
-                dropped.setdefault((what, c.get(other)), []).append(c.get(connector))
+                dropped.setdefault((how, c.get(other)), []).append(c.get(connector))
                 break
         else:
             if c.get("endElement") == name:
                 connected.add(c.get("endConnector"))
-    for (what, other), names in dropped.items():
-        kind, direction = what.split()
-        notes += [f"{who} has no {kind} {group}: its connection {direction} {other} dropped"
-                  for group in _grouped(names)]
+    notes = [f"{who} has no {how.split()[0]} {group}: its connection {how.split()[1]} {other} dropped"
+             for (how, other), names in dropped.items() for group in _grouped(names)]
     outputs: dict[str, list[str]] = {}
     for key, c in archive.components.items():
         if key != name:
-            for connector in c.iterfind("ssd:Connectors/ssd:Connector", NS):
-                if connector.get("kind") == "output":
-                    outputs.setdefault(connector.get("name"), []).append(key)
-    added: dict[str, list[str]] = {}
+            for connector in c.iterfind("ssd:Connectors/ssd:Connector[@kind='output']", NS):
+                outputs.setdefault(connector.get("name"), []).append(key)
+    added: dict[tuple[str, ...], list[str]] = {}       # source components -> inputs
     for v in md.modelVariables:
-        if v.causality == "input" and v.name not in connected and v.type == "Real":
-            sources = outputs.get(v.name, [])
+        if v.causality == "input" and v.type == "Real" and v.name not in connected and v.name in outputs:
+            sources = tuple(outputs[v.name])
             if len(sources) == 1:
-                ET.SubElement(archive.connections, q("ssd:Connection"), startElement=sources[0], startConnector=v.name,
-                              endElement=name, endConnector=v.name)
-                added.setdefault(sources[0], []).append(v.name)
-            elif len(sources) > 1:
-                notes.append(f"{who} input {v.name}: not connected, output by {' and '.join(sources)}")
-    for other, names in added.items():
-        notes += [f"{who} input {group}: connected from {other}" for group in _grouped(names)]
-    # parameter sets
-    unset: dict[str, list[str]] = {}
-    for path in archive.parameter_sets(component):
+                ET.SubElement(archive.connections, q("ssd:Connection"), startElement=sources[0],
+                              startConnector=v.name, endElement=name, endConnector=v.name)
+            added.setdefault(sources, []).append(v.name)
+    for sources, names in added.items():
+        notes += [f"{who} input {group}: " + (f"connected from {sources[0]}" if len(sources) == 1 else
+                                               f"not connected, output by {' and '.join(sources)}")
+                  for group in _grouped(names)]
+    return notes
+
+
+def _rewrite_parameter_sets(archive: _Archive, name: str, fmu: Path, md, who: str) -> list[str]:
+    """Every scenario's parameter set of component ``name``, without the parameters ``md`` does not
+    declare and with the values typed after its variables."""
+    variables = {v.name: v for v in md.modelVariables}
+    unset: dict[str, list[str]] = {}   # parameter -> the sets it was dropped from
+    for path in archive.parameter_sets(archive.components[name]):
         parameter_root = ET.fromstring(archive.files[path])
         values = {}
         for p in parameter_root.iterfind("ssv:Parameters/ssv:Parameter", NS):
@@ -233,8 +242,8 @@ def _replace(archive: _Archive, name: str, fmu: Path, md, notes: list[str]) -> N
                 raise MasterError(f"{name}.{key} = {kind.get('value')} ({old_type}) in {path} cannot become a "
                                   f"{v.type}, its type in {fmu.name}")
         archive.files[path] = parameter_set(parameter_root.get("name"), md, values)
-    notes += [f"{who} has no parameter {group}: dropped from {len(unset[group.split('..')[0]])} parameter set(s)"
-              for group in _grouped(list(unset))]
+    return [f"{who} has no parameter {group}: dropped from {len(unset[group.split('..')[0]])} scenario "
+            f"parameter set(s)" for group in _grouped(list(unset))]
 
 
 def _objective_note(archive: _Archive, replacements: dict[str, object]) -> list[str]:

@@ -70,7 +70,8 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
     scenario = scenario or default
     valid = scenario_names(names)
     if scenario is not None and default is not None and scenario not in valid:
-        raise MasterError(f"{path}: unknown scenario {scenario!r}; its scenarios are {', '.join(valid)}")
+        raise MasterError(f"{path}: scenario {scenario!r} has no parameter set in this SSP; valid scenarios: "
+                          f"{', '.join(valid)}")
     components = []
     for element in ssd.system.elements:
         fmu = folder / element.source
