@@ -198,11 +198,12 @@ def test_swap_types_the_values_after_the_new_fmu(ssp_dir, tmp_path):
     with zipfile.ZipFile(out) as archive:
         root = ET.fromstring(archive.read("resources/maintenance/controller.ssv"))
     value = root.find("ssv:Parameters/ssv:Parameter[@name='rw_count']/ssv:Real", NS)
-    assert float(value.get("value")) == float(ssv(ssp_dir / "EmffProposed.ssp", "resources/maintenance/controller.ssv")["rw_count"])
+    original = ssv(ssp_dir / "EmffProposed.ssp", "resources/maintenance/controller.ssv")
+    assert float(value.get("value")) == float(original["rw_count"])
     boolean = build_user_fmu(tmp_path, "BoolCount", parameters=[("rw_count", "Boolean")])
     complete_fmu(boolean)
-    with pytest.raises(MasterError, match=r"controller\.rw_count = 5 \(Integer\) in resources/maintenance/controller.ssv "
-                                          r"cannot become a Boolean"):
+    with pytest.raises(MasterError, match=r"controller\.rw_count = 5 \(Integer\) in "
+                                          r"resources/maintenance/controller.ssv cannot become a Boolean"):
         swap_ssp(ssp_dir / "EmffProposed.ssp", {"controller": boolean}, tmp_path / "Bool.ssp")
 
 
@@ -221,11 +222,11 @@ def test_run_replace_runs_a_one_off_swap(user_fmu, ssp_dir, tmp_path, capsys):
 ])
 def test_swap_refuses_what_breaks_the_contract(case, expected, ssp_dir, tmp_path):
     if case == "wrong unit":
-        def km(root):
+        def wrong_unit(root):
             for sv in root.iter("ScalarVariable"):
                 if sv.get("name").startswith("r["):
                     sv.find("Real").set("unit", "m/s")
-        fmu = rewrite_model_description(build_user_fmu(tmp_path, "Units"), tmp_path / "Units2.fmu", km)
+        fmu = rewrite_model_description(build_user_fmu(tmp_path, "Units"), tmp_path / "Units2.fmu", wrong_unit)
     else:
         outputs = [c for c in COMMANDS if c != "hdot_cmd"] if case != "wrong size" else COMMANDS
         inputs = STATE + (("hdot_cmd",) if case == "wrong causality" else ())
@@ -239,7 +240,8 @@ def test_swap_refuses_what_breaks_the_contract(case, expected, ssp_dir, tmp_path
 
 
 def test_swap_names_the_valid_components(user_fmu, ssp_dir, tmp_path, capsys):
-    status = cli.main(["swap", str(ssp_dir / "EmffProposed.ssp"), f"controler={user_fmu}", "-o", str(tmp_path / "x.ssp")])
+    status = cli.main(["swap", str(ssp_dir / "EmffProposed.ssp"), f"controler={user_fmu}",
+                       "-o", str(tmp_path / "x.ssp")])
     err = capsys.readouterr().err
     assert status == 1 and "'controler'" in err and "controller, allocator, plant" in err
     assert err.count("\n") == 1 and "Traceback" not in err

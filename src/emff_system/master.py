@@ -162,8 +162,8 @@ class Master:
                     notes.append(f"{name} ({inst.md.modelName}) has no {what} {span(names)}: "
                                  + ("not set" if what == "parameter" else "not connected"))
                     continue
-                where = {"output": " connected to ", "input": " connected from ", "parameter": " bound in the SSP"}[what]
-                where += " and ".join(sorted(ends.get((name, what), ())))
+                where = {"output": " connected to ", "input": " connected from ",
+                         "parameter": " bound in the SSP"}[what] + " and ".join(sorted(ends.get((name, what), ())))
                 missing.append((name, f"{name} ({inst.md.modelName}) has no {what} {span(names)}{detail},{where}"))
         if missing:
             raise MasterError(f"{self.ssp}: " + "; ".join(text for _, text in missing) + (

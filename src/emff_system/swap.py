@@ -26,6 +26,7 @@ from fmpy import read_model_description
 
 from .contract import contract, span
 from .errors import MasterError
+from .master import Master
 from .ssp.names import NS, SSD, q
 from .ssp.read import scenario_names
 from .ssp.write import connectors, parameter_set, split, validate_ssp
@@ -300,8 +301,6 @@ def swap_ssp(ssp: Path, replacements: dict[str, Path], out: Path) -> list[str]:
 
 def _validate(path: Path, name: Path) -> None:
     """The swapped SSP ``path`` (to be ``name``) passes the SSP schema and loads in the master."""
-    from .master import Master
-
     problems = validate_ssp(path)
     if problems:
         raise MasterError(f"{name}: the swapped SSP fails the SSP 1.0 schema: " + "; ".join(problems))
