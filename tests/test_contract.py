@@ -190,6 +190,19 @@ def test_swap_in_a_pythonfmu_controller_and_run_it(user_fmu, ssp_dir, tmp_path):
     assert np.abs(recording.column("controller.f_cmd[2,1]")).max() > 0.0
 
 
+def test_swap_gives_the_new_fmu_a_unique_file_name(user_fmu, fmu_dir, ssp_dir, tmp_path):
+    named = tmp_path / "OrbitPlant.fmu"
+    named.write_bytes(user_fmu.read_bytes())
+    out = tmp_path / "Two.ssp"
+    swap_ssp(ssp_dir / "EmffProposed.ssp", {"controller": named, "allocator": fmu_dir / "DipoleAllocator.fmu"}, out)
+    sources = {c.get("name"): c.get("source") for c in ssd(out).iterfind("ssd:System/ssd:Elements/ssd:Component", NS)}
+    assert sources == {"controller": "resources/OrbitPlant_2.fmu", "allocator": "resources/DipoleAllocator.fmu",
+                       "plant": "resources/OrbitPlant.fmu"}
+    with zipfile.ZipFile(out) as archive:
+        assert archive.read("resources/OrbitPlant_2.fmu") == user_fmu.read_bytes()
+        assert sorted(n for n in archive.namelist() if n.endswith(".fmu")) == sorted(sources.values())
+
+
 def test_swap_types_the_values_after_the_new_fmu(ssp_dir, tmp_path):
     real = build_user_fmu(tmp_path, "RealCount", parameters=[("rw_count", "Real")])
     complete_fmu(real)

@@ -2,9 +2,10 @@
 pythonfmu 0.7) so that it passes ``fmpy validate``, with what the project's own FMUs get from
 :mod:`fmi_adapter.variables`:
 
-* units: a Real variable without one whose name, causality and number of indices match a term of
-  the controller contract (:mod:`emff_system.contract`; ``r[2,1]`` input → ``m``) gets the
-  contract's unit, and every unit used gets its ``<UnitDefinitions>`` entry;
+* units: a Real variable without one whose name and number of indices match a term of the
+  controller contract (:mod:`emff_system.contract`; ``r[2,1]`` → ``m``), as an input or output for
+  a signal and as a parameter for a parameter, gets the contract's unit, and every unit used gets
+  its ``<UnitDefinitions>`` entry;
 * variability: a parameter without one becomes ``fixed``, an Integer or Boolean input, output or
   local without one ``discrete`` (FMI 2.0 has no continuous parameters, Integers or Booleans);
 * ``<ModelStructure>``: every output in ``<Outputs>`` (its declared dependencies kept, else none
@@ -44,8 +45,9 @@ def _read(fmu: Path) -> ET.Element:
 
 
 def contract_units(root: ET.Element) -> dict[str, str]:
-    """Variable name → unit for the Real variables without a unit that match a contract term, and
-    for those whose unit is one of :data:`~fmi_adapter.variables.UNITS` but not defined."""
+    """Variable name → unit for the Real variables without a unit that match a contract term (see
+    the module docstring), and for those whose unit is one of :data:`~fmi_adapter.variables.UNITS`
+    but not defined."""
     terms = contract(ROLE)
     defined = {u.get("name") for u in root.findall("UnitDefinitions/Unit")}
     units = {}
@@ -53,14 +55,24 @@ def contract_units(root: ET.Element) -> dict[str, str]:
         real, name = sv.find("Real"), sv.get("name")
         if real is None:
             continue
-        base, index = split(name)
-        term = terms.get(base)
-        if real.get("unit") is None and term is not None and term.unit and term.kind == sv.get("causality") \
-                and len(term.shape) == (index.count(",") + 1 if index else 0):
-            units[name] = term.unit
+        if real.get("unit") is None:
+            term = _matching_term(terms, name, sv.get("causality"))
+            if term is not None and term.unit:
+                units[name] = term.unit
         elif real.get("unit") in UNITS and real.get("unit") not in defined:
             units[name] = real.get("unit")
     return units
+
+
+def _matching_term(terms: dict, name: str, causality: str | None):
+    """The contract term of the variable ``name``: same base name and number of indices, a signal
+    (input or output) for a signal, a parameter for a parameter; else None."""
+    base, index = split(name)
+    term = terms.get(base)
+    if term is None or len(term.shape) != (index.count(",") + 1 if index else 0):
+        return None
+    signals = {"input", "output"}
+    return term if term.kind == causality or (term.kind in signals and causality in signals) else None
 
 
 def explicit_variability(root: ET.Element) -> list[str]:
