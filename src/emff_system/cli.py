@@ -22,8 +22,8 @@ import numpy as np
 from orbit_plant.environment import Orbit
 
 from . import metrics, plots
-from .errors import MasterError
 from .complete import complete_fmu
+from .errors import MasterError
 from .master import Master
 from .scenarios import ac_phase_drift, scenarios
 from .swap import replaced, swap_ssp
