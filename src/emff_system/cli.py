@@ -1,16 +1,22 @@
 """Command line: run an SSP scenario with the Gauss-Seidel master, reproduce the paper's results, or
-check whether an FMU can run on this machine.
+check whether an FMU can run on this machine (docs/command-line.md).
+
+Every run writes a new folder, results/<system>_<scenario>[_variant]_<YYYYmmdd-HHMMSS>/, with the
+recording (CSV), its plot (PNG) and summary.json, and results/latest points to it.
 
 Examples:
     python -m emff_system run ssp/EmffProposed.ssp --scenario maintenance --orbits 2
     python -m emff_system run ssp/EmffConventional.ssp --stop-time 600 --em-model 1
-    python -m emff_system paper --orbits-scale 1.0 --results results/
+    python -m emff_system run --stop-time 20 --set allocator.mu_max=1e3 -o try1
+    python -m emff_system paper --orbits-scale 1.0
     python -m emff_system doctor fmus/OrbitPlant.fmu
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -22,40 +28,62 @@ from orbit_plant.environment import Orbit
 from . import metrics, plots
 from .errors import MasterError
 from .master import Master
-from .scenarios import ac_phase_drift, scenarios
+from .progress import Progress
+from .report import EXIT_ERROR, EXIT_FAILED, EXIT_OK, EXIT_STATUS, EXIT_USAGE, UNITS, table, verdict
+from .scenarios import DEFAULT_SCENARIO, ac_phase_drift, scenarios
 from .systems import systems_running
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORD = list(metrics.SERIES.values()) + ["allocator.residual", "allocator.status", "allocator.failures"]
+SUMMARY = "summary.json"
+LATEST = "latest"
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(Exception):
+    """The command line asks for something that does not exist or is not allowed (exit status 2)."""
 
 
 def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_time=None, step_size=None,
-             output_interval=10.0, em_model=0, step_mean=False, jacobi=False, plot=True, progress=True) -> dict:
-    """Run one system and scenario; write CSV (+ PNG); return the run arrays and summary.
+             output_interval=10.0, em_model=0, step_mean=False, jacobi=False, plot=True, progress=True,
+             overrides=(), record=()) -> dict:
+    """Run one system and scenario; write ``<stem>.csv`` (+ ``.png``) into the folder ``results``;
+    return the run arrays, the summary and the stem.
 
     ``step_size`` in s, or "ac" for one AC period (default :meth:`Scenario.step_for`); ``step_mean``
-    feeds the controller the plant's state averaged over each step instead of its end value."""
+    feeds the controller the plant's state averaged over each step instead of its end value;
+    ``overrides`` (component, parameter, value text) set parameters for this run; ``record`` more
+    ``component.variable`` names for the CSV."""
+    scenario = scenario or DEFAULT_SCENARIO
+    case = scenarios()[scenario]
+    step_size = resolve_step(case, step_size, em_model)
+    if stop_time is None:
+        stop_time = (case.orbits if orbits is None else orbits) * Orbit().period
+    drift = ac_phase_drift(step_size, case.parameters["plant"]["ac_frequency"]) if em_model else None
+    if drift:
+        print(f"warning: step {step_size:g} s {drift}", file=sys.stderr)
+    print(f"{ssp.stem} / {scenario}: loading {_shown(ssp)}", file=sys.stderr, flush=True)
     with Master(ssp, scenario=scenario, jacobi=jacobi) as master:
-        scenario = master.scenario
-        case = scenarios()[scenario]
-        if stop_time is None:
-            stop_time = (case.orbits if orbits is None else orbits) * Orbit().period
-        if step_size is None or step_size == "ac":
-            step_size = case.ac_period if step_size == "ac" else case.step_for(em_model)
-        drift = ac_phase_drift(step_size, case.parameters["plant"]["ac_frequency"]) if em_model else None
-        if drift:
-            print(f"warning: step {step_size:g} s {drift}", file=sys.stderr)
+        values = {"plant": {"em_model": em_model, "step_mean_outputs": step_mean}}
+        for component, parameters in _overrides(master, overrides).items():
+            values.setdefault(component, {}).update(parameters)
+        for spec in record:
+            _check_variable(master, spec)
+        print(f"{ssp.stem} / {scenario}: {stop_time:g} s simulated ({stop_time / Orbit().period:.3g} orbits) "
+              f"in steps of {step_size:g} s", file=sys.stderr, flush=True)
         start = time.perf_counter()
-        recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD,
-                               output_interval=output_interval, progress=progress,
-                               overrides={"plant": {"em_model": em_model, "step_mean_outputs": step_mean}})
+        recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD + list(record),
+                               output_interval=output_interval, progress=Progress() if progress else None,
+                               overrides=values)
         wall = time.perf_counter() - start
-    stem = _stem(f"{ssp.stem}_{scenario}", case, em_model, jacobi, step_size, step_mean)
+    stem = stem_of(ssp, case, em_model, jacobi, step_size, step_mean)
     results.mkdir(parents=True, exist_ok=True)
     recording.write_csv(results / f"{stem}.csv")
     run = metrics.from_recording(recording)
+    simulated = float(run["t"][-1])
     summary = {"system": ssp.stem, "scenario": scenario, "em_model": em_model, "jacobi": jacobi,
-               "step_size": step_size, "step_mean": step_mean, "stop_time": stop_time, "wall_time": wall,
+               "step_size": step_size, "step_mean": step_mean, "stop_time": simulated,
+               "orbits": simulated / Orbit().period, "steps": int(round(simulated / step_size)), "wall_time": wall,
                **metrics.summary(run, case.targets, case.rw_count),
                "allocator_failures": int(recording.column("allocator.failures")[-1])}   # every step, not samples
     if plot:
@@ -63,60 +91,233 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
     return {"run": run, "summary": summary, "stem": stem}
 
 
-def _stem(base: str, case, em_model: int, jacobi: bool, step_size: float, step_mean: bool) -> str:
-    """Result file name: ``base`` plus what differs from the defaults of the EM model."""
+def resolve_step(case, step_size, em_model: int) -> float:
+    """The communication step (s): ``step_size``, one AC period for "ac", or the scenario's default."""
+    if step_size is None or step_size == "ac":
+        return case.ac_period if step_size == "ac" else case.step_for(em_model)
+    return float(step_size)
+
+
+def stem_of(ssp: Path, case, em_model: int, jacobi: bool, step_size: float, step_mean: bool) -> str:
+    """Result file name: ``<system>_<scenario>`` plus what differs from the defaults of the EM model."""
     step = ("" if step_size == case.step_for(em_model) else "_ac" if step_size == case.ac_period
             else f"_h{step_size:g}")
     mean = "_mean" if step_mean else ""
-    return base + ("_instantaneous" if em_model else "") + ("_jacobi" if jacobi else "") + step + mean
+    return (f"{ssp.stem}_{case.name}" + ("_instantaneous" if em_model else "") + ("_jacobi" if jacobi else "")
+            + step + mean)
 
 
-def _print_summary(summary: dict) -> None:
-    print(json.dumps({k: (round(v, 6) if isinstance(v, float) and abs(v) > 1e-3 else v)
-                      for k, v in summary.items()}, indent=None))
+def _component(master: Master, name: str):
+    if name not in master.components:
+        raise UsageError(f"{master.ssp.name} has no component {name!r}; its components: {', '.join(master.components)}")
+    return master.components[name]
 
+
+def _check_variable(master: Master, spec: str) -> None:
+    """``--record component.variable`` names a variable (its elements, for an array)."""
+    component, _, base = spec.partition(".")
+    try:
+        _component(master, component).names(base)
+    except (UsageError, MasterError) as exc:
+        raise UsageError(f"--record {spec}: {exc}") from None
+
+
+def _overrides(master: Master, settings) -> dict[str, dict]:
+    """``--set`` values by component, converted to the parameters' types."""
+    convert = {"Real": float, "Integer": int, "Boolean": _boolean}
+    values: dict[str, dict] = {}
+    for component, name, text in settings:
+        inst = _component(master, component)
+        var = inst.variables.get(name)
+        if var is None or var.causality != "parameter":
+            parameters = dict.fromkeys(n.partition("[")[0] for n, v in inst.variables.items()
+                                       if v.causality == "parameter")
+            raise UsageError(f"--set {component}.{name}: {component} ({inst.md.modelName}) has no parameter "
+                             f"{name!r}; its parameters: {', '.join(parameters)}")
+        try:
+            values.setdefault(component, {})[name] = convert[var.type](text)
+        except (KeyError, ValueError):
+            raise UsageError(f"--set {component}.{name}={text}: not a {var.type} value") from None
+    return values
+
+
+def _boolean(text: str) -> bool:
+    if text.lower() not in ("true", "false", "1", "0"):
+        raise ValueError(text)
+    return text.lower() in ("true", "1")
+
+
+# -- output folders ----------------------------------------------------------------------------
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the working folder when inside it."""
+    try:
+        return str(Path(os.path.abspath(path)).relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def _output_folder(args, name: str, files: list[str]) -> tuple[Path, bool]:
+    """The folder a command writes ``files`` into, and whether it made it: ``--output`` (refused if it
+    holds any of them, unless ``--force``), else a new ``<results>/<name>_<YYYYmmdd-HHMMSS>`` (with
+    ``-2``, ``-3``, … when that exists)."""
+    if args.output is not None:
+        held = [f for f in files if (args.output / f).exists()]
+        if held and not args.force:
+            raise UsageError(f"{_shown(args.output)} already holds results ({', '.join(held)}): choose another "
+                             f"folder, leave out --output for a new one, or pass --force to overwrite them")
+        made = not args.output.exists()
+        args.output.mkdir(parents=True, exist_ok=True)
+        return args.output, made
+    base = args.results / f"{name}_{time.strftime('%Y%m%d-%H%M%S')}"
+    args.results.mkdir(parents=True, exist_ok=True)
+    for k in range(1, 1000):
+        folder = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        try:
+            folder.mkdir()
+            return folder, True
+        except FileExistsError:
+            continue
+    raise MasterError(f"{_shown(args.results)}: cannot make a new folder {base.name}")
+
+
+def _point_latest(results: Path, folder: Path) -> bool:
+    """Make ``results/latest`` a symbolic link to ``folder`` (replaced atomically); False where the
+    file system or the user's rights allow no link (then there is no pointer)."""
+    link, staged = results / LATEST, results / f".{LATEST}-{os.getpid()}"
+    try:
+        staged.unlink(missing_ok=True)
+        staged.symlink_to(folder.name, target_is_directory=True)
+        os.replace(staged, link)
+        return True
+    except OSError:
+        staged.unlink(missing_ok=True)
+        return False
+
+
+def _finish(args, folder: Path, written: list[str]) -> None:
+    """Say where the results are; point results/latest at a new folder under --results."""
+    print(f"wrote {_shown(folder)}{os.sep}: {', '.join(written)}")
+    if args.output is None and _point_latest(args.results, folder):
+        print(f"      {_shown(args.results / LATEST)} points to it")
+
+
+def _discard(folder: Path, made: bool) -> None:
+    """Remove a folder this command made if the command wrote nothing into it."""
+    if made:
+        try:
+            folder.rmdir()
+        except OSError:
+            pass
+
+
+def _existing_ssp(path: Path) -> Path:
+    if path.is_file():
+        return path
+    folder = ROOT / "ssp"
+    found = sorted(p.name for p in folder.glob("*.ssp"))
+    listing = (f"the SSPs in {_shown(folder)}{os.sep}: {', '.join(found)}" if found else
+               f"{_shown(folder)}{os.sep} holds no SSP yet: run `python build.py`")
+    raise UsageError(f"{_shown(path)}: no such SSP file; {listing}")
+
+
+def _write_summary(folder: Path, content: dict) -> None:
+    (folder / SUMMARY).write_text(json.dumps({**content, "units": UNITS}, indent=2) + "\n")
+
+
+# -- commands ----------------------------------------------------------------------------------
 
 def cmd_run(args) -> int:
-    result = run_case(args.ssp, args.scenario, args.results, orbits=args.orbits, stop_time=args.stop_time,
-                      step_size=args.step_size, output_interval=args.output_interval, em_model=args.em_model,
-                      step_mean=args.step_mean,
-                      jacobi=args.jacobi, plot=not args.no_plot, progress=not args.quiet)
-    _print_summary(result["summary"])
-    print(f"wrote {args.results / (result['stem'] + '.csv')}" + ("" if args.no_plot else " and .png"))
-    return 0
+    ssp = _existing_ssp(args.ssp)
+    case = scenarios()[args.scenario]
+    step_size = resolve_step(case, args.step_size, args.em_model)
+    stem = stem_of(ssp, case, args.em_model, args.jacobi, step_size, args.step_mean)
+    files = [f"{stem}.csv"] + ([] if args.no_plot else [f"{stem}.png"]) + [SUMMARY]
+    folder, made = _output_folder(args, stem, files)
+    try:
+        result = run_case(ssp, args.scenario, folder, orbits=args.orbits, stop_time=args.stop_time,
+                          step_size=step_size, output_interval=args.output_interval, em_model=args.em_model,
+                          step_mean=args.step_mean, jacobi=args.jacobi, plot=not args.no_plot,
+                          progress=not args.quiet, overrides=args.set, record=args.record)
+    except BaseException:
+        _discard(folder, made)
+        raise
+    summary = result["summary"]
+    outcome = verdict(case, {ssp.stem: result}, summary["stop_time"], step_size)
+    _write_summary(folder, {**summary, **outcome.as_json()})
+    print(f"\n{ssp.stem} / {case.name}: {case.title}")
+    print(table(summary))
+    print("\n".join(outcome.lines()))
+    _finish(args, folder, files)
+    return outcome.status
+
+
+def _paper_figures(results: dict, folder: Path, tag: str) -> list[Path]:
+    """The paper-style comparison figures of the cases in ``results`` that have them."""
+    figures = []
+    if {("EmffProposed", "maintenance"), ("EmffConventional", "maintenance")} <= set(results):
+        figures.append(plots.plot_momentum_comparison(results[("EmffProposed", "maintenance")]["run"],
+                                                      results[("EmffConventional", "maintenance")]["run"],
+                                                      folder / f"maintenance_momentum_comparison{tag}.png"))
+    if {("EmffUnloading", "unloading"), ("EmffProposed", "unloading")} <= set(results):
+        figures.append(plots.plot_unloading(results[("EmffUnloading", "unloading")]["run"],
+                                            results[("EmffProposed", "unloading")]["run"],
+                                            folder / f"unloading_comparison{tag}.png"))
+    return figures
 
 
 def cmd_paper(args) -> int:
-    results, checks = {}, []
-    for case in scenarios().values():
-        runs = {}
-        for system in systems_running(case.name):
-            orbits = case.orbits * args.orbits_scale
-            print(f"{system} / {case.name}: {orbits:g} orbit(s)", file=sys.stderr)
-            runs[system] = run_case(args.ssp_dir / f"{system}.ssp", case.name, args.results, orbits=orbits,
-                                    em_model=args.em_model, step_size=args.step_size, step_mean=args.step_mean,
-                                    output_interval=args.output_interval, progress=not args.quiet)
-            _print_summary(runs[system]["summary"])
-            results[(system, case.name)] = runs[system]
-        checks += case.acceptance(runs)
-    tag = results[("EmffProposed", "maintenance")]["stem"].removeprefix("EmffProposed_maintenance")
-    plots.plot_momentum_comparison(results[("EmffProposed", "maintenance")]["run"],
-                                   results[("EmffConventional", "maintenance")]["run"],
-                                   args.results / f"maintenance_momentum_comparison{tag}.png")
-    plots.plot_unloading(results[("EmffUnloading", "unloading")]["run"],
-                         results[("EmffProposed", "unloading")]["run"], args.results / f"unloading_comparison{tag}.png")
-    for name, ok, measured in checks:
-        print(f"{'PASS' if ok else 'FAIL'}  {name}: {measured}")
-    (args.results / f"summary{tag}.json").write_text(json.dumps(
-        {"cases": [r["summary"] for r in results.values()],
-         "acceptance": [{"check": n, "passed": ok, "measured": m} for n, ok, m in checks]}, indent=2))
-    return 0 if all(ok for _, ok, _ in checks) else 1
+    cases = [scenarios()[name] for name in (args.scenario or scenarios())]
+    plan = [(case, system, _existing_ssp(args.ssp_dir / f"{system}.ssp"))
+            for case in cases for system in systems_running(case.name)]
+    stems = {}
+    for case, system, ssp in plan:
+        step = resolve_step(case, args.step_size, args.em_model)
+        stems[(system, case.name)] = stem_of(ssp, case, args.em_model, False, step, args.step_mean)
+    tag = next(iter(stems.values())).removeprefix(f"{plan[0][1]}_{plan[0][0].name}")
+    files = [f"{stem}{ext}" for stem in stems.values() for ext in (".csv", ".png")] + [SUMMARY]
+    folder, made = _output_folder(args, f"paper{tag}", files)
+    results, outcomes = {}, []
+    try:
+        for case, system, ssp in plan:
+            results[(system, case.name)] = run_case(
+                ssp, case.name, folder, orbits=case.orbits * args.orbits_scale, em_model=args.em_model,
+                step_size=args.step_size, step_mean=args.step_mean, output_interval=args.output_interval,
+                progress=not args.quiet)
+            summary = results[(system, case.name)]["summary"]
+            print(f"\n{system} / {case.name}: {case.title}")
+            print(table(summary), flush=True)
+    except BaseException:
+        if not results:
+            _discard(folder, made)
+        raise
+    figures = _paper_figures(results, folder, tag)
+    print()
+    for case in cases:
+        runs = {system: results[(system, name)] for system, name in results if name == case.name}
+        first = next(iter(runs.values()))["summary"]
+        outcomes.append(verdict(case, runs, first["stop_time"], first["step_size"]))
+        print("\n".join(f"{case.name}: {line}" for line in outcomes[-1].lines()))
+    _write_summary(folder, {"cases": [r["summary"] for r in results.values()],
+                            "scenarios": {case.name: outcome.as_json() for case, outcome in zip(cases, outcomes)}})
+    _finish(args, folder, files + [figure.name for figure in figures])
+    return EXIT_FAILED if any(outcome.failed for outcome in outcomes) else EXIT_OK
 
+
+def cmd_doctor(args) -> int:
+    from fmi_adapter.runtime import doctor
+
+    return doctor(str(args.fmu))
+
+
+# -- arguments ---------------------------------------------------------------------------------
 
 STEP_MEAN_HELP = ("feed the controller the plant's state averaged over each step instead of its end value "
                   "(the plant's step_mean_outputs)")
 STEP_HELP = ("communication step in s, or 'ac' for one AC period 2*pi/omega_f (default: 0.1 s in the averaged "
              "model, one AC period in the instantaneous model)")
+EM_MODEL_HELP = "electromagnetic model of the plant: 0 averaged over the AC cycle (default), 1 instantaneous"
+OUTPUT_INTERVAL_HELP = "simulated time between recorded samples in the CSV, in s (default: %(default)g)"
 
 
 def step_argument(text: str):
@@ -132,50 +333,116 @@ def step_argument(text: str):
     return value
 
 
-def cmd_doctor(args) -> int:
-    from fmi_adapter.runtime import doctor
+def positive(text: str) -> float:
+    """A finite positive number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (np.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"{text} must be finite and positive")
+    return value
 
-    return doctor(str(args.fmu))
+
+def setting_argument(text: str) -> tuple[str, str, str]:
+    """``COMPONENT.PARAMETER=VALUE``."""
+    match = re.fullmatch(r"(\w+)\.([\w\[\],]+)=(.+)", text)
+    if not match:
+        raise argparse.ArgumentTypeError(f"{text!r} is not COMPONENT.PARAMETER=VALUE (e.g. allocator.mu_max=1e3)")
+    return match[1], match[2], match[3]
+
+
+def variable_argument(text: str) -> str:
+    """``COMPONENT.VARIABLE``."""
+    if not re.fullmatch(r"\w+\.[\w\[\],]+", text):
+        raise argparse.ArgumentTypeError(f"{text!r} is not COMPONENT.VARIABLE (e.g. controller.tau_cmd)")
+    return text
+
+
+def _add_output_options(parser, what: str) -> None:
+    parser.add_argument("--results", type=Path, default=ROOT / "results", metavar="DIR",
+                        help=f"folder in which {what} makes a new folder named after it and the time it started; "
+                             f"DIR/latest points to the newest (default: results/ of the project)")
+    parser.add_argument("-o", "--output", type=Path, metavar="DIR",
+                        help="write into DIR itself instead; refused if DIR already holds files this would write, "
+                             "unless --force")
+    parser.add_argument("--force", action="store_true", help="with --output: overwrite the files already there")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    formatter = argparse.RawDescriptionHelpFormatter
+    parser = argparse.ArgumentParser(prog="python -m emff_system", description=__doc__, epilog=EXIT_STATUS,
+                                     formatter_class=formatter)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{run,paper,doctor}")
+    names = list(scenarios())
+
+    run = sub.add_parser("run", help="run one SSP system and scenario; write its results into a new folder",
+                         description="Run one SSP system and scenario with the Gauss-Seidel master; print a "
+                                     "summary with units and the scenario's acceptance checks.",
+                         epilog=EXIT_STATUS, formatter_class=formatter)
+    run.add_argument("ssp", type=Path, nargs="?", default=ROOT / "ssp" / "EmffProposed.ssp",
+                     help="the SSP archive to run (default: ssp/EmffProposed.ssp)")
+    run.add_argument("--scenario", choices=names, default=DEFAULT_SCENARIO, metavar="NAME",
+                     help=f"the paper's case to run: {', '.join(names)} (default: {DEFAULT_SCENARIO})")
+    run.add_argument("--orbits", type=positive, help="simulated length in orbits (default: the scenario's)")
+    run.add_argument("--stop-time", type=positive, metavar="S", help="simulated length in s (overrides --orbits)")
+    run.add_argument("--step-size", type=step_argument, metavar="S|ac", help=STEP_HELP)
+    run.add_argument("--output-interval", type=positive, default=10.0, metavar="S", help=OUTPUT_INTERVAL_HELP)
+    run.add_argument("--em-model", type=int, choices=(0, 1), default=0, help=EM_MODEL_HELP)
+    run.add_argument("--step-mean", action="store_true", help=STEP_MEAN_HELP)
+    run.add_argument("--jacobi", action="store_true",
+                     help="Jacobi stepping (every input from the outputs at the start of the step) instead of "
+                          "Gauss-Seidel")
+    run.add_argument("--set", type=setting_argument, action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
+                     help="set a parameter for this run, e.g. allocator.mu_max=1e3 (repeatable)")
+    run.add_argument("--record", type=variable_argument, action="append", default=[], metavar="COMPONENT.VARIABLE",
+                     help="also record this variable in the CSV, e.g. controller.tau_cmd (repeatable)")
+    run.add_argument("--no-plot", action="store_true", help="write no PNG plot")
+    _add_output_options(run, "the run")
+    run.set_defaults(handler=cmd_run)
+
+    paper = sub.add_parser("paper", help="run the paper's cases, plot them and check the acceptance numbers",
+                           description="Run every system of each of the paper's cases, write the runs and the "
+                                       "paper-style figures into one new folder and check the acceptance numbers "
+                                       "(checked only for runs of the scenarios' full length).",
+                           epilog=EXIT_STATUS, formatter_class=formatter)
+    paper.add_argument("--scenario", choices=names, action="append", metavar="NAME",
+                       help=f"run only this case: {', '.join(names)} (repeatable; default: all)")
+    paper.add_argument("--ssp-dir", type=Path, default=ROOT / "ssp", metavar="DIR",
+                       help="folder holding EmffProposed.ssp, EmffConventional.ssp and EmffUnloading.ssp "
+                            "(default: ssp/ of the project)")
+    paper.add_argument("--orbits-scale", type=positive, default=1.0, metavar="F",
+                       help="simulate this fraction of each scenario's orbits (default: 1; below 1 the acceptance "
+                            "is not checked)")
+    paper.add_argument("--em-model", type=int, choices=(0, 1), default=0, help=EM_MODEL_HELP)
+    paper.add_argument("--step-size", type=step_argument, metavar="S|ac", help=STEP_HELP)
+    paper.add_argument("--step-mean", action="store_true", help=STEP_MEAN_HELP)
+    paper.add_argument("--output-interval", type=positive, default=10.0, metavar="S", help=OUTPUT_INTERVAL_HELP)
+    _add_output_options(paper, "the command")
+    paper.set_defaults(handler=cmd_paper)
+
+    doctor = sub.add_parser("doctor", help="say whether an FMU can run on this machine: each Python it would "
+                                           "try, in order, and what to install if none fits (docs/runtime.md)",
+                            description="Say whether an FMU can run on this machine.")
+    doctor.add_argument("fmu", type=Path, help="an FMU built by build.py")
+    doctor.set_defaults(handler=cmd_doctor)
+    return parser
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m emff_system", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run one SSP system and scenario")
-    run.add_argument("ssp", type=Path, nargs="?", default=ROOT / "ssp" / "EmffProposed.ssp")
-    run.add_argument("--scenario", help=f"{', '.join(scenarios())} (default: the SSP's)")
-    run.add_argument("--orbits", type=float, help="simulated orbits (default: the scenario's)")
-    run.add_argument("--stop-time", type=float, help="simulated time in s (overrides --orbits)")
-    run.add_argument("--step-size", type=step_argument, help=STEP_HELP)
-    run.add_argument("--output-interval", type=float, default=10.0, help="recording interval in s (default 10)")
-    run.add_argument("--em-model", type=int, choices=(0, 1), default=0, help="0 averaged, 1 instantaneous")
-    run.add_argument("--step-mean", action="store_true", help=STEP_MEAN_HELP)
-    run.add_argument("--jacobi", action="store_true", help="Jacobi instead of Gauss-Seidel stepping")
-    run.add_argument("--results", type=Path, default=ROOT / "results")
-    run.add_argument("--no-plot", action="store_true")
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
-    run.set_defaults(handler=cmd_run)
-    paper = sub.add_parser("paper", help="run the paper's cases, plot them and check the acceptance numbers")
-    paper.add_argument("--ssp-dir", type=Path, default=ROOT / "ssp")
-    paper.add_argument("--orbits-scale", type=float, default=1.0, help="fraction of each scenario's orbits")
-    paper.add_argument("--em-model", type=int, choices=(0, 1), default=0)
-    paper.add_argument("--step-size", type=step_argument, help=STEP_HELP)
-    paper.add_argument("--step-mean", action="store_true", help=STEP_MEAN_HELP)
-    paper.add_argument("--output-interval", type=float, default=10.0)
-    paper.add_argument("--results", type=Path, default=ROOT / "results")
-    paper.add_argument("--quiet", action="store_true")
-    paper.set_defaults(handler=cmd_paper)
-    doctor = sub.add_parser("doctor", help="say whether an FMU can run on this machine: each Python it would "
-                                           "try, in order, and what to install if none fits (docs/runtime.md)")
-    doctor.add_argument("fmu", type=Path, help="an FMU built by build.py")
-    doctor.set_defaults(handler=cmd_doctor)
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     try:
         return args.handler(args)
+    except UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     except MasterError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 1
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("\ninterrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -1,12 +1,15 @@
 """One FMU instance of the master: an FMPy ``FMU2Slave`` with its variables, its log and the
 checks that turn a failed FMI call into a :class:`~emff_system.errors.MasterError` naming the
-component, the call, the time and the FMU's own message."""
+component, the call, the time and the FMU's own message.
+
+A message printed from the log is printed once: the same message again, but for its numbers (e.g. an
+allocator warning at every step), is counted, and :meth:`Instance.report_repeats` prints how many
+times it came and when it came last."""
 from __future__ import annotations
 
 import ctypes
 import itertools
 import re
-import sys
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -16,11 +19,13 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy.logging import addLoggerProxy
 
 from .errors import MasterError
+from .progress import echo
 
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
 _INSTANCES: dict[str, "Instance"] = {}  # FMPy's logger proxy is process-global: dispatch by instance name
 _COUNTER = itertools.count()
+NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")   # not the 2 of "m2"
 
 
 def _dispatch_log(env, instance_name, status, category, message):
@@ -42,8 +47,9 @@ _LOGGER_UNFORMATTED = fmi2CallbackLoggerTYPE(_dispatch_unformatted)
 
 class Instance:
     """One component: an FMU2Slave with its variables and log. Messages at ``log_level`` or above
-    are also printed to stderr; ``logger_proxy=False`` leaves FMPy's process-global logger proxy
-    alone (the FMU must then pass formatted messages, as the project's FMUs do)."""
+    are also printed to stderr, each once (see the module docstring); ``clock``, when set, gives the
+    system's time (s) for the repeat counts. ``logger_proxy=False`` leaves FMPy's process-global
+    logger proxy alone (the FMU must then pass formatted messages, as the project's FMUs do)."""
 
     def __init__(self, name: str, fmu_path: Path, unzip_dir: Path, log_level: int, logger_proxy: bool = True):
         self.name = name
@@ -51,6 +57,8 @@ class Instance:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages: list[tuple[int, str]] = []
         self.log_level = log_level
+        self.repeats: dict[tuple[int, str], list] = {}   # (status, text with numbers masked) → [count, last t]
+        self.clock = None
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = _LOGGER if logger_proxy else _LOGGER_UNFORMATTED
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -68,8 +76,24 @@ class Instance:
     def log(self, status, message):
         text = message.decode("utf-8", "replace")
         self.messages.append((status, text))
-        if status >= self.log_level:
-            print(f"[{STATUS[status]}] {self.name}: {text}", file=sys.stderr)
+        if status < self.log_level:
+            return
+        key = (status, NUMBER.sub("#", text))
+        if key in self.repeats:
+            self.repeats[key][0] += 1
+            self.repeats[key][1] = self.clock() if self.clock else None
+        else:
+            self.repeats[key] = [0, None]
+            echo(f"[{STATUS[status]}] {self.name}: {text}")
+
+    def report_repeats(self) -> None:
+        """Print how often each printed message came again since it was printed, and forget."""
+        for (status, masked), (count, last) in self.repeats.items():
+            if count:
+                when = "" if last is None else f" (last at t = {last:g} s)"
+                echo(f"[{STATUS[status]}] {self.name}: ... repeated {count} more time{'s' * (count > 1)}{when}: "
+                     f"{masked}")
+        self.repeats.clear()
 
     def last_error(self) -> str:
         errors = [text for status, text in self.messages if status >= 3]  # error and fatal
@@ -99,7 +123,9 @@ class Instance:
         """:meth:`find`, which must find some."""
         found = self.find(base)
         if not found:
-            raise MasterError(f"component {self.name} ({self.md.modelName}) has no variable {base!r}")
+            bases = dict.fromkeys(name.partition("[")[0] for name in self.variables)
+            raise MasterError(f"component {self.name} ({self.md.modelName}) has no variable {base!r}; it has: "
+                              f"{', '.join(bases)}")
         return found
 
     def set_values(self, values: dict) -> None:
@@ -132,5 +158,6 @@ class Instance:
         return [values[(v.type, v.valueReference)] for v in variables]
 
     def detach(self) -> None:
-        """Stop taking the FMU's log messages (after ``fmi2FreeInstance``)."""
+        """Stop taking the FMU's log messages (after ``fmi2FreeInstance``); report the repeats."""
         _INSTANCES.pop(self.instance_name, None)
+        self.report_repeats()

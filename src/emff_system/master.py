@@ -37,6 +37,7 @@ from fmpy.fmi2 import fmi2Real, fmi2True, fmi2ValueReference
 
 from .errors import MasterError
 from .instance import Instance
+from .progress import Progress
 from .recording import Probe, Recording
 from .ssp.read import read_ssp
 
@@ -281,8 +282,10 @@ class Master:
 
     def run(self, stop_time: float | None = None, step_size: float | None = None,
             record: list[str] | None = None, output_interval: float | None = None,
-            start_time: float = 0.0, overrides: dict | None = None, progress: bool = False) -> Recording:
-        """Initialise, step to ``stop_time`` and return the recording of ``record``."""
+            start_time: float = 0.0, overrides: dict | None = None, progress: Progress | None = None) -> Recording:
+        """Initialise, step to ``stop_time`` and return the recording of ``record``, drawing
+        ``progress`` (:mod:`emff_system.progress`) as it goes; then print how often each component's
+        printed log messages repeated."""
         h = float(step_size or self.step_size)
         if stop_time is None and self.stop_time is None:
             raise MasterError("no stop time: the SSP's DefaultExperiment gives none, so pass one")
@@ -291,19 +294,25 @@ class Master:
             raise MasterError(f"need a positive step size and stop time > start time, got h = {h}, stop = {stop}")
         steps = int(round((stop - start_time) / h))
         every = max(1, int(round((output_interval or h) / h)))
-        self.initialise(start_time, overrides)
-        recording = Recording(self.probe(record or []))
-        recording.sample()
-        for k in range(steps):
-            self.step(h)
-            if (k + 1) % every == 0 or k + 1 == steps:
-                recording.sample()
-            if progress and ((k + 1) % max(1, steps // 200) == 0 or k + 1 == steps):
-                done = (k + 1) / steps
-                bar = "#" * int(40 * done)
-                print(f"\r[{bar:<40}] {100 * done:5.1f}%  t = {self.time:9.1f} s", end="", file=sys.stderr)
-        if progress:
-            print(file=sys.stderr)
+        for inst in self.components.values():
+            inst.clock = lambda: self.time
+        if progress is not None:
+            progress.begin(start_time, start_time + steps * h)
+        try:
+            self.initialise(start_time, overrides)
+            recording = Recording(self.probe(record or []))
+            recording.sample()
+            for k in range(steps):
+                self.step(h)
+                if (k + 1) % every == 0 or k + 1 == steps:
+                    recording.sample()
+                if progress is not None:
+                    progress.update(self.time)
+        finally:
+            if progress is not None:
+                progress.end(self.time)
+            for inst in self.components.values():
+                inst.report_repeats()
         return recording
 
     def close(self) -> None:
