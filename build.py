@@ -24,6 +24,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import time
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -315,7 +316,7 @@ def validate(fmu: Path) -> bool:
     from fmpy.validation import validate_fmu
 
     problems = validate_fmu(str(fmu))
-    print(f"{fmu}: {'ok' if not problems else f'{len(problems)} problem(s)'}")
+    print(f"{fmu}: {'ok' if not problems else f'{len(problems)} problem(s)'}", flush=True)
     for problem in problems:
         print(f"  {problem}")
     return not problems
@@ -343,28 +344,46 @@ def main(argv: list[str] | None = None) -> int:
     if not 1 <= rw_count <= n:
         parser.error(f"--rw-count must lie in 1..{n}, got {rw_count}")
     config = {"satellites": n, "rw_count": rw_count}
+    began = time.perf_counter()
     staged = stage(namespace())
+    say("running the compiled kernels once, in two processes, so that no simulation compiles them "
+        "(a few s; about 45 s when numba compiles them, once per version of the sources)")
     warm_up(staged)
+    say(f"kernels ready ({time.perf_counter() - began:.0f} s)")
 
     args.dest.mkdir(parents=True, exist_ok=True)
     ok = True
-    for component in fmus:
-        if not args.only or component.name in args.only:
-            ok &= validate(build_component(component, args.dest, config, staged))
+    chosen = [component for component in fmus if not args.only or component.name in args.only]
+    say(f"building {len(chosen)} FMU(s) into {args.dest}")
+    for component in chosen:
+        ok &= validate(build_component(component, args.dest, config, staged))
     if args.only:
-        return 0 if ok else 1
+        return done(ok, began)
     if n != PAPER_SATELLITES:
         print(f"no SSPs and no scenario FMUs: the scenarios are the paper's, for {PAPER_SATELLITES} satellites")
-        return 0 if ok else 1
+        return done(ok, began)
     from emff_system.ssp.write import validate_ssp, write_all
 
+    say(f"writing the SSPs into {args.ssp_dest}")
     for path in write_all(args.dest, args.ssp_dest):
         problems = validate_ssp(path)
         print(f"{path}: {'ok' if not problems else problems}")
         ok &= not problems
     if not args.no_scenarios:
-        for component in scenario_components(args.ssp_dest):
+        scenario_fmus = scenario_components(args.ssp_dest)
+        say(f"building {len(scenario_fmus)} scenario FMU(s) into {args.dest}")
+        for component in scenario_fmus:
             ok &= validate(build_component(component, args.dest, config, staged))
+    return done(ok, began)
+
+
+def say(message: str) -> None:
+    """One line of what the build is doing, before it does it."""
+    print(f"build.py: {message}", flush=True)
+
+
+def done(ok: bool, began: float) -> int:
+    say(f"{'done' if ok else 'FAILED (problems above)'} in {time.perf_counter() - began:.0f} s")
     return 0 if ok else 1
 
 
