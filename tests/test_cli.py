@@ -50,6 +50,10 @@ def test_unknown_names_list_the_valid_ones(ssp_dir, tmp_path):
                     "-o", tmp_path / "never", cwd=tmp_path)
     assert variable.returncode == 2 and "tau_cmd" in variable.stderr
     assert not (tmp_path / "never").exists()   # a folder made for a run that did not start is removed
+    corrupt = tmp_path / "corrupt.ssp"
+    corrupt.write_bytes(b"not a zip archive")
+    error = emff("run", corrupt, "--stop-time", "1", cwd=tmp_path)
+    assert error.returncode == 1 and error.stderr.strip().endswith("not a readable SSP archive (File is not a zip file)")
     usage = emff("run", "--step-size", "fast", cwd=tmp_path)
     assert usage.returncode == 2 and "neither a step in s nor 'ac'" in usage.stderr
 
