@@ -3,6 +3,7 @@ names listed, a new folder per run, no silent overwrite, the summary table and t
 repeated FMU warning printed once with its count, short progress lines off a terminal."""
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from emff_system import cli
+from emff_system import cli, progress
 from emff_system.report import EXIT_FAILED, EXIT_OK, verdict
 from emff_system.scenarios import scenarios
 
@@ -124,3 +125,24 @@ def test_a_failed_acceptance_check_of_a_full_length_run_fails():
     assert any(line.startswith("FAIL  reconfiguration: final position error") for line in full.lines())
     short = verdict(case, {"EmffProposed": {"summary": summary}}, case.stop_time / 2, 0.1)
     assert short.status == EXIT_OK and not short.checks and "1 of the scenario's 2 orbits" in short.not_checked
+
+
+@pytest.mark.parametrize("tty", [True, False])
+def test_progress_shows_the_time_left_and_plain_lines_off_a_terminal(monkeypatch, tty):
+    """One simulated second per wall second, 100 s: on a terminal one line redrawn in place with
+    the estimate; elsewhere a line per 10 %."""
+    wall = iter(range(10_000))
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: float(next(wall)))
+    out = io.StringIO()
+    bar = progress.Progress(out, tty=tty)
+    bar.begin(0.0, 100.0)
+    for t in range(1, 101):
+        bar.update(float(t))
+    bar.end(100.0)
+    text = out.getvalue()
+    assert " 50.0 %  t = 50.0 of 100.0 s  elapsed 0:50  ETA 0:50" in text
+    if tty:
+        assert text.count("\n") == 1 and text.count("\r") > 50 and "[###############               ]" in text
+    else:
+        lines = text.splitlines()
+        assert "\r" not in text and len(lines) == 10 and lines[-1].endswith("elapsed 1:40  done")

@@ -44,7 +44,7 @@ def table(summary: dict) -> str:
     rows += [(label, _number(scale * summary[most]), _number(scale * summary[end]) if end else "", unit)
              for label, most, end, unit, scale in ROWS]
     rows += [("allocator failures", str(summary["allocator_failures"]), "", f"steps (of {summary['steps']})"),
-             ("simulated time", _number(summary["stop_time"]), "", f"s ({_number(summary['orbits'])} orbits)"),
+             ("simulated time", f"{summary['stop_time']:.6g}", "", f"s ({_number(summary['orbits'])} orbits)"),
              ("wall time", f"{summary['wall_time']:.1f}", "", "s")]
     widths = [max(len(row[k]) for row in rows) for k in range(3)]
     return "\n".join(f"{a:<{widths[0]}}  {b:>{widths[1]}}  {c:>{widths[2]}}  {d}".rstrip() for a, b, c, d in rows)
