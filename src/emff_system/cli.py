@@ -29,7 +29,8 @@ from . import metrics, plots
 from .errors import MasterError
 from .master import Master
 from .progress import Progress
-from .report import EXIT_ERROR, EXIT_FAILED, EXIT_OK, EXIT_STATUS, EXIT_USAGE, UNITS, table, verdict
+from .report import (EXIT_ERROR, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_STATUS, EXIT_USAGE, UNITS, table,
+                     verdict)
 from .scenarios import DEFAULT_SCENARIO, ac_phase_drift, scenarios
 from .systems import systems_running
 
@@ -37,7 +38,6 @@ ROOT = Path(__file__).resolve().parents[2]
 RECORD = list(metrics.SERIES.values()) + ["allocator.residual", "allocator.status", "allocator.failures"]
 SUMMARY = "summary.json"
 LATEST = "latest"
-EXIT_INTERRUPTED = 130
 
 
 class UsageError(Exception):
@@ -378,7 +378,7 @@ def build_parser() -> argparse.ArgumentParser:
     names = list(scenarios())
 
     run = sub.add_parser("run", help="run one SSP system and scenario; write its results into a new folder",
-                         description="Run one SSP system and scenario with the Gauss-Seidel master; print a "
+                         description="Run one SSP system and scenario with the Gauss-Seidel master; print a\n"
                                      "summary with units and the scenario's acceptance checks.",
                          epilog=EXIT_STATUS, formatter_class=formatter)
     run.add_argument("ssp", type=Path, nargs="?", default=ROOT / "ssp" / "EmffProposed.ssp",
@@ -403,8 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=cmd_run)
 
     paper = sub.add_parser("paper", help="run the paper's cases, plot them and check the acceptance numbers",
-                           description="Run every system of each of the paper's cases, write the runs and the "
-                                       "paper-style figures into one new folder and check the acceptance numbers "
+                           description="Run every system of each of the paper's cases, write the runs and the\n"
+                                       "paper-style figures into one new folder and check the acceptance numbers\n"
                                        "(checked only for runs of the scenarios' full length).",
                            epilog=EXIT_STATUS, formatter_class=formatter)
     paper.add_argument("--scenario", choices=names, action="append", metavar="NAME",

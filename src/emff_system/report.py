@@ -13,12 +13,13 @@ from dataclasses import dataclass
 from .scenarios import Check, Scenario
 from .systems import systems_running
 
-EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FAILED = 0, 1, 2, 3
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 EXIT_STATUS = f"""exit status:
-  {EXIT_OK}  the run finished; every acceptance check that applies passed
-  {EXIT_ERROR}  error: a file could not be read, an FMU failed, ... (one line on stderr says what)
-  {EXIT_USAGE}  usage error: unknown option, scenario or SSP file; output folder already holds results
-  {EXIT_FAILED}  an acceptance check failed, or the allocator failed to allocate at some step"""
+  {EXIT_OK:>3}  the run finished; every acceptance check that applies passed
+  {EXIT_ERROR:>3}  error: a file could not be read, an FMU failed, ... (one line on stderr says what)
+  {EXIT_USAGE:>3}  usage error: unknown option, scenario or SSP file; output folder already holds results
+  {EXIT_FAILED:>3}  an acceptance check failed, or the allocator failed to allocate at some step
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C)"""
 
 # summary key → unit, in the JSON summary (SI; the table shows some in other units)
 UNITS = {"stop_time": "s", "step_size": "s", "wall_time": "s", "orbits": "orbit", "max_L": "N m s",
