@@ -51,7 +51,8 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
     return the run arrays, the summary and the stem.
 
     ``step_size`` in s, or "ac" for one AC period (default :meth:`Scenario.step_for`); ``step_mean``
-    feeds the controller the plant's state averaged over each step instead of its end value;
+    feeds the controller the plant's state averaged over each step instead of its end value; ``progress``
+    prints what it is doing and the progress on stderr;
     ``overrides`` (component, parameter, value text) set parameters for this run; ``record`` more
     ``component.variable`` names for the CSV."""
     scenario = scenario or DEFAULT_SCENARIO
@@ -62,15 +63,17 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
     drift = ac_phase_drift(step_size, case.parameters["plant"]["ac_frequency"]) if em_model else None
     if drift:
         print(f"warning: step {step_size:g} s {drift}", file=sys.stderr)
-    print(f"{ssp.stem} / {scenario}: loading {_shown(ssp)}", file=sys.stderr, flush=True)
+    if progress:
+        print(f"{ssp.stem} / {scenario}: loading {_shown(ssp)}", file=sys.stderr, flush=True)
     with Master(ssp, scenario=scenario, jacobi=jacobi) as master:
         values = {"plant": {"em_model": em_model, "step_mean_outputs": step_mean}}
         for component, parameters in _overrides(master, overrides).items():
             values.setdefault(component, {}).update(parameters)
         for spec in record:
             _check_variable(master, spec)
-        print(f"{ssp.stem} / {scenario}: {stop_time:g} s simulated ({stop_time / Orbit().period:.3g} orbits) "
-              f"in steps of {step_size:g} s", file=sys.stderr, flush=True)
+        if progress:
+            print(f"{ssp.stem} / {scenario}: {stop_time:g} s simulated ({stop_time / Orbit().period:.3g} orbits) "
+                  f"in steps of {step_size:g} s", file=sys.stderr, flush=True)
         start = time.perf_counter()
         recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD + list(record),
                                output_interval=output_interval, progress=Progress() if progress else None,
@@ -367,7 +370,7 @@ def _add_output_options(parser, what: str) -> None:
                         help="write into DIR itself instead; refused if DIR already holds files this would write, "
                              "unless --force")
     parser.add_argument("--force", action="store_true", help="with --output: overwrite the files already there")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.add_argument("--quiet", action="store_true", help="print no progress on stderr (FMU warnings and errors still)")
 
 
 def build_parser() -> argparse.ArgumentParser:
