@@ -4,6 +4,7 @@ bad calls with a logged fmi2Error, and, swapped into EmffConventional.ssp, runs 
 loop like the original in the project's master, in libcosim and in the ecos CLI."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,10 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
+from ecos_tools import install_ecos, moving, simulate
+from emff_system.master import Master
+from emff_system.scenarios import DEFAULT_SCENARIO
+from emff_system.swap import swap_ssp
 from fmu_driver import Driver
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,6 +26,9 @@ EXAMPLE = ROOT / "examples" / "native_controller"
 STATE_SCALES = {"r": 10.0, "v": 1e-3, "sigma": 0.3, "omega": 1e-2, "h": 0.1, "tau_em": 1e-4}
 COMMAND_NAMES = ("f_cmd", "tau_cmd", "hdot_cmd")
 N = 5
+PLANT_OUTPUTS = ("r", "v", "sigma", "omega", "h", "L")
+STOP = 20.0          # s simulated
+JACOBI_STEP = 0.02   # s: libcosim and ecos step Jacobi-style, unstable at the SSP's 0.1 s (see test_libcosim)
 
 
 @pytest.fixture(scope="module")
@@ -194,3 +202,75 @@ def test_fmu_state_round_trip(native, rng):
     s.setFMUstate(s.deSerializeFMUstate(blob))
     assert np.array_equal(run(range(2, 4)), first)
     assert refused(native, s.deSerializeFMUstate, blob[:-1]).endswith("are not a state serialized by this FMU")
+
+
+@pytest.fixture(scope="module")
+def swapped(native_fmu, ssp_dir, tmp_path_factory) -> Path:
+    """EmffConventional.ssp with the native FMU as its controller."""
+    out = tmp_path_factory.mktemp("swapped") / "EmffNative.ssp"
+    swap_ssp(ssp_dir / "EmffConventional.ssp", {"controller": native_fmu}, out)
+    return out
+
+
+def final_plant_outputs(ssp: Path, scenario: str = DEFAULT_SCENARIO, step: float | None = None,
+                        jacobi: bool = False) -> dict[str, float]:
+    """The plant's outputs (frame I and B_j as the plant gives them) after STOP s in the project's master."""
+    master = Master(ssp, scenario=scenario, jacobi=jacobi)
+    try:
+        master.initialise(0.0)
+        h = step or master.step_size
+        for _ in range(int(round(STOP / h))):
+            master.step(h)
+        probe = master.probe([f"plant.{name}" for name in PLANT_OUTPUTS])
+        return {name.split(".", 1)[1]: value for name, value in zip(probe.names, probe.read())}
+    finally:
+        master.close()
+
+
+def assert_same_run(theirs: dict[str, float], ours: dict[str, float], tolerance: float) -> None:
+    """Every plant output of ``ours`` within ``tolerance`` of ``theirs``, relative to each quantity's
+    largest magnitude; the wheels must have moved (the controller acted)."""
+    for base in PLANT_OUTPUTS:
+        keys = [k for k in ours if k.split("[")[0] == base]
+        a, b = np.array([theirs[k] for k in keys]), np.array([ours[k] for k in keys])
+        assert np.abs(a - b).max() <= tolerance * np.abs(b).max(), base
+    assert abs(ours["h[1,3]"]) > 0.1
+
+
+@pytest.mark.parametrize("scenario", [DEFAULT_SCENARIO, "reconfiguration"])
+def test_swapped_in_the_master_it_runs_the_conventional_loop(swapped, ssp_dir, scenario):
+    """20 s of the conventional loop (the reconfiguration set: wheels on 1-3 only, geomagnetic field,
+    random start) with the native controller and with ConventionalController: the same to 1e-9."""
+    assert_same_run(final_plant_outputs(ssp_dir / "EmffConventional.ssp", scenario),
+                    final_plant_outputs(swapped, scenario), 1e-9)
+
+
+@pytest.fixture(scope="module")
+def jacobi_reference(ssp_dir) -> dict[str, float]:
+    """The unswapped SSP in the project's master, Jacobi at JACOBI_STEP, as libcosim and ecos step it."""
+    return final_plant_outputs(ssp_dir / "EmffConventional.ssp", step=JACOBI_STEP, jacobi=True)
+
+
+def test_swapped_in_libcosim(swapped, jacobi_reference):
+    done = subprocess.run([sys.executable, str(Path(__file__).parent / "libcosim_run.py"), str(swapped), str(STOP),
+                           str(JACOBI_STEP)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert_same_run(jacobi_reference, json.loads(done.stdout.splitlines()[-1]), 1e-9)
+
+
+@pytest.fixture(scope="module")
+def ecos(tmp_path_factory) -> Path:
+    found = install_ecos(tmp_path_factory.mktemp("ecos") / "venv")
+    if isinstance(found, str):
+        pytest.skip(found)
+    return found
+
+
+def test_swapped_in_the_ecos_cli(swapped, jacobi_reference, ecos, tmp_path):
+    """ecos runs the SSP itself; it applies a parameter set only when named (--parameterSet), and
+    writes 6 decimals."""
+    columns = simulate(ecos, swapped, tmp_path / "ecos", STOP, JACOBI_STEP, "--parameterSet", DEFAULT_SCENARIO)
+    moving(columns, "controller::hdot_cmd[1,3]", "the native controller's")
+    moving(columns, "plant::h[1,3]", "the plant's")
+    for name, value in jacobi_reference.items():   # within the CSV's rounding
+        assert abs(float(columns[f"plant::{name}[REAL]"][-1]) - value) <= 1e-6, name

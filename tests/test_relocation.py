@@ -15,6 +15,7 @@ from types import SimpleNamespace
 import pytest
 
 import build
+from ecos_tools import ecos_of, moving, simulate, tbb_problem
 from emff_system import cli
 from test_c_host import compile_host, run_in_c, start_in_c
 
@@ -52,30 +53,6 @@ def clean_env(path: str = "/usr/bin:/bin", **extra) -> dict:
     return {"PATH": path, "HOME": os.environ.get("HOME", "/root"), **extra}
 
 
-def tbb_problem() -> str | None:
-    """None if Debian's libtbb12 (the ecos CLI needs it) is there or could be installed, else why not."""
-    def present():
-        return "libtbb.so.12" in subprocess.run(["ldconfig", "-p"], capture_output=True, text=True).stdout
-    if present():
-        return None
-    if os.geteuid() != 0 or not shutil.which("apt-get"):
-        return "the ecos CLI needs Debian's libtbb12: not installed, and not root with apt-get to install it"
-    for command in (["apt-get", "install", "-y", "-q", "libtbb12"], ["apt-get", "update", "-q"],
-                    ["apt-get", "install", "-y", "-q", "libtbb12"]):
-        subprocess.run(command, capture_output=True, timeout=600)
-        if present():
-            return None
-    return "the ecos CLI needs Debian's libtbb12: apt-get install libtbb12 failed"
-
-
-def ecos_of(python: Path) -> Path:
-    """The ecos CLI of the venv of ``python`` (pip ecospy), made executable (it ships without the bit)."""
-    binaries = next(python.parent.parent.glob("lib/python*/site-packages/ecospy/binaries"))
-    for name in ("ecos", "proxyfmu"):
-        (binaries / name).chmod(0o755)
-    return binaries / "ecos"
-
-
 def run_fmpy(python, fmu, env):
     step, steps, names = RUNS[fmu.name]
     done = run([python, "-c", FMPY_RUN, fmu, step, steps, *names], env=env)
@@ -86,13 +63,8 @@ def run_ecos(ecos, fmu, folder: Path, env) -> dict:
     """The columns of the CSV ecos writes for the FMU's run (in ``folder``), as written; fails if
     the first compared output reads 0 (ecos exits 0 with zeros when an FMU fails to instantiate)."""
     (step, steps), names = ECOS_RUNS[fmu.name], RUNS[fmu.name][2]
-    folder.mkdir(parents=True)
-    run([ecos, "simulate", "--path", fmu, "--stopTime", step * steps, "--stepSize", step, "--noParallel"],
-        cwd=folder, env=env)
-    header, *rows = next(folder.glob("*.csv")).read_text().splitlines()
-    columns = dict(zip(header.split(", "), zip(*(row.split(", ") for row in rows))))
-    first = next(values for column, values in columns.items() if column.endswith(f"::{names[0]}[REAL]"))
-    assert float(first[-1]) != 0.0, f"ecos: {fmu.name} {names[0]} reads 0"
+    columns = simulate(ecos, fmu, folder, step * steps, step, env=env)
+    moving(columns, names[0], fmu.name)
     return columns
 
 
