@@ -64,8 +64,9 @@ def test_its_interface_is_the_conventional_controllers(native_fmu, fmu_dir):
     assert [v[-1] for v in ours] == pytest.approx([v[-1] for v in theirs], rel=1e-15, nan_ok=True)
 
 
-def random_parameters(rng) -> dict:
-    """A parameter set unlike the defaults: three wheels, another orbit, random targets and gains."""
+def random_parameters(rng) -> tuple[dict, dict]:
+    """A parameter set unlike the defaults (scalars, arrays): three wheels, another orbit, random
+    masses, inertias, targets and gains."""
     r_d = rng.normal(0.0, 10.0, (N, 3))
     mass = rng.uniform(100.0, 300.0, N)
     r_d -= mass @ r_d / mass.sum()
