@@ -98,6 +98,11 @@ def coinciding(ax, t: np.ndarray, curves: list[np.ndarray]) -> list[tuple[list[i
     return [(g, float(t[start.get(r, 0)])) for r, g in groups.items() if len(g) > 1]
 
 
+def _when(t: float, unit: str) -> str:
+    """A time ``t`` in ``unit`` for a note: in s if under half an hour."""
+    return f"{t * 3600.0:.3g} s" if unit == "h" and t < 0.5 else f"{t:.3g} {unit}"
+
+
 def plot_curves(ax, t: np.ndarray, curves: list[np.ndarray], labels: list[str], styles: list[dict], log: bool,
                 names: list[str] | None = None, unit: str = "s") -> list[str]:
     """The ``curves`` over ``t`` (in ``unit``), on a log axis if ``log`` (viewing at most
@@ -118,7 +123,7 @@ def plot_curves(ax, t: np.ndarray, curves: list[np.ndarray], labels: list[str], 
         members = [names[i] for i in group]
         numbers = [int(name.split()[1]) for name in members if name.startswith("sat ")]
         what = satellites(numbers) if len(numbers) == len(members) else ", ".join(members)
-        notes.append(f"{what} overlap" + ("" if since == t[0] else f" from t = {since:.3g} {unit}"))
+        notes.append(f"{what} overlap" + ("" if since == t[0] else f" from t = {_when(since, unit)}"))
     return notes
 
 
@@ -254,38 +259,48 @@ def plot_run(run: dict, targets: np.ndarray, rw_count: int, title: str, path: Pa
 def _spread_panel(ax, runs, m):
     """The worst wheel's share deviation of each ``(run, label, line style)`` against the 1 % bound."""
     per, unit = time_unit(*(run for run, _, _ in runs))
-    for run, label, ls in runs:
-        ax.plot(run["t"] / per, positive(metrics.wheel_spread(run, m)), ls=ls, label=label)
-    ax.axhline(0.01, color="gray", lw=0.8, ls=":", label="1 % (the paper's bound)")
-    ax.set_yscale("log")
+    t = max((run["t"] for run, _, _ in runs), key=len) / per
+    curves = [np.interp(t, run["t"] / per, metrics.wheel_spread(run, m)) for run, _, _ in runs]
+    labels = [label for _, label, _ in runs]
+    styles = [{"ls": ls, "color": SAT_COLOURS[i]} for i, (_, _, ls) in enumerate(runs)]
+    notes = plot_curves(ax, t, curves + [np.full(len(t), 0.01)], labels + ["1 % (the paper's bound)"],
+                        styles + [{"color": "gray", "lw": 0.8, "ls": ":"}], True, unit=unit)
     _finish(ax, "wheel-share deviation, worst wheel", SPREAD_LABEL % m, unit, "wheel_share")
-    legend(ax)
+    legend(ax, notes)
 
 
 def maintenance_figure(proposed: dict, conventional: dict, m: int) -> Figure:
     """Proposed vs conventional law in formation maintenance (like the paper's Fig. 4): the wheel
-    momenta in frame I beside L/m per axis, L of both laws, and the wheel-share deviation."""
+    momenta in frame I beside L/m per axis (one scale per axis for both laws), L of both laws, and
+    the wheel-share deviation."""
     fig = plt.figure(figsize=(16, 12))
     grid = fig.add_gridspec(3, 3)
     laws = (("proposed", proposed, "-"), ("conventional", conventional, "--"))
     per, unit = time_unit(proposed, conventional)
-    for row, (law, run, _) in enumerate(laws):
+    columns = [fig.add_subplot(grid[1, k]) for k in range(3)]
+    for row, (law, run, _) in reversed(list(enumerate(laws))):   # the wider range first: shared scales
         h_I = _wheels_frame_I(run, m)
         for k in range(3):
-            ax = fig.add_subplot(grid[row, k])
+            ax = columns[k] if row == 1 else fig.add_subplot(grid[0, k], sharey=columns[k])
             ax.plot(run["t"] / per, run["L"][:, k] / m, color="black", lw=6, alpha=0.2, label=f"$L_{AXES[k]}/{m}$")
             notes = plot_satellites(ax, run["t"] / per, h_I[:, :, k], list(range(1, m + 1)), False, unit=unit)
             _finish(ax, f"{law} law: wheel momenta, {AXES[k]} axis",
                     f"$(C^{{I/B_j}} h_j)_{AXES[k]}$ (N·m·s, frame I)", unit, f"{law}_wheels_{AXES[k]}")
             legend(ax, notes, ncol=2)
     ax = fig.add_subplot(grid[2, :2])
+    t = max(proposed["t"], conventional["t"], key=len) / per
+    curves, labels, styles, names = [], [], [], []
     for law, run, ls in laws:
         for k in range(3):
-            ax.plot(run["t"] / per, run["L"][:, k], color=AXIS_COLOURS[k], ls=ls, lw=1.2 if ls == "-" else 2.2,
-                    alpha=1.0 if ls == "-" else 0.6, label=f"$L_{AXES[k]}$ {law}")
+            curves.append(np.interp(t, run["t"] / per, run["L"][:, k]))
+            labels.append(f"$L_{AXES[k]}$ {law}")
+            names.append(f"L_{AXES[k]} {law}")
+            styles.append({"color": AXIS_COLOURS[k], "ls": ls, "lw": 1.2 if ls == "-" else 2.2,
+                           "alpha": 1.0 if ls == "-" else 0.6})
+    notes = plot_curves(ax, t, curves, labels, styles, False, names, unit)
     _finish(ax, "system angular momentum L: proposed (solid) vs conventional (dashed)", "L (N·m·s, frame I)",
             unit, "momentum")
-    legend(ax, ncol=2)
+    legend(ax, notes, ncol=2)
     _spread_panel(fig.add_subplot(grid[2, 2]), [(run, law, ls) for law, run, ls in laws], m)
     fig.suptitle(f"Formation maintenance: the proposed law keeps each wheel at L/{m}; "
                  "the conventional law's wheels drift apart")
@@ -309,7 +324,9 @@ def reconfiguration_figure(run: dict, targets: np.ndarray, m: int) -> Figure:
                           label=f"sat {j + 1}, {AXES[k]}")
     _finish(ax[1, 0], f"wheel momenta of sats 1–{m} (lines) converging to L/{m} (bands)",
             "$C^{I/B_j} h_j$ (N·m·s, frame I)", unit, "wheels")
-    legend(ax[1, 0], ncol=3)
+    low, high = ax[1, 0].get_ylim()
+    ax[1, 0].set_ylim(low, high + 0.5 * (high - low))   # room for the legend
+    legend(ax[1, 0], ncol=3, loc="upper center")
     _share_panel(ax[1, 1], run, m, t, unit)
     _dipole_panel(ax[2, 0], run, t, unit)
     _momentum_panel(ax[2, 1], run, t, unit)
