@@ -29,7 +29,7 @@ TIERS = {
     "adapter": ("test_plant_adapter", "test_control_adapters"),
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
             "test_fmu_docs", "test_relocation"),
-    "system": ("test_system", "test_libcosim", "test_paper_results"),
+    "system": ("test_system", "test_libcosim", "test_paper_results", "test_template"),
 }
 TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}
 
