@@ -90,6 +90,17 @@ def test_coinciding_curves_are_named_and_styles_differ(figure):
     assert len({line.get_linestyle() for line in lines.values()}) >= 4
 
 
+@pytest.mark.parametrize("offset, note", [(1e-15, "sat 5 below the axis (at most 1e-15)"),
+                                          (0.0, "sat 5: zero throughout")])
+def test_a_curve_the_log_axis_cannot_show_is_named(offset, note):
+    run = _run()
+    run["r"][:, 4, 0] = TARGETS[4, 0] + offset * run["t"] / run["t"][-1]
+    fig = plots.run_figure(run, TARGETS, 5, "chief on target")
+    title = _axes(fig, "position_error").get_legend().get_title().get_text()
+    plt.close(fig)
+    assert note in title.splitlines()
+
+
 def test_every_panel_has_a_legend_and_units(figure):
     panels = [ax for ax in figure.axes if ax.get_lines()]
     assert len(panels) == 5

@@ -106,8 +106,9 @@ def _when(t: float, unit: str) -> str:
 def plot_curves(ax, t: np.ndarray, curves: list[np.ndarray], labels: list[str], styles: list[dict], log: bool,
                 names: list[str] | None = None, unit: str = "s") -> list[str]:
     """The ``curves`` over ``t`` (in ``unit``), on a log axis if ``log`` (viewing at most
-    :data:`LOG_DECADES` decades below the largest value); returns the overlap notes for the
-    legend: "sats 2–5 overlap" (``names`` name the curves in them, default ``labels``)."""
+    :data:`LOG_DECADES` decades below the largest value); returns the notes for the legend:
+    "sats 2–5 overlap", and on a log axis the curves it cannot show ("sat 5 below the axis (at most
+    5e-10)", "sat 5: zero throughout"); ``names`` name the curves in them, default ``labels``."""
     curves = [positive(y) if log else np.asarray(y, dtype=float) for y in curves]
     for y, label, style in zip(curves, labels, styles):
         ax.plot(t, y, label=label, **style)
@@ -119,6 +120,13 @@ def plot_curves(ax, t: np.ndarray, curves: list[np.ndarray], labels: list[str], 
             ax.set_ylim(max(bottom, top * 10.0 ** -LOG_DECADES) / 1.5, top * 1.5)
     names = names or labels
     notes = []
+    if log:
+        bottom = ax.get_ylim()[0]
+        for y, name in zip(curves, names):
+            if not np.isfinite(y).any():
+                notes.append(f"{name}: zero throughout")
+            elif np.nanmax(y) < bottom:
+                notes.append(f"{name} below the axis (at most {np.nanmax(y):.2g})")
     for group, since in coinciding(ax, t, curves):
         members = [names[i] for i in group]
         numbers = [int(name.split()[1]) for name in members if name.startswith("sat ")]
