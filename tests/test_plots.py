@@ -90,7 +90,7 @@ def test_coinciding_curves_are_named_and_styles_differ(figure):
     assert len({line.get_linestyle() for line in lines.values()}) >= 4
 
 
-@pytest.mark.parametrize("offset, note", [(1e-15, "sat 5 below the axis (at most 1e-15)"),
+@pytest.mark.parametrize("offset, note", [(1e-18, "sat 5 below the axis (at most 1e-18)"),
                                           (0.0, "sat 5: zero throughout")])
 def test_a_curve_the_log_axis_cannot_show_is_named(offset, note):
     run = _run()

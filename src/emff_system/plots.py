@@ -33,7 +33,8 @@ MARKS_PER_CURVE = 8
 OVERLAP_FRACTION = 0.01   # curves closer than this fraction of the axis height coincide
 OVERLAP_TAIL = 0.2        # an overlap from a time on is noted if it lasts this fraction of the samples
 DIPOLE_LOG_RATIO = 10.0   # dipoles on a log axis when the peak exceeds the median this many times
-LOG_DECADES = 6           # a log axis shows this many decades below its largest value
+LOG_DECADES = 12          # a log axis shows at most this many decades below its largest value,
+LOG_PERCENTILE = 2.0      # and no lower than this percentile of its values (not a start's 1e-20)
 DPI = 110
 
 
@@ -105,8 +106,8 @@ def _when(t: float, unit: str) -> str:
 
 def plot_curves(ax, t: np.ndarray, curves: list[np.ndarray], labels: list[str], styles: list[dict], log: bool,
                 names: list[str] | None = None, unit: str = "s") -> list[str]:
-    """The ``curves`` over ``t`` (in ``unit``), on a log axis if ``log`` (viewing at most
-    :data:`LOG_DECADES` decades below the largest value); returns the notes for the legend:
+    """The ``curves`` over ``t`` (in ``unit``), on a log axis if ``log`` (down to the
+    :data:`LOG_PERCENTILE` percentile of the values, at most :data:`LOG_DECADES` decades); returns the notes for the legend:
     "sats 2–5 overlap", and on a log axis the curves it cannot show ("sat 5 below the axis (at most
     5e-10)", "sat 5: zero throughout"); ``names`` name the curves in them, default ``labels``."""
     curves = [positive(y) if log else np.asarray(y, dtype=float) for y in curves]
@@ -114,10 +115,11 @@ def plot_curves(ax, t: np.ndarray, curves: list[np.ndarray], labels: list[str], 
         ax.plot(t, y, label=label, **style)
     if log:
         ax.set_yscale("log")
-        top = np.nanmax([np.nanmax(y) for y in curves if np.isfinite(y).any()] or [np.nan])
-        if np.isfinite(top):
-            bottom = np.nanmin([np.nanmin(y) for y in curves if np.isfinite(y).any()])
-            ax.set_ylim(max(bottom, top * 10.0 ** -LOG_DECADES) / 1.5, top * 1.5)
+        drawn = np.concatenate([y[np.isfinite(y)] for y in curves])
+        if drawn.size:
+            top = drawn.max()
+            bottom = max(np.percentile(drawn, LOG_PERCENTILE), top * 10.0 ** -LOG_DECADES)
+            ax.set_ylim(bottom / 1.5, top * 1.5)
     names = names or labels
     notes = []
     if log:
