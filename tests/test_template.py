@@ -53,9 +53,9 @@ def test_readme_commands_build_swap_and_run_the_template(ssp_dir, tmp_path):
     values = _recorded(recording)
     assert values["time"][-1] >= STOP_TIME - 0.2
     targets = scenarios()["maintenance"].targets
-    r = np.stack([[values[f"plant.r[{j},{k}]"] for k in (1, 2, 3)] for j in range(1, 6)], axis=-1)  # (3, n, t)
-    error = np.linalg.norm(r.transpose(2, 1, 0) - targets, axis=2)
-    sigma = np.array([values[f"plant.sigma[{j},{k}]"] for j in range(1, 6) for k in (1, 2, 3)])
+    r, sigma = (np.array([[values[f"plant.{name}[{j},{k}]"] for k in (1, 2, 3)] for j in range(1, 6)])
+                .transpose(2, 0, 1) for name in ("r", "sigma"))   # (samples, n, 3)
+    error = np.linalg.norm(r - targets, axis=2)
     assert np.isfinite(error).all() and error.max() < 5e-3            # m: the formation is held
     assert np.isfinite(sigma).all() and np.abs(sigma).max() < 1e-4    # attitudes stay near the targets
     assert values["allocator.failures"][-1] == 0

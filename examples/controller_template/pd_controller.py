@@ -24,8 +24,9 @@ The law (j = 1..N, m = rw_count, C_j = C^{B_j/I} the rotation from I to B_j):
 Subtracting the mean force makes sum_j f_j = 0 (EM forces are internal), and the wheel-carrying
 satellites' torques make sum_j (r_j x f_j + tau_j) = 0: the allocator can only generate commands
 that conserve the formation's linear and angular momentum. Attitude targets are sigma = 0 (B_j
-aligned with I). The law feeds nothing forward, so the gravity-gradient (tidal) acceleration
-leaves a steady position offset of about a_tidal / omega_p^2.
+aligned with I). The wheel momenta h are inputs of the contract that this law does not use. The
+law feeds nothing forward, so the gravity-gradient (tidal) acceleration leaves a steady position
+offset of about a_tidal / omega_p^2.
 """
 from __future__ import annotations
 
@@ -58,8 +59,8 @@ def pd_law(r, v, sigma, omega, rw_count, r_d, mass, omega_p, zeta_p, k_sigma, k_
     t_body = -(k_sigma * sigma + k_omega * omega)         # attitude torque on each body, frame B_j
     tau = np.zeros((n, 3))
     tau[m:] = np.einsum("jlk,jl->jk", C[m:], t_body[m:])  # C_j^T t_j: the EM torque turns the body
-    carriers = slice(0, m) if m > 0 else slice(0, n)      # who absorbs the formation's torque
-    tau[carriers] -= (np.cross(r, f).sum(axis=0) + tau.sum(axis=0)) / len(range(n)[carriers])
+    carriers = m if m > 0 else n                          # satellites 1..carriers take the formation's torque
+    tau[:carriers] -= (np.cross(r, f).sum(axis=0) + tau.sum(axis=0)) / carriers   # sum_j (r_j x f_j + tau_j) = 0
     hdot = np.zeros((n, 3))
     hdot[:m] = np.einsum("jkl,jl->jk", C[:m], tau[:m]) - t_body[:m]
     return f, tau, hdot
@@ -94,7 +95,7 @@ class PdController(Fmi2Slave):
         for name, text in state.items():
             self._array(name, self.state[name], text, Fmi2Causality.input)
         for name, text in commands.items():
-            self._array(name, self.commands[name], text, None, output=True)
+            self._array(name, self.commands[name], text, Fmi2Causality.output)
         self.register_variable(Integer("rw_count", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed,
                                        description="number of wheel-carrying satellites: 1..rw_count carry wheels"))
@@ -111,18 +112,17 @@ class PdController(Fmi2Slave):
             self.register_variable(Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                                         description=text))
 
-    def _array(self, name, array, text, causality, output=False):
-        """Register the (N, 3) ``array`` as the variables ``name[j,k]``, 1-based."""
+    def _array(self, name, array, text, causality):
+        """Register the (N, 3) ``array`` as the variables ``name[j,k]`` (1-based) of ``causality``,
+        parameters fixed; ``text`` is their description with {j} and {axis}."""
         for j in range(N):
             for k in range(AXES):
-                description = text.format(j=j + 1, axis="xyz"[k])
-                kwargs = {"causality": Fmi2Causality.output} if output else {"causality": causality}
-                if causality == Fmi2Causality.parameter:
-                    kwargs["variability"] = Fmi2Variability.fixed
-                self.register_variable(Real(f"{name}[{j + 1},{k + 1}]", description=description,
-                                            getter=lambda j=j, k=k: float(array[j, k]),
-                                            setter=None if output else lambda value, j=j, k=k: array.__setitem__((j, k), value),
-                                            **kwargs))
+                fixed = {"variability": Fmi2Variability.fixed} if causality == Fmi2Causality.parameter else {}
+                setter = None if causality == Fmi2Causality.output else (
+                    lambda value, j=j, k=k: array.__setitem__((j, k), value))
+                self.register_variable(Real(f"{name}[{j + 1},{k + 1}]", causality=causality,
+                                            description=text.format(j=j + 1, axis="xyz"[k]),
+                                            getter=lambda j=j, k=k: float(array[j, k]), setter=setter, **fixed))
 
     def do_step(self, current_time, step_size):
         s = self.state
