@@ -102,7 +102,8 @@ class PdController(Fmi2Slave):
         self._array("r_d", self.r_d, "target position of satellite {j}, {axis}, frame I (m)", Fmi2Causality.parameter)
         for j in range(N):
             self.register_variable(Real(f"mass[{j + 1}]", causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=f"mass of satellite {j + 1} (kg)",
+                                        variability=Fmi2Variability.fixed,
+                                        description=f"mass of satellite {j + 1} (kg)",
                                         getter=lambda j=j: float(self.mass[j]),
                                         setter=lambda value, j=j: self.mass.__setitem__(j, value)))
         for name, text in (("omega_p", "position loop natural frequency (rad/s)"),

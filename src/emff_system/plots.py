@@ -36,6 +36,7 @@ DIPOLE_LOG_RATIO = 10.0   # dipoles on a log axis when the peak exceeds the medi
 LOG_DECADES = 12          # a log axis shows at most this many decades below its largest value,
 LOG_PERCENTILE = 2.0      # and no lower than this percentile of its values (not a start's 1e-20)
 DPI = 110
+SHARE_BOUND = 0.01        # the paper's bound on the wheel-share deviation (maintenance, reconfiguration)
 
 
 def positive(y: np.ndarray) -> np.ndarray:
@@ -100,16 +101,19 @@ def coinciding(ax, t: np.ndarray, curves: list[np.ndarray]) -> list[tuple[list[i
 
 
 def _when(t: float, unit: str) -> str:
-    """A time ``t`` in ``unit`` for a note: in s if under half an hour."""
-    return f"{t * 3600.0:.3g} s" if unit == "h" and t < 0.5 else f"{t:.3g} {unit}"
+    """A time ``t`` in ``unit`` for a note ("25 s", "1.86 h"): in s if under half an hour."""
+    if unit == "h" and t < 0.5:
+        t, unit = t * 3600.0, "s"
+    return f"{t:.0f} {unit}" if t >= 100.0 else f"{t:.3g} {unit}"
 
 
 def plot_curves(ax, t: np.ndarray, curves: list[np.ndarray], labels: list[str], styles: list[dict], log: bool,
                 names: list[str] | None = None, unit: str = "s") -> list[str]:
     """The ``curves`` over ``t`` (in ``unit``), on a log axis if ``log`` (down to the
-    :data:`LOG_PERCENTILE` percentile of the values, at most :data:`LOG_DECADES` decades); returns the notes for the legend:
-    "sats 2–5 overlap", and on a log axis the curves it cannot show ("sat 5 below the axis (at most
-    5e-10)", "sat 5: zero throughout"); ``names`` name the curves in them, default ``labels``."""
+    :data:`LOG_PERCENTILE` percentile of the values, at most :data:`LOG_DECADES` decades); returns
+    the notes for the legend: "sats 2–5 overlap", and on a log axis the curves it cannot show
+    ("sat 5 below the axis (at most 5e-10)", "sat 5: zero throughout"); ``names`` name the curves
+    in them, default ``labels``."""
     curves = [positive(y) if log else np.asarray(y, dtype=float) for y in curves]
     for y, label, style in zip(curves, labels, styles):
         ax.plot(t, y, label=label, **style)
@@ -273,8 +277,10 @@ def _spread_panel(ax, runs, m):
     curves = [np.interp(t, run["t"] / per, metrics.wheel_spread(run, m)) for run, _, _ in runs]
     labels = [label for _, label, _ in runs]
     styles = [{"ls": ls, "color": SAT_COLOURS[i]} for i, (_, _, ls) in enumerate(runs)]
-    notes = plot_curves(ax, t, curves + [np.full(len(t), 0.01)], labels + ["1 % (the paper's bound)"],
-                        styles + [{"color": "gray", "lw": 0.8, "ls": ":"}], True, unit=unit)
+    notes = plot_curves(ax, t, curves, labels, styles, True, unit=unit)
+    ax.axhline(SHARE_BOUND, color="gray", lw=0.8, ls=":", label="1 % (the paper's bound)")
+    low, high = ax.get_ylim()
+    ax.set_ylim(min(low, SHARE_BOUND / 1.5), max(high, SHARE_BOUND * 1.5))
     _finish(ax, "wheel-share deviation, worst wheel", SPREAD_LABEL % m, unit, "wheel_share")
     legend(ax, notes)
 
@@ -374,7 +380,8 @@ def paper_figures(results: dict[tuple[str, str], dict], folder: Path, tag: str) 
     cases = scenarios()
     folder = Path(folder)
     made = []
-    proposed, conventional = results.get(("EmffProposed", "maintenance")), results.get(("EmffConventional", "maintenance"))
+    proposed = results.get(("EmffProposed", "maintenance"))
+    conventional = results.get(("EmffConventional", "maintenance"))
     if proposed is not None and conventional is not None:
         made.append(_save(maintenance_figure(proposed, conventional, cases["maintenance"].rw_count),
                           folder / f"maintenance_momentum_comparison{tag}.png"))
