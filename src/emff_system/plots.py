@@ -228,14 +228,15 @@ def _momentum_panel(ax, run, t, unit):
 
 
 def _figures_text(run, targets, m) -> str:
+    """The run's figures of merit (:func:`emff_system.metrics.summary`), one per line."""
     s = metrics.summary(run, targets, m)
     return "\n".join((
-        f"max position error    {s['position_error_max']:.3g} m (final {s['position_error_final']:.3g} m)",
-        f"max |sigma_j| comp.   {s['sigma_max']:.3g} (final {s['sigma_final']:.3g})",
-        f"max wheel-share dev.  {100 * s['wheel_spread_max']:.3g} % of max|L| (final "
-        f"{100 * s['wheel_spread_final']:.3g} %)",
-        f"max |L|               {s['max_L']:.3g} N·m·s (final {s['final_L']:.3g} N·m·s)",
-        f"peak dipole           {s['mu_peak']:.4g} A·m²"))
+        f"largest position-error component  {s['position_error_max']:.3g} m (final {s['position_error_final']:.3g} m)",
+        f"largest MRP component             {s['sigma_max']:.3g} (final {s['sigma_final']:.3g})",
+        f"largest wheel-share deviation     {100 * s['wheel_spread_max']:.3g} % of max|L| "
+        f"(final {100 * s['wheel_spread_final']:.3g} %)",
+        f"largest |L|                       {s['max_L']:.3g} N·m·s (final {s['final_L']:.3g} N·m·s)",
+        f"peak dipole                       {s['mu_peak']:.4g} A·m²"))
 
 
 def run_figure(run: dict, targets: np.ndarray, rw_count: int, title: str) -> Figure:
