@@ -1,4 +1,5 @@
 """System tier: the SSP archives, the Gauss-Seidel master and the whole-system scenario FMUs."""
+import re
 import subprocess
 import sys
 import zipfile
@@ -121,14 +122,15 @@ def test_master_rejects_missing_and_corrupt_files(tmp_path, ssp_dir):
 
 
 def test_cli_run_writes_results_and_fails_cleanly(ssp_dir, tmp_path):
+    out = tmp_path / "out"
     command = [sys.executable, "-m", "emff_system", "run", str(ssp_dir / "EmffUnloading.ssp"), "--scenario",
-               "unloading", "--stop-time", "5", "--output-interval", "1", "--results", str(tmp_path), "--quiet"]
+               "unloading", "--stop-time", "5", "--output-interval", "1", "-o", str(out), "--quiet"]
     done = subprocess.run(command, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    assert (tmp_path / "EmffUnloading_unloading.csv").is_file() and (tmp_path / "EmffUnloading_unloading.png").is_file()
-    assert '"allocator_failures": 0' in done.stdout
+    assert (out / "EmffUnloading_unloading.csv").is_file() and (out / "EmffUnloading_unloading.png").is_file()
+    assert re.search(r"^allocator failures\s+0\s", done.stdout, re.M), done.stdout
     failed = subprocess.run(command[:4] + [str(tmp_path / "missing.ssp")] + command[5:], capture_output=True, text=True)
-    assert failed.returncode == 1 and "error:" in failed.stderr and "Traceback" not in failed.stderr
+    assert failed.returncode == 2 and "error:" in failed.stderr and "Traceback" not in failed.stderr
 
 
 def test_scenario_fmu_validates_and_equals_the_master(fmu_dir, ssp_dir):

@@ -382,9 +382,9 @@ REPLACE_HELP = ("COMPONENT=FMU: the SSP's component (controller, plant, allocato
 
 
 def _add_output_options(parser, what: str) -> None:
-    parser.add_argument("--results", type=Path, default=ROOT / "results", metavar="DIR",
+    parser.add_argument("--results", type=Path, default=Path("results"), metavar="DIR",
                         help=f"folder in which {what} makes a new folder named after it and the time it started; "
-                             f"DIR/latest points to the newest (default: results/ of the project)")
+                             f"DIR/latest points to the newest (default: results/ in the working folder)")
     parser.add_argument("-o", "--output", type=Path, metavar="DIR",
                         help="write into DIR itself instead; refused if DIR already holds files this would write, "
                              "unless --force")
