@@ -330,19 +330,6 @@ EM_MODEL_HELP = "electromagnetic model of the plant: 0 averaged over the AC cycl
 OUTPUT_INTERVAL_HELP = "simulated time between recorded samples in the CSV, in s (default: %(default)g)"
 
 
-def step_argument(text: str):
-    """A step in s, or "ac"."""
-    if text == "ac":
-        return text
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is neither a step in s nor 'ac'") from None
-    if not (np.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"step {text} s must be finite and positive")
-    return value
-
-
 def positive(text: str) -> float:
     """A finite positive number."""
     try:
@@ -352,6 +339,17 @@ def positive(text: str) -> float:
     if not (np.isfinite(value) and value > 0.0):
         raise argparse.ArgumentTypeError(f"{text} must be finite and positive")
     return value
+
+
+def step_argument(text: str):
+    """A step in s, or "ac"."""
+    if text == "ac":
+        return text
+    try:
+        float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a step in s nor 'ac'") from None
+    return positive(text)
 
 
 def setting_argument(text: str) -> tuple[str, str, str]:
