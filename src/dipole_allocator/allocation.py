@@ -30,6 +30,9 @@ from .problem import Problem
 from .settings import AllocatorSettings
 
 SOLVED, HELD, NO_SOLUTION = 0, 1, 2
+MAX_POSITION = 1e9     # m: largest |r| element allocated (fields fall as d^-4, dipoles as d^2: powers overflow)
+MAX_COMMAND = 1e100    # N, N·m: largest |f_cmd|, |tau_cmd| element allocated (the solver squares them)
+MAX_RESIDUAL = 1e300    # the residual of a held solution where it cannot be evaluated (never inf or NaN)
 
 
 @dataclass
@@ -148,8 +151,12 @@ class DipoleAllocator:
         warm = self.warm.usable
         for index, (x0, nu0) in enumerate(self._starts(problem, warm)):
             continued = warm and index == 0
-            attempt = self.objective.solve_from(problem, x0, nu0, warm=continued)
-            total, tried = total + attempt.iterations, tried + 1
+            tried += 1
+            try:
+                attempt = self.objective.solve_from(problem, x0, nu0, warm=continued)
+            except np.linalg.LinAlgError:   # a command at the edge of floating point (e.g. 1e-300 N): a failed start
+                continue
+            total += attempt.iterations
             if not attempt.ok:
                 continue
             s, c, res = attempt.mu_sin, attempt.mu_cos, attempt.residual
@@ -163,13 +170,15 @@ class DipoleAllocator:
         return self._hold(g, f_cmd, tau_cmd, total, reason)
 
     def _check_command(self, g, r, f_cmd, tau_cmd) -> str | None:
-        """Why the command cannot be allocated (non-finite, or not conserving momentum), or None."""
-        if not (np.isfinite(r).all() and np.isfinite(f_cmd).all() and np.isfinite(tau_cmd).all()):
-            for name, value in (("r", r), ("f_cmd", f_cmd), ("tau_cmd", tau_cmd)):
-                bad = np.argwhere(~np.isfinite(value))
-                if bad.size:
-                    j, k = bad[0]
-                    return f"{name}[{j + 1},{k + 1}] = {float(value[j, k])!r} is not finite (satellite {j + 1})"
+        """Why the command cannot be allocated (non-finite, beyond :data:`MAX_POSITION` or
+        :data:`MAX_COMMAND`, or not conserving momentum), or None."""
+        limits = (("r", r, MAX_POSITION, "m"), ("f_cmd", f_cmd, MAX_COMMAND, "N"), ("tau_cmd", tau_cmd, MAX_COMMAND, "N.m"))
+        for name, value, limit, unit in limits:
+            if not np.abs(value).max() <= limit:   # NaN too
+                j, k = np.argwhere(~(np.abs(value) <= limit))[0]
+                return (f"{name}[{j + 1},{k + 1}] = {float(value[j, k])!r} {unit} is "
+                        + ("not finite" if not np.isfinite(value[j, k]) else f"beyond {limit:g} {unit} in magnitude "
+                           f"(the solver's floating-point range)") + f" (satellite {j + 1})")
         if np.abs(f_cmd.sum(0)).max() > CONSERVATION_TOLERANCE * np.abs(f_cmd).max():
             return f"command violates linear momentum conservation: sum of f_cmd = {f_cmd.sum(0)} N"
         return self.objective.momentum_violation(g, r, f_cmd, tau_cmd)
@@ -192,7 +201,7 @@ class DipoleAllocator:
         last = self.warm.last
         if last is not None:
             s, c = last.mu_sin, last.mu_cos
-            res = self.residual(g, s, c, f_cmd, tau_cmd) if np.all(np.isfinite(f_cmd)) else float("inf")
-            return Allocation(s.copy(), c.copy(), min(res, 1e300), iterations, HELD, message)
+            res = self.residual(g, s, c, f_cmd, tau_cmd) if np.all(np.abs(f_cmd) <= MAX_COMMAND) else MAX_RESIDUAL
+            return Allocation(s.copy(), c.copy(), float(np.fmin(res, MAX_RESIDUAL)), iterations, HELD, message)
         zeros = np.zeros((self.n, 3))
         return Allocation(zeros, zeros.copy(), 1.0, iterations, NO_SOLUTION, message)

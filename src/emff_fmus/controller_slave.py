@@ -10,7 +10,7 @@ import numpy as np
 
 from emff_controller.kinematics import ControllerParams
 from emff_fmus.formation import COMMANDS, STATE, UNEXPOSED, add_signals, configured_defaults
-from fmi_adapter.slave import EmffSlave
+from fmi_adapter.slave import EmffSlave, state_array, state_fields, state_list
 
 
 class ControllerSlave(EmffSlave):
@@ -46,7 +46,11 @@ class ControllerSlave(EmffSlave):
         return {"commands": [a.tolist() for a in (self.f_cmd, self.tau_cmd, self.hdot_cmd)]}
 
     def _restore_internal(self, state):
-        for array, value in zip((self.f_cmd, self.tau_cmd, self.hdot_cmd), state["commands"]):
-            array[...] = value
+        state_fields(state, ("commands",))
+        commands = (self.f_cmd, self.tau_cmd, self.hdot_cmd)
+        values = [state_array(value, name, array.shape)
+                  for value, name, array in zip(state_list(state["commands"], "commands", 3), COMMANDS, commands)]
         if self.initialised:
             self._initialise()
+        for array, value in zip(commands, values):
+            array[...] = value

@@ -17,7 +17,7 @@ from pythonfmu.enums import Fmi2Status
 from dipole_allocator.allocation import NO_SOLUTION, SOLVED, DipoleAllocator as Allocator
 from dipole_allocator.settings import AllocatorSettings
 from emff_fmus.formation import add_signals
-from fmi_adapter.slave import EmffSlave
+from fmi_adapter.slave import EmffSlave, state_array, state_fields, state_list, state_number
 from orbit_plant.errors import ModelInputError
 from orbit_plant.electromagnetics import check_separation
 
@@ -81,9 +81,48 @@ class DipoleAllocator(EmffSlave):
                             self.failures]}
 
     def _restore_internal(self, state):
-        mu_sin, mu_cos, self.residual, self.status, self.iterations, self.failures = state["outputs"]
+        state_fields(state, ("allocator", "outputs"))
+        mu_sin, mu_cos, residual, status, iterations, failures = state_list(state["outputs"], "outputs", 6)
+        shape = self.mu_sin.shape
+        mu_sin, mu_cos = state_array(mu_sin, "mu_sin", shape), state_array(mu_cos, "mu_cos", shape)
+        residual = state_number(residual, "residual", low=0.0)
+        status = state_number(status, "status", integer=True, low=SOLVED, high=NO_SOLUTION)
+        iterations = state_number(iterations, "iterations", integer=True, low=0)
+        failures = state_number(failures, "failures", integer=True, low=0)
+        warm = state["allocator"]
+        if (warm is None) == self.initialised:
+            raise ModelInputError("this FMU state's allocator memory does not match its initialisation")
+        allocator = None
+        if warm is not None:
+            self._check_warm_start(warm)
+            allocator = self._make_allocator()
+            allocator.restore(warm)
+        self.allocator = allocator
         self.mu_sin[...], self.mu_cos[...] = mu_sin, mu_cos
-        self.allocator = None
-        if state["allocator"] is not None:
-            self.allocator = self._make_allocator()
-            self.allocator.restore(state["allocator"])
+        self.residual, self.status, self.iterations, self.failures = residual, status, iterations, failures
+
+    def _check_warm_start(self, warm) -> None:
+        """Raise :class:`ModelInputError` unless ``warm`` is the allocator's warm-start memory
+        (:meth:`dipole_allocator.allocation.WarmStart.to_json`) for n satellites."""
+        state_fields(warm, ("last", "previous"), "allocator memory")
+        shape, size = self.mu_sin.shape, 6 * self.n
+        if warm["last"] is not None:
+            mu_sin, mu_cos, residual, iterations, status, message, nu = state_list(warm["last"], "last solution", 7)
+            state_array(mu_sin, "last mu_sin", shape), state_array(mu_cos, "last mu_cos", shape)
+            state_number(residual, "last residual", low=0.0)
+            state_number(iterations, "last iterations", integer=True, low=0)
+            state_number(status, "last status", integer=True, low=SOLVED, high=NO_SOLUTION)
+            if not isinstance(message, str):
+                raise ModelInputError("this FMU state's last solution has no message text")
+            if nu is not None:
+                _vector(nu, "last multipliers")
+        if warm["previous"] is not None:
+            x, nu = state_list(warm["previous"], "previous point", 2)
+            state_array(x, "previous point", (size,))
+            if nu is not None:
+                _vector(nu, "previous multipliers")
+
+
+def _vector(value, name: str) -> None:
+    """Raise :class:`ModelInputError` unless ``value`` of an FMU state is a finite 1-D list of numbers."""
+    state_array(value, name, (len(value),) if isinstance(value, list) else (-1,))

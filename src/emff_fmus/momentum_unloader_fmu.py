@@ -9,7 +9,7 @@ import numpy as np
 
 from emff_controller.unloading import UnloadingParams, unloading_dipole
 from emff_fmus.formation import add_signals
-from fmi_adapter.slave import EmffSlave
+from fmi_adapter.slave import EmffSlave, state_array, state_fields
 
 
 class MomentumUnloader(EmffSlave):
@@ -39,6 +39,8 @@ class MomentumUnloader(EmffSlave):
         return {"mu_dc": self.mu_dc.tolist()}
 
     def _restore_internal(self, state):
-        self.mu_dc[...] = state["mu_dc"]
+        state_fields(state, ("mu_dc",))
+        mu_dc = state_array(state["mu_dc"], "mu_dc", self.mu_dc.shape)
         if self.initialised:
             self._initialise()
+        self.mu_dc[...] = mu_dc

@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from emff_fmus.formation import STATE, UNEXPOSED, add_signals, configured_defaults
-from fmi_adapter.slave import EmffSlave
+from fmi_adapter.slave import EmffSlave, state_array, state_fields
+from orbit_plant.errors import ModelInputError
 from orbit_plant.dynamics import PlantInputs, propagate, published_outputs
 from orbit_plant.parameters import InitialState, IntegratorSettings, PlantParams
 
@@ -60,8 +61,14 @@ class OrbitPlant(EmffSlave):
         self._publish(self.clock.time, self.X)
 
     def _step(self, t, h):
-        self.X[...] = propagate(t, self.X, self.inputs, self.params, h, max_step=self.integrator.max_step,
-                                steps_per_ac_period=self.integrator.steps_per_ac_period, mean=self._mean)
+        self.integrator.check_work(h, self.params)
+        try:
+            X = propagate(t, self.X, self.inputs, self.params, h, max_step=self.integrator.max_step,
+                          steps_per_ac_period=self.integrator.steps_per_ac_period, mean=self._mean)
+        except ModelInputError as exc:   # from a finite state and inputs: the state left floating point
+            raise ModelInputError(f"the state diverged in the step from t = {t:g} s ({exc}): inputs or "
+                                  f"parameters beyond the model's range (mass, inertia, dipoles)") from None
+        self.X[...] = X
         self._publish(t + h, self._mean if self.integrator.step_mean_outputs else self.X)
 
     def _publish(self, t, state):
@@ -74,7 +81,9 @@ class OrbitPlant(EmffSlave):
         return {"X": self.X.tolist(), "state_out": self.state_out.tolist()}
 
     def _restore_internal(self, state):
-        self.X[...] = np.asarray(state["X"])
+        state_fields(state, ("X", "state_out"))
+        X, published = (state_array(state[key], key, self.X.shape) for key in ("X", "state_out"))
         self.params, self.integrator = self._build_params() if self.initialised else (None, None)
+        self.X[...] = X
         if self.params is not None:
-            self._publish(self.clock.time, np.asarray(state.get("state_out", state["X"])))   # older states: end values
+            self._publish(self.clock.time, published)

@@ -5,8 +5,8 @@ running the component FMUs of an SSP shipped in ``resources/``.
 ``fmpy simulate fmus/Maintenance.fmu`` runs the closed loop. The component FMUs step Gauss-Seidel
 ((unloader →) controller → allocator → plant), so there is no extra delay per link.
 
-Stepping: a host communication step of any size is split into whole inner steps of
-``inner_step_size`` (the SSP's step, 0.1 s by default) and, when it is not a whole multiple of it,
+Stepping: a host communication step of up to :data:`MAX_INNER_STEPS` inner steps is split into whole
+inner steps of ``inner_step_size`` (the SSP's step, 0.1 s by default) and, when it is not a whole multiple of it,
 one shorter last inner step. The inner master's time stays exact: it is rebased at every host
 communication point (the FMU's own ``t0 + k·h``) and before the shorter step, and the component
 FMUs rebase their own step counts at the times it passes (:class:`fmi_adapter.lifecycle.StepClock`).
@@ -22,6 +22,7 @@ in the host's Python environment.
 """
 from __future__ import annotations
 
+import base64
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -33,7 +34,7 @@ from emff_system.errors import MasterError
 from emff_system.master import Master
 from emff_fmus.formation import SIGNALS
 from emff_system.scenarios import ac_phase_drift
-from fmi_adapter.slave import EmffSlave
+from fmi_adapter.slave import EmffSlave, state_fields, state_list, state_number
 from orbit_plant.declared import description_of
 from orbit_plant.errors import ModelInputError
 from orbit_plant.parameters import IntegratorSettings, PlantParams
@@ -42,6 +43,7 @@ OUTPUTS = (("plant", "r"), ("plant", "v"), ("plant", "sigma"), ("plant", "omega"
            ("plant", "L"), ("plant", "P"), ("allocator", "mu_sin"), ("allocator", "mu_cos"),
            ("controller", "f_cmd"), ("controller", "hdot_cmd"))   # (component, signal): published outputs
 UNLOADER_OUTPUTS = (("unloader", "mu_dc"),)
+MAX_INNER_STEPS = 10 ** 6   # per host communication step (about 13 min of the averaged closed loop)
 
 class EmffSystemFmu(EmffSlave):
     description = "Closed-loop EMFF system (plant, controller, dipole allocator) of one of the paper's scenarios"
@@ -76,11 +78,14 @@ class EmffSystemFmu(EmffSlave):
         self.omega_f = None         # the plant's ω_f (rad/s), read in the instantaneous model
         self._warned_short_step = False   # about a shorter inner step that breaks AC synchronism
 
-    def _initialise(self):
+    def _check_parameters(self):
         if not (np.isfinite(self.inner_step_size) and self.inner_step_size > 0.0):
             raise ModelInputError(f"inner_step_size = {self.inner_step_size!r} s must be finite and positive")
         if self.em_model not in (0, 1):
             raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged) or 1 (instantaneous)")
+
+    def _initialise(self):
+        self._check_parameters()
         with _as_model_error():
             self._load()
             self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model,
@@ -118,6 +123,9 @@ class EmffSystemFmu(EmffSlave):
         return count, h - count * self.inner_step_size
 
     def _step(self, t, h):
+        if not h / self.inner_step_size <= MAX_INNER_STEPS:
+            raise ModelInputError(f"communicationStepSize = {h!r} s is more than {MAX_INNER_STEPS:.0e} inner steps of "
+                                  f"inner_step_size = {self.inner_step_size!r} s: take shorter communication steps")
         count, rest = self.inner_steps(h)
         with _as_model_error():
             self.master.rebase(t)
@@ -141,13 +149,33 @@ class EmffSystemFmu(EmffSlave):
         return {"master": self.master.get_state() if self.initialised else None}
 
     def _restore_internal(self, state):
+        state_fields(state, ("master",))
         if state["master"] is None:
             return
+        self._check_master_state(state["master"])
+        self._check_parameters()
         with _as_model_error():
             if self.master is None:   # a state restored into a fresh instance: build the system first
                 self._initialise()
             self.master.set_state(state["master"])
             self._publish()
+
+    @staticmethod
+    def _check_master_state(master) -> None:
+        """Raise :class:`ModelInputError` unless ``master`` has the layout of :meth:`Master.get_state`
+        (the components' serialized states are checked by the components)."""
+        state_fields(master, ("time", "components"), "master state")
+        start, k, time = state_list(master["time"], "master time", 3)
+        state_number(start, "master start time"), state_number(time, "master time")
+        state_number(k, "master step count", integer=True, low=0)
+        components = master["components"]
+        if not isinstance(components, dict):
+            raise ModelInputError("this FMU state's master components are not an object")
+        for name, blob in components.items():
+            try:
+                base64.b64decode(blob, validate=True)
+            except (TypeError, ValueError):
+                raise ModelInputError(f"this FMU state's state of component {name} is not base64 text") from None
 
     def terminate(self):
         if self.master is not None:

@@ -27,24 +27,47 @@ reports the same message as the error.
 Real array elements are read and written in bulk (``get_real``/``set_real`` with cached plans
 instead of one Python getter per value). Errors are raised as exceptions inside 2 and 3; :class:`~fmi_adapter.lifecycle.Guard` turns them
 into logged ``fmi2Error`` results and keeps the instance's last good outputs.
+
+Outputs are never non-finite with status OK: after every ``_initialise()`` and ``_step`` every
+output is checked (:class:`~fmi_adapter.lifecycle.OutputCheck`); a non-finite one is an error
+naming it, and the outputs go back to their last good values.
+
+FMU states (``fmi2GetFMUstate`` and its serialized form, JSON) hold every variable by name, the
+parameters in effect (those of the last successful initialisation, whatever a host set since), the
+lifecycle and the subclass's internal state, with the model's identity (model name, GUID, n) and
+:data:`STATE_VERSION`. ``fmi2SetFMUstate`` checks the identity, the variables (names, types) and the
+lifecycle before changing anything, then restores; the subclass checks its internal part with
+:func:`state_fields` and :func:`state_array` and validates the restored parameters as
+``_initialise()`` does. A refused state is an ``fmi2Error`` that leaves the instance failed until a
+good state is set.
 """
 from __future__ import annotations
 
+import json
+import math
+import re
 import traceback
+from pathlib import Path
 
-from pythonfmu import Fmi2Slave
+import numpy as np
+from pythonfmu import Boolean, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Status
 
 from orbit_plant.errors import ModelError, ModelInputError
 
 from .blas import limit_blas_threads
 from .build_config import read_build_config
-from .lifecycle import Guard, StepClock
+from .lifecycle import Guard, OutputCheck, StepClock
 from .variables import VariableTable
 
 
 # What a get in Initialization Mode finds (``EmffSlave._initial``); None outside that mode.
 STALE, FAILED, VALID = "stale", "failed", "valid"
+
+STATE_VERSION = 2   # of the FMU state's layout; states of another version are refused
+LIFECYCLE = "_lifecycle"   # the key of the FMU state's non-variable part
+UNREADABLE = "_unreadable"  # the key of what _fmu_state_from_bytes returns for bytes it cannot read
+INT32 = (-2 ** 31, 2 ** 31 - 1)   # range of an FMI Integer
 
 
 class EmffSlave(Fmi2Slave):
@@ -63,6 +86,16 @@ class EmffSlave(Fmi2Slave):
         self.initialised = False
         self._initial: str | None = None     # STALE, FAILED or VALID in Initialization Mode
         self._output_vrs: frozenset[int] = frozenset()
+        self._output_check: OutputCheck | None = None
+        self._applied: dict = {}   # parameter values of the last successful initialisation
+        self._guid: str | None = None
+
+    @property
+    def outputs(self) -> OutputCheck:
+        """The check of every output (built at first use: subclasses register outputs after ``__init__``)."""
+        if self._output_check is None:
+            self._output_check = OutputCheck(self)
+        return self._output_check
 
     def get_real(self, vrs):
         if self._initial is STALE:
@@ -121,8 +154,25 @@ class EmffSlave(Fmi2Slave):
 
     def exit_initialization_mode(self):
         valid, self._initial = self._initial is VALID and self.guard.error is None, None
-        if valid or self.guard.run("exitInitializationMode", self._initialise):
+        if valid or self.guard.run("exitInitializationMode", lambda: self._checked(self._initialise)):
             self.initialised = True
+            self._applied = self._parameter_values()
+
+    def _checked(self, work) -> None:
+        """``work()``, then every output checked finite (:meth:`OutputCheck.accept`); if ``work``
+        fails leaving a non-finite output, the outputs go back to their last good values too."""
+        outputs = self.outputs   # built before the first work: its values are the last good ones
+        try:
+            work()
+        except BaseException:
+            if not outputs.finite():
+                outputs.restore()
+            raise
+        outputs.accept()
+
+    def _parameter_values(self) -> dict:
+        """Every parameter's current value by name."""
+        return {var.name: var.getter() for var in self.vars.values() if var.causality == Fmi2Causality.parameter}
 
     def _initial_outputs(self, what: str, vrs) -> None:
         """In Initialization Mode, before a get that asks for an output: ``_initialise()`` with the
@@ -130,7 +180,7 @@ class EmffSlave(Fmi2Slave):
         if self._output_vrs.isdisjoint(vrs):
             return
         try:
-            self._initialise()
+            self._checked(self._initialise)
             self._initial = VALID
             return
         except ModelError as exc:
@@ -149,7 +199,7 @@ class EmffSlave(Fmi2Slave):
             raise ModelInputError("doStep before a successful exitInitializationMode")
         t = self.clock.begin(current_time, step_size)
         self.table.check_inputs()
-        self._step(t, step_size)
+        self._checked(lambda: self._step(t, step_size))
         self.clock.end()
 
     def _initialise(self):
@@ -164,34 +214,155 @@ class EmffSlave(Fmi2Slave):
     def _restore_internal(self, state: dict) -> None:
         pass
 
+    # -- FMU state ------------------------------------------------------------------------------
+    def _identity(self) -> dict:
+        """What a state must match to be restored here: model name, GUID of the built FMU (None
+        outside an FMU, e.g. in-process), number of satellites and the state layout's version."""
+        if self._guid is None and self.resources:
+            description = Path(self.resources).parent / "modelDescription.xml"
+            if description.is_file():
+                with open(description, encoding="utf-8", errors="replace") as xml:
+                    found = re.search(r'\bguid="([^"]*)"', xml.read(4096))
+                self._guid = found.group(1) if found else None
+        return {"model": self.modelName, "guid": self._guid, "n": self.n, "version": STATE_VERSION}
+
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
+        if self.initialised:   # the parameters in effect, not values a host set since
+            state.update(self._applied)
         internal = []   # stays empty if reading it failed (logged as fmi2Error)
         self.guard.run("getFMUstate", lambda: internal.append(self._internal_state()), after_failure=True)
-        state["_lifecycle"] = {"clock": self.clock.state(), "error": self.guard.error,
-                               "initialised": self.initialised, "internal": internal[0] if internal else None}
+        state[LIFECYCLE] = {"clock": self.clock.state(), "error": self.guard.error, "initialised": self.initialised,
+                            "internal": internal[0] if internal else None, "identity": self._identity()}
         return state
 
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> dict:
+        """The state of serialized bytes, or ``{UNREADABLE: reason}`` that ``fmi2SetFMUstate`` refuses
+        (pythonfmu calls this on the class, outside any instance, where an exception is fatal)."""
+        try:
+            return json.loads(state.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError, MemoryError) as exc:
+            return {UNREADABLE: f"{type(exc).__name__}: {str(exc)[:200]}"}
+
     def _set_fmu_state(self, state):
-        set_variables = super()._set_fmu_state
         recorded = []
 
         def restore():
-            values = dict(state)
-            lifecycle = values.pop("_lifecycle", None)
-            if not isinstance(lifecycle, dict) or not {"clock", "initialised", "internal", "error"} <= lifecycle.keys():
-                raise ModelInputError("this FMU state was not saved by this FMU")
-            set_variables(values)
+            lifecycle = self._check_state(state)
+            for var in self.vars.values():
+                if var.setter is not None:
+                    var.setter(state[var.name])
             self.clock.restore(lifecycle["clock"])
             self.initialised = lifecycle["initialised"]
             self._restore_lifecycle(lifecycle["internal"])
+            self.outputs.accept()
+            self._applied = self._parameter_values() if self.initialised else {}
             recorded.append(lifecycle["error"])
 
         self.guard.error = None   # a state from before a failure recovers from it (FMI 2.0 rollback)
         if self.guard.run("setFMUstate", restore):
             self.guard.error = recorded[0]
 
+    def _check_state(self, state) -> dict:
+        """Raise :class:`ModelInputError` unless ``state`` is a complete FMU state of this model (see
+        the module docstring); return its lifecycle part."""
+        if not isinstance(state, dict) or UNREADABLE in state:
+            reason = state[UNREADABLE] if isinstance(state, dict) else type(state).__name__
+            raise ModelInputError(f"these bytes are not an FMU state serialized by this FMU ({reason})")
+        lifecycle = state.get(LIFECYCLE)
+        if not isinstance(lifecycle, dict):
+            raise ModelInputError("this FMU state was not saved by this FMU (no lifecycle part)")
+        state_fields(lifecycle, ("clock", "error", "initialised", "internal", "identity"), "the lifecycle part")
+        identity, here = lifecycle["identity"], self._identity()
+        if not isinstance(identity, dict) or identity.keys() != here.keys():
+            raise ModelInputError("this FMU state was not saved by this FMU (no model identity)")
+        if identity["version"] != STATE_VERSION:
+            raise ModelInputError(f"this FMU state has layout version {identity['version']!r}; this FMU reads "
+                                  f"version {STATE_VERSION} (saved by another version of the FMU)")
+        for key in ("model", "n"):
+            if identity[key] != here[key]:
+                raise ModelInputError(f"this FMU state was saved by {identity['model']!r} with n = "
+                                      f"{identity['n']!r} satellites, not by this FMU ({here['model']!r}, "
+                                      f"n = {here['n']})")
+        if None not in (identity["guid"], here["guid"]) and identity["guid"] != here["guid"]:
+            raise ModelInputError(f"this FMU state was saved by another build of {here['model']} (guid "
+                                  f"{identity['guid']!r}, this one {here['guid']!r})")
+        names = {var.name for var in self.vars.values()}
+        extra, missing = sorted(state.keys() - names - {LIFECYCLE}), sorted(names - state.keys())
+        if extra or missing:
+            raise ModelInputError("this FMU state does not hold this FMU's variables: "
+                                  + "; ".join(f"{what} {', '.join(found[:3])}" + (" ..." if len(found) > 3 else "")
+                                              for what, found in (("unknown", extra), ("missing", missing)) if found))
+        for var in self.vars.values():
+            check_value(var, state[var.name])
+        clock = lifecycle["clock"]
+        if not (isinstance(clock, list) and len(clock) == 3 and all(_is_real(v) and math.isfinite(v) for v in clock)
+                and _is_int(clock[1]) and clock[1] >= 0 and clock[2] >= 0.0):
+            raise ModelInputError(f"this FMU state's clock {clock!r} is not [start s, step count, step s]")
+        if not isinstance(lifecycle["initialised"], bool) or not isinstance(lifecycle["error"], (str, type(None))):
+            raise ModelInputError("this FMU state's lifecycle part has a wrong type (initialised, error)")
+        if not isinstance(lifecycle["internal"], (dict, type(None))):
+            raise ModelInputError("this FMU state's internal part is not an object")
+        return lifecycle
+
     def _restore_lifecycle(self, internal: dict | None) -> None:
         if internal is None:
             raise ModelInputError("this FMU state is incomplete: its getFMUstate failed")
         self._restore_internal(internal)
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_value(var, value) -> None:
+    """Raise :class:`ModelInputError` unless ``value`` suits the variable ``var`` of an FMU state
+    (a number for a Real, an FMI Integer, a bool for a Boolean)."""
+    ok = {Real: _is_real, Integer: lambda v: _is_int(v) and INT32[0] <= v <= INT32[1],
+          Boolean: lambda v: isinstance(v, bool)}[type(var)](value)
+    if not ok:
+        raise ModelInputError(f"this FMU state's {var.name} = {value!r} is not a {type(var).__name__}")
+
+
+def state_fields(state, keys, what: str = "the internal state") -> None:
+    """Raise :class:`ModelInputError` unless ``state`` is a dict with exactly ``keys``."""
+    if not isinstance(state, dict) or state.keys() != set(keys):
+        found = sorted(state) if isinstance(state, dict) else type(state).__name__
+        raise ModelInputError(f"this FMU state's {what} has {found}, expected {sorted(keys)}")
+
+
+def state_array(value, name: str, shape: tuple[int, ...], *, finite: bool = True) -> np.ndarray:
+    """``value`` of an FMU state as a float array of ``shape`` (finite unless told otherwise);
+    :class:`ModelInputError` naming ``name`` otherwise."""
+    try:
+        array = np.array(value)
+    except ValueError:   # ragged nested lists
+        array = None
+    if array is None or array.dtype.kind not in "iuf" or array.shape != tuple(shape):
+        found = "not numbers" if array is None or array.dtype.kind not in "iuf" else f"shape {array.shape}"
+        raise ModelInputError(f"this FMU state's {name} has {found}, expected numbers of shape {tuple(shape)}")
+    array = array.astype(float)
+    if finite and not np.isfinite(array).all():
+        raise ModelInputError(f"this FMU state's {name} is not finite")
+    return array
+
+
+def state_number(value, name: str, *, integer: bool = False, low: float = -math.inf, high: float = math.inf):
+    """``value`` of an FMU state if it is a number (an int if ``integer``) in [low, high];
+    :class:`ModelInputError` naming ``name`` otherwise."""
+    if not ((_is_int if integer else _is_real)(value) and low <= value <= high):
+        raise ModelInputError(f"this FMU state's {name} = {value!r} is not {'an integer' if integer else 'a number'} "
+                              f"in [{low:g}, {high:g}]")
+    return value
+
+
+def state_list(value, name: str, length: int) -> list:
+    """``value`` of an FMU state if it is a list of ``length`` items; :class:`ModelInputError` otherwise."""
+    if not (isinstance(value, list) and len(value) == length):
+        raise ModelInputError(f"this FMU state's {name} is not a list of {length} items")
+    return value

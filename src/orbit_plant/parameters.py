@@ -43,13 +43,18 @@ def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> 
             raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not positive definite")
 
 
+MAX_ALTITUDE = 1e9   # m: beyond it the Earth's gravity no longer dominates (sphere of influence 0.9e9 m)
+MAX_SUBSTEPS = 10 ** 6   # RK4 substeps in one communication step (about 5 s of work, 72 MB of field samples)
+
+
 def validate_orbit(o: Orbit) -> None:
-    """Finite orbit parameters and a positive altitude, as every FMU checks them."""
+    """Finite orbit parameters and an altitude in (0, MAX_ALTITUDE], as every FMU checks them."""
     for name in ("altitude", "inclination", "raan", "arg_latitude0", "phase0", "greenwich0", "dipole_longitude"):
         if not np.isfinite(getattr(o, name)):
             raise ModelInputError(f"{name} = {getattr(o, name)!r} is not finite")
-    if o.altitude <= 0.0:
-        raise ModelInputError(f"altitude = {o.altitude!r} m must be positive")
+    if not 0.0 < o.altitude <= MAX_ALTITUDE:
+        raise ModelInputError(f"altitude = {o.altitude!r} m must be positive and at most {MAX_ALTITUDE:g} m "
+                              f"(an Earth orbit)")
 
 
 class PlantConstants(NamedTuple):
@@ -131,6 +136,25 @@ class IntegratorSettings:
         if self.steps_per_ac_period < 4:
             raise ModelInputError(f"steps_per_ac_period = {self.steps_per_ac_period} must be at least 4")
 
+    def check_work(self, duration: float, p: PlantParams) -> None:
+        """Raise :class:`ModelInputError` if a communication step of ``duration`` s needs more than
+        :data:`MAX_SUBSTEPS` RK4 substeps (of at most ``max_step``, and 2π/ω_f/``steps_per_ac_period``
+        in the instantaneous model), before any work or memory is spent on it."""
+        longest = longest_substep(p, self.max_step, self.steps_per_ac_period)
+        if not duration <= MAX_SUBSTEPS * longest:
+            raise ModelInputError(
+                f"communicationStepSize = {duration!r} s needs more than {MAX_SUBSTEPS:.0e} RK4 substeps of at most "
+                f"{longest:.6g} s (max_step = {self.max_step!r} s" + (
+                    f", ac_frequency = {p.ac_frequency!r} rad/s, steps_per_ac_period = {self.steps_per_ac_period}"
+                    if p.em_model == INSTANTANEOUS else "") + "): take shorter communication steps")
+
+
+def longest_substep(p: PlantParams, max_step: float, steps_per_ac_period: int) -> float:
+    """Longest RK4 substep (s): ``max_step``, in the instantaneous model also 2π/ω_f/``steps_per_ac_period``."""
+    if p.em_model == INSTANTANEOUS:
+        return min(max_step, 2.0 * np.pi / p.ac_frequency / steps_per_ac_period)
+    return max_step
+
 
 @dataclass(frozen=True, kw_only=True)
 class InitialState:
@@ -153,6 +177,12 @@ class InitialState:
         state the plant ``p`` cannot start from."""
         for name in ("r0", "v0", "sigma0", "omega0", "h0"):
             check_finite(name, getattr(self, name))
+        far = np.argwhere(np.abs(self.r0) >= p.orbit.radius)
+        if far.size:
+            j, k = far[0]
+            raise ModelInputError(f"r0[{j + 1},{k + 1}] = {float(self.r0[j, k])!r} m of satellite {j + 1} is beyond "
+                                  f"the orbit radius {p.orbit.radius:.6g} m (the relative orbit is linearised for "
+                                  f"|r| << R0)")
         for j in range(p.rw_count, p.n):
             if np.any(self.h0[j] != 0.0):
                 raise ModelInputError(f"h0[{j + 1},*] must be 0: satellite {j + 1} carries no wheels "
