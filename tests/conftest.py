@@ -26,9 +26,9 @@ TIERS = {
     "core": ("test_core_allocation", "test_core_attitude", "test_core_controller", "test_core_dynamics",
              "test_core_electromagnetics", "test_core_environment", "test_core_kernels", "test_core_purity",
              "test_core_swap_ins", "test_metrics", "test_plots"),
-    "adapter": ("test_plant_adapter", "test_control_adapters"),
+    "adapter": ("test_plant_adapter", "test_control_adapters", "test_robust_values"),
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
-            "test_fmu_docs", "test_relocation"),
+            "test_fmu_docs", "test_relocation", "test_robust_fmus"),
     "system": ("test_system", "test_libcosim", "test_paper_results", "test_contract", "test_cli",
                "test_native_controller", "test_template"),
 }

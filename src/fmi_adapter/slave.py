@@ -326,7 +326,7 @@ def check_value(var, value) -> None:
     ok = {Real: _is_real, Integer: lambda v: _is_int(v) and INT32[0] <= v <= INT32[1],
           Boolean: lambda v: isinstance(v, bool)}[type(var)](value)
     if not ok:
-        raise ModelInputError(f"this FMU state's {var.name} = {value!r} is not a {type(var).__name__}")
+        raise ModelInputError(f"this FMU state's {var.name} = {value!r} is not of type {type(var).__name__}")
 
 
 def state_fields(state, keys, what: str = "the internal state") -> None:
