@@ -160,6 +160,16 @@ def test_allocator_restarts_outside_0_to_100_are_refused(restarts):
     assert f"restarts = {restarts} must lie in 0..100" in slave.guard.error
 
 
+def test_an_infeasible_command_with_the_most_restarts_takes_bounded_time():
+    """The issue: restarts = 2**31-1 blocked one doStep for more than 150 s; 100 is the bound."""
+    slave = started(DipoleAllocator, restarts=100, mu_max=10.0)
+    slave.r[...], slave.f_cmd[...], slave.tau_cmd[...] = allocator_command()
+    started_at = time.perf_counter()
+    assert slave.do_step(0.0, 0.1) and slave.status == 2
+    assert time.perf_counter() - started_at < 60.0   # 7-12 s measured
+    assert "after 100 start(s)" in slave.log_queue[-1].msg   # no warm start yet: the restarts only
+
+
 def test_allocator_nan_command_is_an_error_naming_it():
     """docs/DipoleAllocator.md: a non-finite input is an fmi2Error, like in every FMU."""
     slave = started(DipoleAllocator)
@@ -270,7 +280,7 @@ BAD_STATES = [   # (case, slave class, change of a good state after one step, me
      lambda s: s[LIFECYCLE]["internal"]["outputs"].__setitem__(3, 7), "status = 7 is not an integer in [0, 2]"),
     ("allocator residual nan", DipoleAllocator,
      lambda s: s[LIFECYCLE]["internal"]["outputs"].__setitem__(2, math.nan), "residual = nan"),
-    ("allocator memory missing", DipoleAllocator, _internal("allocator", None), "allocator memory does not match"),
+    ("allocator memory missing", DipoleAllocator, _internal("allocator", None), "has no allocator memory"),
     ("allocator memory keys", DipoleAllocator, _internal("allocator", {"last": None}), "allocator memory has"),
     ("allocator last dipoles", DipoleAllocator,
      lambda s: s[LIFECYCLE]["internal"]["allocator"]["last"].__setitem__(0, [1.0]), "last mu_sin has shape (1,)"),
@@ -347,3 +357,18 @@ def test_every_slave_round_trips_its_state(cls):
     assert state[LIFECYCLE]["identity"] == {"model": cls.__name__, "guid": None, "n": 5, "version": STATE_VERSION}
     slave._set_fmu_state(state)
     assert slave.guard.error is None and slave.do_step(0.1, 0.1)
+
+
+@pytest.mark.parametrize("cls", SLAVES)
+def test_a_state_saved_in_initialization_mode_after_a_get_round_trips(cls):
+    slave = start(cls)
+    if cls is DipoleAllocator:
+        slave.r[...], slave.f_cmd[...], slave.tau_cmd[...] = allocator_command()
+    output = next(vr for vr, var in slave.vars.items() if var.causality.name == "output")
+    before = slave.get_real([output])
+    state = json.loads(json.dumps(slave._get_fmu_state()))
+    fresh = start(cls)
+    fresh._set_fmu_state(state)
+    assert fresh.guard.error is None and fresh.get_real([output]) == before
+    fresh.exit_initialization_mode()
+    assert fresh.guard.error is None and fresh.do_step(0.0, 0.1)

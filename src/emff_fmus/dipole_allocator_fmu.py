@@ -90,8 +90,8 @@ class DipoleAllocator(EmffSlave):
         iterations = state_number(iterations, "iterations", integer=True, low=0)
         failures = state_number(failures, "failures", integer=True, low=0)
         warm = state["allocator"]
-        if (warm is None) == self.initialised:
-            raise ModelInputError("this FMU state's allocator memory does not match its initialisation")
+        if warm is None and self.initialised:
+            raise ModelInputError("this FMU state of an initialised allocator has no allocator memory")
         allocator = None
         if warm is not None:
             self._check_warm_start(warm)
