@@ -372,3 +372,11 @@ def test_a_state_saved_in_initialization_mode_after_a_get_round_trips(cls):
     assert fresh.guard.error is None and fresh.get_real([output]) == before
     fresh.exit_initialization_mode()
     assert fresh.guard.error is None and fresh.do_step(0.0, 0.1)
+
+
+def test_a_non_finite_input_set_in_initialization_mode_is_an_error_at_exit():
+    """f_em and tau_em are outputs of the dipole inputs from the start: never NaN with status OK."""
+    slave = start(OrbitPlant)
+    slave.inputs.mu_sin[1, 2] = math.nan
+    slave.exit_initialization_mode()
+    assert slave.guard.error == "mu_sin[2,3] = nan is not finite (satellite 2)" and outputs_finite(slave)

@@ -8,7 +8,8 @@ electromagnetic force and torque of the current dipole inputs at the current con
 With ``step_mean_outputs`` the state outputs are the means over the last step (for a controller
 that samples the instantaneous model once per AC period); L, P, f_em, tau_em stay end values.
 In Initialization Mode the outputs hold the initial state of the parameters set so far (with its
-L and P, f_em/tau_em of the dipole inputs and B_earth at the start time).
+L and P, f_em/tau_em of the dipole inputs and B_earth at the start time): a non-finite input set
+there is an error at ``exitInitializationMode``.
 """
 from __future__ import annotations
 
@@ -58,6 +59,7 @@ class OrbitPlant(EmffSlave):
         initial.validate(params)
         self.X[...] = initial.state()
         self.params, self.integrator = params, integrator
+        self.table.check_inputs()   # f_em and tau_em are outputs of the dipole inputs from the start
         self._publish(self.clock.time, self.X)
 
     def _step(self, t, h):

@@ -295,7 +295,7 @@ class EmffSlave(Fmi2Slave):
                                   + "; ".join(f"{what} {', '.join(found[:3])}" + (" ..." if len(found) > 3 else "")
                                               for what, found in (("unknown", extra), ("missing", missing)) if found))
         for var in self.vars.values():
-            check_value(var, state[var.name])
+            _check_value(var, state[var.name])
         clock = lifecycle["clock"]
         if not (isinstance(clock, list) and len(clock) == 3 and all(_is_real(v) and math.isfinite(v) for v in clock)
                 and _is_int(clock[1]) and clock[1] >= 0 and clock[2] >= 0.0):
@@ -320,7 +320,7 @@ def _is_real(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def check_value(var, value) -> None:
+def _check_value(var, value) -> None:
     """Raise :class:`ModelInputError` unless ``value`` suits the variable ``var`` of an FMU state
     (a number for a Real, an FMI Integer, a bool for a Boolean)."""
     ok = {Real: _is_real, Integer: lambda v: _is_int(v) and INT32[0] <= v <= INT32[1],
@@ -336,9 +336,9 @@ def state_fields(state, keys, what: str = "the internal state") -> None:
         raise ModelInputError(f"this FMU state's {what} has {found}, expected {sorted(keys)}")
 
 
-def state_array(value, name: str, shape: tuple[int, ...], *, finite: bool = True) -> np.ndarray:
-    """``value`` of an FMU state as a float array of ``shape`` (finite unless told otherwise);
-    :class:`ModelInputError` naming ``name`` otherwise."""
+def state_array(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` of an FMU state as a finite float array of ``shape``; :class:`ModelInputError`
+    naming ``name`` otherwise."""
     try:
         array = np.array(value)
     except ValueError:   # ragged nested lists
@@ -347,7 +347,7 @@ def state_array(value, name: str, shape: tuple[int, ...], *, finite: bool = True
         found = "not numbers" if array is None or array.dtype.kind not in "iuf" else f"shape {array.shape}"
         raise ModelInputError(f"this FMU state's {name} has {found}, expected numbers of shape {tuple(shape)}")
     array = array.astype(float)
-    if finite and not np.isfinite(array).all():
+    if not np.isfinite(array).all():
         raise ModelInputError(f"this FMU state's {name} is not finite")
     return array
 
