@@ -19,6 +19,8 @@ import argparse
 import json
 import os
 import re
+import shutil
+import signal
 import sys
 import time
 from pathlib import Path
@@ -31,9 +33,10 @@ from . import metrics, plots
 from .complete import complete_fmu
 from .errors import MasterError
 from .master import Master
-from .progress import Progress
-from .report import (EXIT_ERROR, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_STATUS, EXIT_USAGE, UNITS, table,
-                     verdict)
+from .progress import Progress, echo
+from .recording import PARTIAL
+from .report import (EXIT_ERROR, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_STATUS, EXIT_TERMINATED, EXIT_USAGE,
+                     UNITS, table, verdict)
 from .scenarios import DEFAULT_SCENARIO, ac_phase_drift, scenarios
 from .swap import replaced, swap_ssp
 from .systems import systems_running
@@ -48,11 +51,66 @@ class UsageError(Exception):
     """The command line asks for something that does not exist or is not allowed (exit status 2)."""
 
 
+class Terminated(Exception):
+    """SIGTERM outside a run (exit status 143)."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
+class Stop:
+    """SIGINT and SIGTERM while a command runs FMUs: the first asks the master to stop between two
+    steps (:meth:`reason` is the master's ``stop``), never inside an FMU call; a second one ends the
+    process at once, inside the step under way, after ``abort(reason)`` (set by :func:`run_case`:
+    it keeps the rows written so far and returns what to print)."""
+
+    SIGNALS = {signal.SIGINT: ("interrupted (SIGINT)", "Ctrl-C", EXIT_INTERRUPTED),
+               signal.SIGTERM: ("terminated (SIGTERM)", "SIGTERM", EXIT_TERMINATED)}
+
+    def __init__(self):
+        self.signum = None
+        self.abort = None
+        self._saved = {}
+
+    def __enter__(self):
+        self._saved = {signum: signal.signal(signum, self._handle) for signum in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc):
+        for signum, handler in self._saved.items():
+            signal.signal(signum, handler)
+
+    def _handle(self, signum, frame):
+        if self.signum is None:
+            self.signum = signum
+            echo(f"{self.SIGNALS[signum][0]}: stopping after the current step ({self.SIGNALS[signum][1]} again "
+                 f"to abort at once)")
+            return
+        said = f"{self.reason()}, then aborted inside a step"
+        try:
+            if self.abort is not None:
+                said = self.abort(said)
+        finally:
+            print(f"\n{said}", file=sys.stderr, flush=True)
+            os._exit(self.status)
+
+    def reason(self) -> str | None:
+        """Why the run must stop (a signal came), or None."""
+        return None if self.signum is None else self.SIGNALS[self.signum][0]
+
+    @property
+    def status(self) -> int:
+        return self.SIGNALS[self.signum][2] if self.signum is not None else EXIT_OK
+
+
 def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_time=None, step_size=None,
              output_interval=10.0, em_model=0, step_mean=False, jacobi=False, plot=True, progress=True,
-             overrides=(), record=()) -> dict:
-    """Run one system and scenario; write ``<stem>.csv`` (+ ``.png``) into the folder ``results``;
-    return the run arrays, the summary and the stem.
+             overrides=(), record=(), stop: Stop | None = None) -> dict:
+    """Run one system and scenario, streaming ``<stem>.csv`` into the folder ``results`` (+ ``.png``
+    when complete); return the summary, the stem, the run arrays (None when incomplete) and the error
+    that ended the run early, if any. ``stop`` (:class:`Stop`), when given, stops the run between
+    steps; without it, an error raises (the rows so far kept in the CSV all the same).
 
     ``step_size`` in s, or "ac" for one AC period (default :meth:`Scenario.step_for`); ``step_mean``
     feeds the controller the plant's state averaged over each step instead of its end value; ``progress``
@@ -69,6 +127,11 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
         print(f"warning: step {step_size:g} s {drift}", file=sys.stderr)
     if progress:
         print(f"{ssp.stem} / {scenario}: loading {_shown(ssp)}", file=sys.stderr, flush=True)
+    stem = stem_of(ssp, case, em_model, jacobi, step_size, step_mean)
+    facts = {"system": ssp.stem, "scenario": scenario, "em_model": em_model, "jacobi": jacobi,
+             "step_size": step_size, "step_mean": step_mean, "csv": f"{stem}.csv"}
+    results.mkdir(parents=True, exist_ok=True)
+    error = None
     with Master(ssp, scenario=scenario, jacobi=jacobi) as master:
         values = {"plant": {"em_model": em_model, "step_mean_outputs": step_mean}}
         for component, parameters in _overrides(master, overrides).items():
@@ -79,23 +142,67 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
             print(f"{ssp.stem} / {scenario}: {stop_time:g} s simulated ({stop_time / Orbit().period:.3g} orbits) "
                   f"in steps of {step_size:g} s", file=sys.stderr, flush=True)
         start = time.perf_counter()
-        recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD + list(record),
-                               output_interval=output_interval, progress=Progress() if progress else None,
-                               overrides=values)
+        if stop is not None:
+            stop.abort = lambda reason: _abandon(master, results, facts, reason)
+        try:
+            recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD + list(record),
+                                   output_interval=output_interval, progress=Progress() if progress else None,
+                                   overrides=values, csv=results / f"{stem}.csv",
+                                   stop=stop.reason if stop is not None else None)
+        except MasterError as exc:
+            if stop is None or master.recording is None:   # a caller of its own: the error as it came
+                raise
+            recording, error = master.recording, str(exc)
+        finally:
+            if stop is not None:
+                stop.abort = None
+        stopped_at = master.time
         wall = time.perf_counter() - start
-    stem = stem_of(ssp, case, em_model, jacobi, step_size, step_mean)
-    results.mkdir(parents=True, exist_ok=True)
-    recording.write_csv(results / f"{stem}.csv")
+    if not recording.complete:
+        summary = {**facts, **_incomplete(recording, stopped_at), "wall_time": wall}
+        return {"run": None, "summary": summary, "stem": stem, "error": error}
     run = metrics.from_recording(recording)
     simulated = float(run["t"][-1])
-    summary = {"system": ssp.stem, "scenario": scenario, "em_model": em_model, "jacobi": jacobi,
-               "step_size": step_size, "step_mean": step_mean, "stop_time": simulated,
-               "orbits": simulated / Orbit().period, "steps": int(round(simulated / step_size)), "wall_time": wall,
+    summary = {**facts, "complete": True, "stop_time": simulated, "orbits": simulated / Orbit().period,
+               "steps": int(round(simulated / step_size)), "wall_time": wall,
                **metrics.summary(run, case.targets, case.rw_count),
                "allocator_failures": int(recording.column("allocator.failures")[-1])}   # every step, not samples
     if plot:
         plots.plot_run(run, case.targets, case.rw_count, f"{ssp.stem}: {case.title}", results / f"{stem}.png")
-    return {"run": run, "summary": summary, "stem": stem}
+    return {"run": run, "summary": summary, "stem": stem, "error": None}
+
+
+def _incomplete(recording, stopped_at: float) -> dict:
+    """The summary entries of a run that stopped early: why, when, and the rows kept."""
+    return {"complete": False, "result": "incomplete", "stopped": recording.reason, "stopped_at": stopped_at,
+            "last_time": recording.last_time, "rows": len(recording.rows)}
+
+
+def _abandon(master: Master, folder: Path, facts: dict, reason: str) -> str:
+    """The process ends now, inside a step: keep the rows written so far, say so in the summary and
+    remove the FMUs' extraction folder (no exit handler runs); what to print."""
+    shutil.rmtree(master.tmp, ignore_errors=True)
+    if master.recording is None:
+        return reason
+    master.recording.abandon(reason)
+    summary = {**facts, **_incomplete(master.recording, master.time)}
+    _write_summary(folder, summary)
+    return _kept(folder, summary, reason)
+
+
+def _kept(folder: Path, summary: dict, what: str) -> str:
+    """``what`` happened at the time the run stopped; the rows kept, where."""
+    rows, last = summary["rows"], summary["last_time"]
+    kept = f"{rows} row{'s' * (rows != 1)}" + (f" (to t = {last:g} s)" if last is not None else "")
+    return (f"{what} at t = {summary['stopped_at']:g} s; {kept} kept in {_shown(folder / summary['csv'])}; "
+            f"{_shown(folder / SUMMARY)} marks the result incomplete")
+
+
+def _say_incomplete(folder: Path, summary: dict, error: str | None) -> None:
+    """Why the run stopped and where its rows are (stderr)."""
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+    print(_kept(folder, summary, "failed" if error else summary["stopped"]), file=sys.stderr)
 
 
 def resolve_step(case, step_size, em_model: int) -> float:
@@ -166,13 +273,16 @@ def _shown(path: Path) -> str:
 
 def _output_folder(args, name: str, files: list[str]) -> tuple[Path, bool]:
     """The folder a command writes ``files`` into, and whether it made it: ``--output`` (refused if it
-    holds any of them, unless ``--force``), else a new ``<results>/<name>_<YYYYmmdd-HHMMSS>`` (with
-    ``-2``, ``-3``, … when that exists)."""
+    holds any of them, unless ``--force``: then they are removed before the run, so that none of an
+    older result is left looking like this run's), else a new ``<results>/<name>_<YYYYmmdd-HHMMSS>``
+    (with ``-2``, ``-3``, … when that exists)."""
     if args.output is not None:
         held = [f for f in files if (args.output / f).exists()]
         if held and not args.force:
             raise UsageError(f"{_shown(args.output)} already holds results ({', '.join(held)}): choose another "
                              f"folder, leave out --output for a new one, or pass --force to overwrite them")
+        for name in files + [f + PARTIAL for f in files if f.endswith(".csv")]:
+            (args.output / name).unlink(missing_ok=True)
         made = not args.output.exists()
         args.output.mkdir(parents=True, exist_ok=True)
         return args.output, made
@@ -202,9 +312,10 @@ def _point_latest(results: Path, folder: Path) -> bool:
         return False
 
 
-def _finish(args, folder: Path, written: list[str]) -> None:
-    """Say where the results are; point results/latest at a new folder under --results."""
-    print(f"wrote {_shown(folder)}{os.sep}: {', '.join(written)}")
+def _finish(args, folder: Path, written: list[str], note: str = "") -> None:
+    """Say where the results are (``note``: e.g. "incomplete"); point results/latest at a new folder
+    under --results (also for an incomplete result: the newest run, whatever its state)."""
+    print(f"wrote {_shown(folder)}{os.sep}: {', '.join(written)}" + (f" ({note})" if note else ""))
     if args.output is None and _point_latest(args.results, folder):
         print(f"      {_shown(args.results / LATEST)} points to it")
 
@@ -247,22 +358,27 @@ def _run(args, ssp: Path) -> int:
     files = [f"{stem}.csv"] + ([] if args.no_plot else [f"{stem}.png"]) + [SUMMARY]
     folder, made = _output_folder(args, stem, files)
     try:
-        result = run_case(ssp, args.scenario, folder, orbits=args.orbits, stop_time=args.stop_time,
-                          step_size=step_size, output_interval=args.output_interval, em_model=args.em_model,
-                          step_mean=args.step_mean, jacobi=args.jacobi, plot=not args.no_plot,
-                          progress=not args.quiet, overrides=args.set, record=args.record)
+        with Stop() as stop:
+            result = run_case(ssp, args.scenario, folder, orbits=args.orbits, stop_time=args.stop_time,
+                              step_size=step_size, output_interval=args.output_interval, em_model=args.em_model,
+                              step_mean=args.step_mean, jacobi=args.jacobi, plot=not args.no_plot,
+                              progress=not args.quiet, overrides=args.set, record=args.record, stop=stop)
     except BaseException:
         _discard(folder, made)
         raise
     summary = result["summary"]
+    if not summary["complete"]:
+        _write_summary(folder, summary)
+        _say_incomplete(folder, summary, result["error"])
+        _finish(args, folder, [summary["csv"], SUMMARY], "incomplete")
+        return EXIT_ERROR if result["error"] else stop.status
     outcome = verdict(case, {ssp.stem: result}, summary["stop_time"], step_size)
     _write_summary(folder, {**summary, **outcome.as_json()})
     print(f"\n{ssp.stem} / {case.name}: {case.title}")
     print(table(summary))
     print("\n".join(outcome.lines()))
     _finish(args, folder, files)
-    return outcome.status
-
+    return stop.status or outcome.status
 
 
 def cmd_paper(args) -> int:
@@ -278,18 +394,34 @@ def cmd_paper(args) -> int:
     folder, made = _output_folder(args, f"paper{tag}", files)
     results, outcomes = {}, []
     try:
-        for case, system, ssp in plan:
-            results[(system, case.name)] = run_case(
-                ssp, case.name, folder, orbits=case.orbits * args.orbits_scale, em_model=args.em_model,
-                step_size=args.step_size, step_mean=args.step_mean, output_interval=args.output_interval,
-                progress=not args.quiet)
-            summary = results[(system, case.name)]["summary"]
-            print(f"\n{system} / {case.name}: {case.title}")
-            print(table(summary), flush=True)
+        with Stop() as stop:
+            for case, system, ssp in plan:
+                result = run_case(ssp, case.name, folder, orbits=case.orbits * args.orbits_scale,
+                                  em_model=args.em_model, step_size=args.step_size, step_mean=args.step_mean,
+                                  output_interval=args.output_interval, progress=not args.quiet, stop=stop)
+                summary = result["summary"]
+                if not summary["complete"]:
+                    _write_summary(folder, {**_incomplete_paper(summary), "cases": [r["summary"] for r in
+                                                                                   results.values()] + [summary]})
+                    _say_incomplete(folder, summary, result["error"])
+                    _finish(args, folder, [r["stem"] + ".csv" for r in results.values()] + [summary["csv"], SUMMARY],
+                            "incomplete")
+                    return EXIT_ERROR if result["error"] else stop.status
+                results[(system, case.name)] = result
+                print(f"\n{system} / {case.name}: {case.title}")
+                print(table(summary), flush=True)
+                if stop.reason():   # between two runs
+                    break
     except BaseException:
         if not results:
             _discard(folder, made)
         raise
+    if stop.reason() and len(results) < len(plan):
+        summary = {"complete": False, "result": "incomplete", "stopped": stop.reason()}
+        _write_summary(folder, {**summary, "cases": [r["summary"] for r in results.values()]})
+        print(f"{stop.reason()} after {len(results)} of {len(plan)} runs", file=sys.stderr)
+        _finish(args, folder, [r["stem"] + ".csv" for r in results.values()] + [SUMMARY], "incomplete")
+        return stop.status
     figures = plots.paper_figures({key: result["run"] for key, result in results.items()}, folder, tag)
     print()
     for case in cases:
@@ -297,10 +429,16 @@ def cmd_paper(args) -> int:
         first = next(iter(runs.values()))["summary"]
         outcomes.append(verdict(case, runs, first["stop_time"], first["step_size"]))
         print("\n".join(f"{case.name}: {line}" for line in outcomes[-1].lines()))
-    _write_summary(folder, {"cases": [r["summary"] for r in results.values()],
+    _write_summary(folder, {"complete": True, "cases": [r["summary"] for r in results.values()],
                             "scenarios": {case.name: outcome.as_json() for case, outcome in zip(cases, outcomes)}})
     _finish(args, folder, files + [figure.name for figure in figures])
-    return EXIT_FAILED if any(outcome.failed for outcome in outcomes) else EXIT_OK
+    return stop.status or (EXIT_FAILED if any(outcome.failed for outcome in outcomes) else EXIT_OK)
+
+
+def _incomplete_paper(summary: dict) -> dict:
+    """The top of the summary of a ``paper`` whose run of ``summary`` stopped early."""
+    return {"complete": False, "result": "incomplete", "stopped": summary["stopped"],
+            "stopped_in": f"{summary['system']} / {summary['scenario']}"}
 
 
 def cmd_doctor(args) -> int:
@@ -468,6 +606,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminate)   # outside a run (Stop): unwind, so that clean-up runs
     try:
         return args.handler(args)
     except UsageError as exc:
@@ -479,6 +618,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Terminated:
+        print("\nterminated", file=sys.stderr)
+        return EXIT_TERMINATED
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from fmpy import extract
@@ -333,37 +334,53 @@ class Master:
 
     def run(self, stop_time: float | None = None, step_size: float | None = None,
             record: list[str] | None = None, output_interval: float | None = None,
-            start_time: float = 0.0, overrides: dict | None = None, progress: Progress | None = None) -> Recording:
-        """Initialise, step to ``stop_time`` and return the recording of ``record``, drawing
-        ``progress`` (:mod:`emff_system.progress`) as it goes; then print how often each component's
-        printed log messages repeated."""
+            start_time: float = 0.0, overrides: dict | None = None, progress: Progress | None = None,
+            csv: Path | None = None, stop: Callable[[], str | None] | None = None) -> Recording:
+        """Initialise, step to ``stop_time`` and return the recording of ``record``
+        (:class:`~emff_system.recording.Recording`, streamed to ``csv`` as it goes when given),
+        drawing ``progress`` (:mod:`emff_system.progress`) as it goes; then print how often each
+        component's printed log messages repeated.
+
+        ``stop``, asked before every step, returns why the run must stop there (e.g. a signal
+        arrived), or None: the run then returns early, its recording incomplete. A failure ends the
+        recording incomplete (every row so far kept in ``csv``) and raises; :attr:`recording` is the
+        last run's recording either way."""
+        self.recording = None
         h = float(step_size or self.step_size)
         if stop_time is None and self.stop_time is None:
             raise MasterError("no stop time: the SSP's DefaultExperiment gives none, so pass one")
-        stop = float(stop_time if stop_time is not None else self.stop_time)
-        if not (h > 0.0 and np.isfinite(stop) and stop > start_time):
-            raise MasterError(f"need a positive step size and stop time > start time, got h = {h}, stop = {stop}")
-        steps = int(round((stop - start_time) / h))
+        stop_at = float(stop_time if stop_time is not None else self.stop_time)
+        if not (h > 0.0 and np.isfinite(stop_at) and stop_at > start_time):
+            raise MasterError(f"need a positive step size and stop time > start time, got h = {h}, stop = {stop_at}")
+        steps = int(round((stop_at - start_time) / h))
         every = max(1, int(round((output_interval or h) / h)))
         for inst in self.components.values():
             inst.clock = lambda: self.time
+        recording = self.recording = Recording(self.probe(record or []), csv)
         if progress is not None:
             progress.begin(start_time, start_time + steps * h)
+        reason = None
         try:
             self.initialise(start_time, overrides)
-            recording = Recording(self.probe(record or []))
             recording.sample()
             for k in range(steps):
+                reason = stop() if stop is not None else None
+                if reason:
+                    break
                 self.step(h)
                 if (k + 1) % every == 0 or k + 1 == steps:
                     recording.sample()
                 if progress is not None:
                     progress.update(self.time)
+        except BaseException as exc:
+            recording.close(str(exc) or type(exc).__name__)
+            raise
         finally:
             if progress is not None:
                 progress.end(self.time)
             for inst in self.components.values():
                 inst.report_repeats()
+        recording.close(reason)
         return recording
 
     def close(self) -> None:

@@ -1,7 +1,7 @@
 """Reading named variables of a running system, and recordings of them over time."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import os
 from pathlib import Path
 from typing import Callable
 
@@ -45,19 +45,42 @@ class Probe:
         return np.split(self.read(), np.cumsum(self.sizes)[:-1])
 
 
-@dataclass
-class Recording:
-    """Samples of a :class:`Probe`, the time (s) in the first column."""
+PARTIAL = ".partial"   # suffix of a CSV being written
 
-    probe: Probe
-    rows: list[np.ndarray] = field(default_factory=list)
+
+class Recording:
+    """Samples of a :class:`Probe`, the time (s) in the first column, kept in memory and, with
+    ``csv``, streamed to disk as they come: the header and each row go to ``<csv>.partial`` in one
+    unbuffered write each (on disk even if the process dies next); :meth:`close` syncs it and renames
+    it to ``csv`` atomically, also when the run stopped early (then :attr:`complete` is False and
+    :attr:`reason` says why). The CSV: a header of quoted names, then one row per sample (``%.17g``)."""
+
+    def __init__(self, probe: Probe, csv: Path | None = None):
+        self.probe = probe
+        self.rows: list[np.ndarray] = []
+        self.csv = csv
+        self.complete: bool | None = None   # None while recording
+        self.reason: str | None = None
+        self._file = None
+        if csv is not None:
+            self.partial = csv.with_name(csv.name + PARTIAL)
+            self._file = open(self.partial, "wb", buffering=0)
+            self._file.write((",".join(f'"{name}"' for name in self.names) + "\n").encode())
 
     @property
     def names(self) -> list[str]:
         return ["time"] + self.probe.names
 
+    @property
+    def last_time(self) -> float | None:
+        """Time (s) of the last sample, None before the first."""
+        return float(self.rows[-1][0]) if self.rows else None
+
     def sample(self) -> None:
-        self.rows.append(np.concatenate(([self.probe.clock()], self.probe.read())))
+        row = np.concatenate(([self.probe.clock()], self.probe.read()))
+        self.rows.append(row)
+        if self._file is not None:
+            self._file.write((",".join("%.17g" % value for value in row) + "\n").encode())
 
     def array(self) -> np.ndarray:
         """(samples, variables) array in the order of ``names``."""
@@ -66,7 +89,22 @@ class Recording:
     def column(self, name: str) -> np.ndarray:
         return self.array()[:, self.names.index(name)]
 
-    def write_csv(self, path: Path) -> None:
-        data = np.array(self.rows)
-        header = ",".join(f'"{name}"' for name in self.names)
-        np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.17g")
+    def close(self, reason: str | None = None) -> None:
+        """End the recording, complete unless ``reason`` says why it stopped early; the CSV (every
+        row so far) is synced and renamed to its name. A second call changes nothing."""
+        if self.complete is not None:
+            return
+        self.complete, self.reason = reason is None, reason
+        if self._file is not None:
+            os.fsync(self._file.fileno())
+            self._file.close()
+            os.replace(self.partial, self.csv)
+
+    def abandon(self, reason: str) -> None:
+        """End the recording at once, from a signal handler while a step or a write may be under way:
+        the CSV as written so far (whole rows) renamed to its name, incomplete, without syncing."""
+        if self.complete is not None:
+            return
+        self.complete, self.reason = False, reason
+        if self._file is not None:
+            os.replace(self.partial, self.csv)

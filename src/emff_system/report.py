@@ -13,13 +13,15 @@ from dataclasses import dataclass
 from .scenarios import Check, Scenario
 from .systems import systems_running
 
-EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 3, 130, 143
 EXIT_STATUS = f"""exit status:
   {EXIT_OK:>3}  the run finished; every acceptance check that applies passed
-  {EXIT_ERROR:>3}  error: a file could not be read, an FMU failed, ... (one line on stderr says what)
+  {EXIT_ERROR:>3}  error: a file could not be read, an FMU failed, ... (one line on stderr says what);
+       the rows recorded until then are kept, summary.json says the result is incomplete
   {EXIT_USAGE:>3}  usage error: unknown option, scenario or SSP file; output folder already holds results
   {EXIT_FAILED:>3}  an acceptance check failed, or the allocator failed to allocate at some step
-  {EXIT_INTERRUPTED}  interrupted (Ctrl-C)"""
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C, SIGINT) between two steps; the rows so far are kept, incomplete
+  {EXIT_TERMINATED}  terminated (SIGTERM), the same"""
 
 # summary key → unit, in the JSON summary (SI; the table shows some in other units)
 UNITS = {"stop_time": "s", "step_size": "s", "wall_time": "s", "orbits": "orbit", "max_L": "N m s",
