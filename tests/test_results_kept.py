@@ -154,3 +154,19 @@ def test_a_second_interrupt_aborts_inside_a_long_step_keeping_the_rows(ssp_dir, 
     assert summary["stopped"].startswith("interrupted (SIGINT)") and len(rows) >= 1
     if "aborted inside a step" in summary["stopped"]:   # the usual case: a step takes a second or more
         assert "interrupted (SIGINT), then aborted inside a step at t = " in err
+
+
+def test_paper_interrupted_keeps_the_run_under_way(ssp_dir, tmp_path):
+    folder, stem = tmp_path / "paper", "EmffProposed_maintenance"
+    process = subprocess.Popen(command("paper", "--scenario", "maintenance", "--orbits-scale", "0.2", "--ssp-dir",
+                                       ssp_dir, "-o", folder), cwd=tmp_path, env=environment(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_rows(folder / f"{stem}.csv{PARTIAL}", 3, process)
+    process.send_signal(signal.SIGINT)
+    code, out, err = finish(process)
+    assert code == EXIT_INTERRUPTED and "Traceback" not in err, err
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["complete"] is False and summary["stopped_in"] == "EmffProposed / maintenance"
+    case = summary["cases"][-1]
+    assert case["complete"] is False and len(rows_of(folder / case["csv"])) == case["rows"] >= 3
+    assert not list(folder.glob("*.png")) and not list(folder.glob(f"*{PARTIAL}"))

@@ -2,7 +2,9 @@
 check whether an FMU can run on this machine (docs/command-line.md).
 
 Every run writes a new folder, results/<system>_<scenario>[_variant]_<YYYYmmdd-HHMMSS>/, with the
-recording (CSV), its plot (PNG) and summary.json, and results/latest points to it.
+recording (CSV), its plot (PNG) and summary.json, and results/latest points to it. The CSV is written
+as the run goes; a run that fails, or that Ctrl-C or SIGTERM stops (between two steps), keeps its rows
+and its summary.json says the result is incomplete.
 
 Examples:
     python -m emff_system run ssp/EmffProposed.ssp --scenario maintenance --orbits 2
