@@ -526,7 +526,8 @@ def _add_output_options(parser, what: str) -> None:
     parser.add_argument("-o", "--output", type=Path, metavar="DIR",
                         help="write into DIR itself instead; refused if DIR already holds files this would write, "
                              "unless --force")
-    parser.add_argument("--force", action="store_true", help="with --output: remove the files an older result left there before the run")
+    parser.add_argument("--force", action="store_true",
+                        help="with --output: remove the files an older result left there before the run")
     parser.add_argument("--quiet", action="store_true", help="print no progress on stderr (FMU warnings and errors still)")
 
 
