@@ -86,12 +86,13 @@ def test_bad_input_gives_error_status_naming_variable(plant, values, phase, mess
     d = Driver(plant)
     d.slave.setupExperiment(startTime=0.0)
     d.slave.enterInitializationMode()
-    d.set(values)
     if phase == "init":
+        d.set(values)
         with pytest.raises(FMICallException) as info:
             d.slave.exitInitializationMode()
     else:
         d.slave.exitInitializationMode()
+        d.set(values)
         with pytest.raises(FMICallException) as info:
             d.slave.doStep(0.0, 1.0)
     assert info.value.status == 3  # fmi2Error, not discard or fatal

@@ -1,5 +1,9 @@
 import sys
 
-from emff_system.cli import main
+try:
+    from emff_system.cli import main
+except KeyboardInterrupt:   # Ctrl-C while the modules load: nothing has started
+    print("\ninterrupted", file=sys.stderr)
+    sys.exit(130)
 
 sys.exit(main())

@@ -27,10 +27,10 @@ import numpy as np
 
 from .attitude import dcm_from_mrp1, mrp_rate1
 from .compiled import jit
-from .electromagnetics import AVERAGED, INSTANTANEOUS, closest_pair, dipole_sets, pair_force_torque
+from .electromagnetics import AVERAGED, closest_pair, dipole_sets, pair_force_torque
 from .environment import gravity_gradient_torque1, magnetic_torque1, tidal_acceleration1
 from .errors import SeparationError, check_finite
-from .parameters import IntegratorSettings, PlantParams
+from .parameters import IntegratorSettings, PlantParams, longest_substep
 
 R, V, SIGMA, OMEGA, H = range(5)
 OK, TOO_CLOSE = 0, 1   # status of rk4
@@ -248,10 +248,7 @@ def derivative(t: float, X: np.ndarray, u: PlantInputs, p: PlantParams, ideal=No
 
 def substeps(duration: float, p: PlantParams, max_step: float, steps_per_ac_period: int) -> int:
     """Number of equal RK4 substeps for a communication step; instantaneous mode resolves 2π/ω_f."""
-    h_max = max_step
-    if p.em_model == INSTANTANEOUS:
-        h_max = min(h_max, 2.0 * np.pi / p.ac_frequency / steps_per_ac_period)
-    return max(1, int(np.ceil(duration / h_max - 1e-9)))
+    return max(1, int(np.ceil(duration / longest_substep(p, max_step, steps_per_ac_period) - 1e-9)))
 
 
 def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration: float,
