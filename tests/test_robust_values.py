@@ -17,7 +17,8 @@ from emff_fmus.emff_controller_fmu import EmffController
 from emff_fmus.momentum_unloader_fmu import MomentumUnloader
 from emff_fmus.orbit_plant_fmu import OrbitPlant
 from fmi_adapter.build_config import FILE_NAME
-from fmi_adapter.slave import LIFECYCLE, STATE_VERSION, EmffSlave
+from fmi_adapter.fmu_state import LIFECYCLE, STATE_VERSION
+from fmi_adapter.slave import EmffSlave
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
 ERROR, WARNING = 3, 1
@@ -37,6 +38,13 @@ def started(cls, **values):
     slave = start(cls, **values)
     slave.exit_initialization_mode()
     return slave
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiled_kernels():
+    """One good plant step first, so that the time bounds below (which catch hangs) never include
+    numba compiling the kernels into a cold cache."""
+    assert started(OrbitPlant).do_step(0.0, 0.1)
 
 
 def outputs_finite(slave) -> bool:

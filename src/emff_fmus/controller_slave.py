@@ -10,7 +10,8 @@ import numpy as np
 
 from emff_controller.kinematics import ControllerParams
 from emff_fmus.formation import COMMANDS, STATE, UNEXPOSED, add_signals, configured_defaults
-from fmi_adapter.slave import EmffSlave, state_array, state_fields, state_list
+from fmi_adapter.fmu_state import state_array, state_fields, state_list
+from fmi_adapter.slave import EmffSlave
 
 
 class ControllerSlave(EmffSlave):

@@ -17,7 +17,8 @@ from pythonfmu.enums import Fmi2Status
 from dipole_allocator.allocation import NO_SOLUTION, SOLVED, DipoleAllocator as Allocator
 from dipole_allocator.settings import AllocatorSettings
 from emff_fmus.formation import add_signals
-from fmi_adapter.slave import EmffSlave, state_array, state_fields, state_list, state_number
+from fmi_adapter.fmu_state import state_array, state_fields, state_list, state_number
+from fmi_adapter.slave import EmffSlave
 from orbit_plant.errors import ModelInputError
 from orbit_plant.electromagnetics import check_separation
 

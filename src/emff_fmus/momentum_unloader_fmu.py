@@ -9,7 +9,8 @@ import numpy as np
 
 from emff_controller.unloading import UnloadingParams, unloading_dipole
 from emff_fmus.formation import add_signals
-from fmi_adapter.slave import EmffSlave, state_array, state_fields
+from fmi_adapter.fmu_state import state_array, state_fields
+from fmi_adapter.slave import EmffSlave
 
 
 class MomentumUnloader(EmffSlave):

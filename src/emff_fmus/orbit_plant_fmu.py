@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from emff_fmus.formation import STATE, UNEXPOSED, add_signals, configured_defaults
-from fmi_adapter.slave import EmffSlave, state_array, state_fields
+from fmi_adapter.fmu_state import state_array, state_fields
+from fmi_adapter.slave import EmffSlave
 from orbit_plant.errors import ModelInputError
 from orbit_plant.dynamics import PlantInputs, propagate, published_outputs
 from orbit_plant.parameters import InitialState, IntegratorSettings, PlantParams

@@ -34,7 +34,8 @@ from emff_system.errors import MasterError
 from emff_system.master import Master
 from emff_fmus.formation import SIGNALS
 from emff_system.scenarios import ac_phase_drift
-from fmi_adapter.slave import EmffSlave, state_fields, state_list, state_number
+from fmi_adapter.fmu_state import state_fields, state_list, state_number
+from fmi_adapter.slave import EmffSlave
 from orbit_plant.declared import description_of
 from orbit_plant.errors import ModelInputError
 from orbit_plant.parameters import IntegratorSettings, PlantParams
