@@ -264,6 +264,7 @@ def describe(fmu: Path) -> None:
     description (pythonfmu names only itself), and ``documentation/index.html`` generated from its
     page in docs/ and its final model description (:func:`emff_system.docs.fmu_documentation`)."""
     from emff_system.docs import fmu_documentation
+    from fmi_adapter import shim_table
     from pythonfmu import __version__ as pythonfmu_version
 
     with tempfile.TemporaryDirectory(prefix="emff_describe_") as tmp:
@@ -276,6 +277,7 @@ def describe(fmu: Path) -> None:
                     root.set("generationTool", f"EMFF-FMI {project_version()} (pythonfmu {pythonfmu_version})")
                     root.set("version", project_version())
                     data = ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
+                    dst.writestr(f"resources/{shim_table.FILE_NAME}", shim_table.variable_table(data))
                 dst.writestr(item, data)
         with zipfile.ZipFile(rebuilt, "a", zipfile.ZIP_DEFLATED) as dst:
             dst.writestr("documentation/index.html", fmu_documentation(rebuilt))

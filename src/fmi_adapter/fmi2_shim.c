@@ -25,11 +25,14 @@
  * emff_runtime.py requires of every candidate). Build-time define: SHIM_INNER (file name of the
  * inner library).
  */
+#define _GNU_SOURCE   /* memmem */
 #include <Python.h>
 
 #include <dlfcn.h>
 #include <errno.h>
 #include <fcntl.h>
+#include <math.h>
+#include <pthread.h>
 #include <spawn.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -42,17 +45,7 @@
 
 extern char **environ;
 
-typedef struct {
-    fmi2Component inner;
-    fmi2CallbackFunctions callbacks;      /* handed to the inner FMU: our logger */
-    fmi2CallbackLogger host_logger;
-    fmi2ComponentEnvironment host_env;
-    int error_logged;
-    int host_logging_on;                  /* the host's wish for OK-status (debug) messages */
-} Shim;
-
 static void *inner_lib = NULL;
-static int live_instances = 0;
 static int python_ready = 0;              /* a checked interpreter runs in this process */
 
 /* '%' doubled: the text passed as a format without variadic arguments */
@@ -63,22 +56,6 @@ static void escape_percent(const char *text, char *escaped, size_t size) {
         escaped[j++] = text[i];
     }
     escaped[j] = '\0';
-}
-
-static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                        fmi2String category, fmi2String message, ...) {
-    Shim *s = (Shim *)env;
-    if (status == fmi2Error) s->error_logged = 1;
-    if (!s->host_logger || (status == fmi2OK && !s->host_logging_on)) return;
-    char text[8192], escaped[2 * sizeof text];
-    va_list args;
-    va_start(args, message);
-    vsnprintf(text, sizeof text, message, args);
-    va_end(args);
-    /* hosts that cannot read varargs (a ctypes callback without FMPy's process-global proxy) still
-     * get the text */
-    escape_percent(text, escaped, sizeof escaped);
-    s->host_logger(s->host_env, name, status, category, escaped);
 }
 
 /* ---- finding the Python runtime ------------------------------------------------------------ */
@@ -434,119 +411,791 @@ static int load_inner(fmi2String instance, const fmi2CallbackFunctions *function
 
 #define INNER(name) ((name##TYPE *)dlsym(inner_lib, #name))
 
-/* Forward a call on an instance; promote a logged error to fmi2Error. The inner library stays
- * loaded for the life of the process, so each function's address is looked up once. */
-#define FORWARD(name, ...)                                                    \
+/* ---- the variable table (resources/emff_variables.tsv, fmi_adapter/shim_table.py) ---------- */
+
+enum { REAL, INTEGER, BOOLEAN, STRING, ENUMERATION };
+static const char *const TYPES[] = {"Real", "Integer", "Boolean", "String", "Enumeration", NULL};
+enum { PARAMETER, CALCULATED_PARAMETER, INPUT, OUTPUT, LOCAL, INDEPENDENT };
+static const char *const CAUSALITIES[] = {"parameter", "calculatedParameter", "input", "output", "local",
+                                          "independent", NULL};
+enum { CONSTANT, FIXED, TUNABLE, DISCRETE, CONTINUOUS };
+static const char *const VARIABILITIES[] = {"constant", "fixed", "tunable", "discrete", "continuous", NULL};
+
+typedef struct {
+    signed char type;                     /* -1: no variable has this value reference */
+    signed char causality, variability;
+    const char *name;
+} Variable;
+
+typedef struct Table {
+    struct Table *next;
+    char resources[PATH_SIZE];
+    char guid[128];
+    size_t count;                         /* value references 0..count-1 */
+    Variable *variables;
+    char *text;                           /* the file, holding the names */
+} Table;
+
+static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;   /* the tables, instances, pool */
+static Table *tables = NULL;              /* one per resources folder, for the life of the process */
+
+static int word_index(const char *word, const char *const names[]) {
+    for (int i = 0; names[i]; i++)
+        if (!strcmp(word, names[i])) return i;
+    return -1;
+}
+
+/* The table of the FMU in `resources` (read once per folder); NULL with `why`. */
+static const Table *read_table(const char *resources, char *why, size_t size) {
+    pthread_mutex_lock(&lock);
+    Table *t = tables;
+    while (t && strcmp(t->resources, resources)) t = t->next;
+    pthread_mutex_unlock(&lock);
+    if (t) return t;
+    char path[PATH_SIZE + 32];
+    snprintf(path, sizeof path, "%s/emff_variables.tsv", resources);
+    FILE *file = fopen(path, "rb");
+    if (!file) {
+        snprintf(why, size, "cannot read %s (%s): this FMU was not built by this project's build.py", path,
+                 strerror(errno));
+        return NULL;
+    }
+    t = (Table *)calloc(1, sizeof(Table));
+    long length = fseek(file, 0, SEEK_END) == 0 ? ftell(file) : -1;
+    rewind(file);
+    t->text = length >= 0 ? (char *)malloc((size_t)length + 1) : NULL;
+    if (!t->text || fread(t->text, 1, (size_t)length, file) != (size_t)length) {
+        fclose(file);
+        free(t->text);
+        free(t);
+        snprintf(why, size, "cannot read %s", path);
+        return NULL;
+    }
+    fclose(file);
+    t->text[length] = '\0';
+    snprintf(t->resources, sizeof t->resources, "%s", resources);
+    size_t lines = 1, max_vr = 0;
+    for (char *c = t->text; *c; c++) lines += *c == '\n';
+    char **fields = (char **)calloc(lines * 5, sizeof(char *));
+    size_t rows = 0;
+    for (char *line = t->text; line && *line;) {
+        char *end = strchr(line, '\n');
+        if (end) *end = '\0';
+        if (!strncmp(line, "# guid ", 7)) snprintf(t->guid, sizeof t->guid, "%s", line + 7);
+        if (*line && *line != '#') {
+            char **row = fields + 5 * rows;
+            int n = 0;
+            for (char *f = line; f && n < 5; n++) {
+                row[n] = f;
+                f = strchr(f, '\t');
+                if (f) *f++ = '\0';
+            }
+            if (n < 5 || word_index(row[1], TYPES) < 0 || word_index(row[2], CAUSALITIES) < 0 ||
+                word_index(row[3], VARIABILITIES) < 0) {
+                snprintf(why, size, "%s: malformed line %zu", path, rows + 1);
+                free(fields);
+                free(t->text);
+                free(t);
+                return NULL;
+            }
+            size_t vr = strtoul(row[0], NULL, 10);
+            if (vr > max_vr) max_vr = vr;
+            rows++;
+        }
+        line = end ? end + 1 : NULL;
+    }
+    t->count = rows ? max_vr + 1 : 0;
+    t->variables = (Variable *)malloc((t->count + 1) * sizeof(Variable));
+    for (size_t i = 0; i < t->count; i++) t->variables[i].type = -1;
+    for (size_t r = 0; r < rows; r++) {
+        char **row = fields + 5 * r;
+        Variable *v = t->variables + strtoul(row[0], NULL, 10);
+        v->type = (signed char)word_index(row[1], TYPES);
+        v->causality = (signed char)word_index(row[2], CAUSALITIES);
+        v->variability = (signed char)word_index(row[3], VARIABILITIES);
+        v->name = row[4];
+    }
+    free(fields);
+    pthread_mutex_lock(&lock);
+    t->next = tables;
+    tables = t;
+    pthread_mutex_unlock(&lock);
+    return t;
+}
+
+/* ---- instances, their FMI state and the pool of reusable inner instances -------------------- */
+
+/* The FMI 2.0 co-simulation states the shim tracks. */
+enum { INSTANTIATED, INITIALIZATION, STEP, TERMINATED, ERROR, FATAL };
+static const char *const MODES[] = {"instantiated (before fmi2EnterInitializationMode)", "in Initialization Mode",
+                                    "in Step Mode", "terminated", "in the error state", "in the fatal state"};
+#define ALL_BUT_FATAL ((1 << INSTANTIATED) | (1 << INITIALIZATION) | (1 << STEP) | (1 << TERMINATED) | (1 << ERROR))
+
+struct Shim;
+
+typedef struct Inner {                    /* one pythonfmu instance, reused after fmi2FreeInstance */
+    fmi2Component c;
+    fmi2CallbackFunctions callbacks;      /* handed to pythonfmu, which keeps a pointer to them */
+    struct Shim *owner;                   /* NULL while pooled: its messages are dropped */
+    const Table *table;
+    struct Inner *next;                   /* in the pool */
+} Inner;
+
+typedef struct State {                    /* an FMU state handed to the host */
+    struct State *next;
+    fmi2FMUstate inner;
+    int mode;                             /* the mode it restores; -1: not initialised (see set) */
+} State;
+
+typedef struct Shim {
+    struct Shim *next;                    /* live instances */
+    Inner *inner;
+    fmi2CallbackLogger host_logger;
+    fmi2ComponentEnvironment host_env;
+    char name[256];
+    int error_logged, fatal_logged;
+    int host_logging_on;                  /* the host's wish for OK-status (debug) messages */
+    int mode;
+    char why[512];                        /* the call that put the instance in the error state */
+    State *states;
+} Shim;
+
+static Shim *live = NULL;
+static Inner *pool = NULL;
+static int pooled = 0;
+#define POOL_SIZE 16
+
+static int is_live(const Shim *s) {
+    pthread_mutex_lock(&lock);
+    const Shim *p = live;
+    while (p && p != s) p = p->next;
+    pthread_mutex_unlock(&lock);
+    return s && p == s;
+}
+
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                        fmi2String category, fmi2String message, ...) {
+    Shim *s = ((Inner *)env)->owner;
+    (void)name;
+    if (!s) return;
+    if (status == fmi2Error) s->error_logged = 1;
+    if (status == fmi2Fatal) s->fatal_logged = 1;
+    if (!s->host_logger || (status == fmi2OK && !s->host_logging_on)) return;
+    char text[8192], escaped[2 * sizeof text];
+    va_list args;
+    va_start(args, message);
+    vsnprintf(text, sizeof text, message ? message : "", args);
+    va_end(args);
+    /* hosts that cannot read varargs (a ctypes callback without FMPy's process-global proxy) still
+     * get the text */
+    escape_percent(text, escaped, sizeof escaped);
+    s->host_logger(s->host_env, s->name, status, category, escaped);
+}
+
+/* Refuse a call: one fmi2Error message naming it, and the error state (kept by the fatal one). */
+static fmi2Status refuse(Shim *s, const char *call, const char *format, ...) {
+    char text[4096], escaped[2 * sizeof text];
+    va_list args;
+    va_start(args, format);
+    int used = snprintf(text, sizeof text, "%s: ", call);
+    vsnprintf(text + used, sizeof text - (size_t)used, format, args);
+    va_end(args);
+    if (s->mode != ERROR && s->mode != FATAL) {
+        snprintf(s->why, sizeof s->why, "%.500s", text);
+        s->mode = ERROR;
+    }
+    if (s->host_logger) {
+        escape_percent(text, escaped, sizeof escaped);
+        s->host_logger(s->host_env, s->name, fmi2Error, "logStatusError", escaped);
+    }
+    return fmi2Error;
+}
+
+/* Whether `call` may run in the instance's mode (a bit set of modes); else refused. */
+static int allowed(Shim *s, const char *call, int modes, fmi2Status *refused) {
+    if (modes & (1 << s->mode)) return 1;
+    if (s->mode == FATAL) {
+        /* nothing may reach pythonfmu after a fatal error: its Python objects are gone */
+        *refused = fmi2Error;
+        if (s->host_logger)
+            s->host_logger(s->host_env, s->name, fmi2Error, "logStatusError",
+                           "refused: the instance had a fatal error; only fmi2FreeInstance is allowed");
+        return 0;
+    }
+    if (s->mode == ERROR)
+        *refused = refuse(s, call, "refused: the instance is in the error state since \"%s\"; only get "
+                          "calls, FMU states, fmi2Terminate, fmi2Reset and fmi2FreeInstance are allowed", s->why);
+    else
+        *refused = refuse(s, call, "not allowed while the instance is %s", MODES[s->mode]);
+    return 0;
+}
+
+/* The inner call's status, with a logged error promoted to fmi2Error; records the mode it leaves. */
+static fmi2Status settle(Shim *s, const char *call, fmi2Status status) {
+    if (s->error_logged && status < fmi2Error) status = fmi2Error;
+    if (s->fatal_logged || status == fmi2Fatal) {
+        s->mode = FATAL;
+        return fmi2Fatal;
+    }
+    if (status >= fmi2Discard && s->mode != ERROR) {
+        snprintf(s->why, sizeof s->why, "%s failed", call);
+        s->mode = ERROR;
+    }
+    return status;
+}
+
+#define BEGIN(call, modes)                                                    \
+    Shim *s = (Shim *)c;                                                      \
+    fmi2Status refused;                                                       \
+    if (!is_live(s)) return fmi2Error;                                        \
+    if (!allowed(s, call, modes, &refused)) return refused;                   \
+    s->error_logged = s->fatal_logged = 0;
+
+/* Forward a call on an instance (its mode checked first); promote a logged error to fmi2Error.
+ * The inner library stays loaded for the life of the process, so each function's address is
+ * looked up once. */
+#define FORWARD(name, modes, ...)                                             \
     {                                                                         \
         static name##TYPE *inner_function = NULL;                             \
-        Shim *s = (Shim *)c;                                                  \
-        if (!s) return fmi2Error;                                             \
-        if (!inner_function) inner_function = INNER(name);                    \
-        s->error_logged = 0;                                                  \
-        fmi2Status status = inner_function(s->inner, ##__VA_ARGS__);          \
-        if (s->error_logged && status < fmi2Error) status = fmi2Error;        \
-        return status;                                                        \
+        BEGIN(#name, modes)                                                   \
+        if (!inner_function) inner_function = INNER(name);                   \
+        return settle(s, #name, inner_function(s->inner->c, ##__VA_ARGS__));  \
     }
+
+/* ---- argument checks ------------------------------------------------------------------------ */
+
+/* The value references of a get or set: known, of `type` and, for a set, settable now. */
+static int check_references(Shim *s, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                            const void *values, int type, int set, fmi2Status *refused) {
+    if (nvr == 0) return 1;
+    if (!vr || !values) {
+        *refused = refuse(s, call, "nvr = %zu with a NULL %s array", nvr, !vr ? "value reference" : "value");
+        return 0;
+    }
+    const Table *t = s->inner->table;
+    for (size_t i = 0; i < nvr; i++) {
+        const Variable *v = vr[i] < t->count ? &t->variables[vr[i]] : NULL;
+        if (!v || v->type < 0) {
+            *refused = refuse(s, call, "value reference %u (element %zu of %zu) is not a variable of this FMU "
+                              "(its value references are 0..%zu)", vr[i], i + 1, nvr, t->count ? t->count - 1 : 0);
+            return 0;
+        }
+        if (v->type != type) {
+            *refused = refuse(s, call, "%s (value reference %u) is a%s %s variable, not %s", v->name, vr[i],
+                              v->type == INTEGER ? "n" : "", TYPES[v->type], TYPES[type]);
+            return 0;
+        }
+        if (!set) continue;
+        const char *rule = NULL;
+        int timing = 1;                   /* the rule depends on the mode */
+        if (v->variability == CONSTANT) rule = "is a constant", timing = 0;
+        else if (v->causality == INPUT) rule = s->mode <= STEP ? NULL : "is an input: inputs can be set from "
+                                              "fmi2Instantiate until fmi2Terminate";
+        else if (v->causality == PARAMETER && v->variability == TUNABLE)
+            rule = s->mode <= STEP ? NULL : "is a tunable parameter: it can be set until fmi2Terminate";
+        else if (v->causality == PARAMETER)
+            rule = s->mode <= INITIALIZATION ? NULL : "is a fixed parameter: it can be set only before "
+                                                      "fmi2ExitInitializationMode";
+        else rule = v->causality == OUTPUT ? "is an output: only inputs and parameters can be set"
+                  : "is neither an input nor a parameter: it cannot be set", timing = 0;
+        if (rule) {
+            *refused = refuse(s, call, "%s (value reference %u) %s%s%s%s", v->name, vr[i], rule,
+                              timing ? " (the instance is " : "", timing ? MODES[s->mode] : "", timing ? ")" : "");
+            return 0;
+        }
+    }
+    return 1;
+}
+
+#define GET(name, type, ctype)                                                                        \
+    fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, ctype value[]) {      \
+        static name##TYPE *inner_function = NULL;                                                     \
+        BEGIN(#name, ALL_BUT_FATAL)                                                                   \
+        if (!check_references(s, #name, vr, nvr, value, type, 0, &refused)) return refused;           \
+        if (!inner_function) inner_function = INNER(name);                                            \
+        return settle(s, #name, inner_function(s->inner->c, vr, nvr, value));                         \
+    }
+#define SET(name, type, ctype)                                                                        \
+    fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const ctype value[]) {\
+        static name##TYPE *inner_function = NULL;                                                     \
+        BEGIN(#name, (1 << INSTANTIATED) | (1 << INITIALIZATION) | (1 << STEP))                       \
+        if (!check_references(s, #name, vr, nvr, value, type, 1, &refused)) return refused;           \
+        if (!inner_function) inner_function = INNER(name);                                            \
+        return settle(s, #name, inner_function(s->inner->c, vr, nvr, value));                         \
+    }
+
+/* ---- the host's view of FMU states ---------------------------------------------------------- */
+
+static State *own_state(Shim *s, fmi2FMUstate state) {
+    State *p = s->states;
+    while (p && (fmi2FMUstate)p != state) p = p->next;
+    return p;
+}
+
+/* A strict check that pythonfmu's json.loads(bytes.decode("utf-8")) accepts the bytes and gives
+ * a dict (a Python exception there is fatal): UTF-8, one JSON object (Python's NaN, Infinity and
+ * -Infinity allowed), nesting at most 100 deep, integers of at most 4000 digits. */
+typedef struct {
+    const unsigned char *p, *end;
+} Json;
+
+static void json_space(Json *j) {
+    while (j->p < j->end && (*j->p == ' ' || *j->p == '\t' || *j->p == '\n' || *j->p == '\r')) j->p++;
+}
+
+static int json_literal(Json *j, const char *word) {
+    size_t n = strlen(word);
+    if ((size_t)(j->end - j->p) < n || memcmp(j->p, word, n)) return 0;
+    j->p += n;
+    return 1;
+}
+
+static int json_digits(Json *j) {
+    const unsigned char *start = j->p;
+    while (j->p < j->end && *j->p >= '0' && *j->p <= '9') j->p++;
+    return (int)(j->p - start);
+}
+
+static int json_string(Json *j) {
+    if (j->p >= j->end || *j->p != '"') return 0;
+    for (j->p++; j->p < j->end;) {
+        unsigned char c = *j->p;
+        if (c == '"') {
+            j->p++;
+            return 1;
+        }
+        if (c < 0x20) return 0;
+        if (c == '\\') {
+            if (++j->p >= j->end) return 0;
+            if (*j->p == 'u') {
+                for (int i = 1; i <= 4; i++)
+                    if (j->p + i >= j->end || hex((char)j->p[i]) < 0) return 0;
+                j->p += 5;
+            } else if (strchr("\"\\/bfnrt", *j->p) && *j->p) {
+                j->p++;
+            } else return 0;
+            continue;
+        }
+        if (c < 0x80) {
+            j->p++;
+            continue;
+        }
+        /* one UTF-8 sequence, as Python's strict decoder accepts it */
+        int n = c >= 0xC2 && c <= 0xDF ? 1 : c >= 0xE0 && c <= 0xEF ? 2 : c >= 0xF0 && c <= 0xF4 ? 3 : -1;
+        if (n < 0 || j->end - j->p <= n) return 0;
+        unsigned char c1 = j->p[1];
+        if ((c == 0xE0 && c1 < 0xA0) || (c == 0xED && c1 > 0x9F) || (c == 0xF0 && c1 < 0x90) || (c == 0xF4 && c1 > 0x8F))
+            return 0;
+        for (int i = 1; i <= n; i++)
+            if ((j->p[i] & 0xC0) != 0x80) return 0;
+        j->p += n + 1;
+    }
+    return 0;
+}
+
+static int json_value(Json *j, int depth) {
+    json_space(j);
+    if (j->p >= j->end || depth > 100) return 0;
+    unsigned char c = *j->p;
+    if (c == '{' || c == '[') {
+        unsigned char close = c == '{' ? '}' : ']';
+        j->p++;
+        json_space(j);
+        if (j->p < j->end && *j->p == close) {
+            j->p++;
+            return 1;
+        }
+        for (;;) {
+            if (c == '{') {
+                json_space(j);
+                if (!json_string(j)) return 0;
+                json_space(j);
+                if (j->p >= j->end || *j->p++ != ':') return 0;
+            }
+            if (!json_value(j, depth + 1)) return 0;
+            json_space(j);
+            if (j->p >= j->end) return 0;
+            if (*j->p == close) {
+                j->p++;
+                return 1;
+            }
+            if (*j->p++ != ',') return 0;
+        }
+    }
+    if (c == '"') return json_string(j);
+    if (json_literal(j, "true") || json_literal(j, "false") || json_literal(j, "null") ||
+        json_literal(j, "NaN") || json_literal(j, "Infinity") || json_literal(j, "-Infinity"))
+        return 1;
+    if (c == '-') j->p++;
+    if (j->p >= j->end) return 0;
+    int digits = *j->p == '0' ? (j->p++, 1) : json_digits(j);
+    if (digits == 0 || digits > 4000) return 0;
+    if (j->p < j->end && *j->p == '.') {
+        j->p++;
+        if (!json_digits(j)) return 0;
+    }
+    if (j->p < j->end && (*j->p == 'e' || *j->p == 'E')) {
+        j->p++;
+        if (j->p < j->end && (*j->p == '+' || *j->p == '-')) j->p++;
+        if (!json_digits(j)) return 0;
+    }
+    return 1;
+}
+
+static int json_object(const fmi2Byte *bytes, size_t size) {
+    Json j = {(const unsigned char *)bytes, (const unsigned char *)bytes + size};
+    json_space(&j);
+    if (j.p >= j.end || *j.p != '{' || !json_value(&j, 0)) return 0;
+    json_space(&j);
+    return j.p == j.end;
+}
+
+/* ---- the FMI functions ---------------------------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
+/* At exit: pythonfmu's exit-time destructor (onLibraryUnload) assigns its global PyState after
+ * the C++ runtime destroyed it (a double free that corrupts the heap when a host exits without
+ * fmi2FreeInstance); release it first, registered after pythonfmu's static destructors so that
+ * it runs before them. Python itself is never finalised (see start_python). */
+static void release_python_state(void) {
+    void (*release)(void) = (void (*)(void))dlsym(inner_lib, "finalizePythonInterpreter");
+    if (release) release();
+}
+
+/* Keep this library loaded for the life of the process (hosts such as FMPy unload it after every
+ * fmi2FreeInstance): its Python check, variable tables and pool of inner instances stay, and the
+ * exit handler above stays valid. */
+static void pin_shim(void) {
+    Dl_info info;
+    if (dladdr((void *)&pin_shim, &info) && info.dli_fname) dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String guid,
                               fmi2String resourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    if (!find_python(instanceName, resourceLocation, functions) || !load_inner(instanceName, functions)) return NULL;
-    Shim *s = (Shim *)calloc(1, sizeof(Shim));
-    if (!s) return NULL;
-    s->callbacks = *functions;
-    s->host_logger = functions->logger;
-    s->host_env = functions->componentEnvironment;
-    s->callbacks.logger = shim_logger;
-    s->callbacks.componentEnvironment = s;
-    s->host_logging_on = loggingOn;
-    /* pythonfmu drops every message while logging is off, errors included: keep it on and filter
-     * OK-status messages here instead. */
-    s->inner = INNER(fmi2Instantiate)(instanceName, fmuType, guid, resourceLocation, &s->callbacks,
-                                      visible, fmi2True);
-    if (!s->inner) {
-        free(s);
+    char resources[PATH_SIZE], why[PATH_SIZE + 256];
+    const char *name = instanceName ? instanceName : "";
+    if (!functions) {
+        fprintf(stderr, "fmi2Instantiate: functions is NULL (FMI 2.0 requires the callback functions)\n");
         return NULL;
     }
-    live_instances++;
+    if (fmuType != fmi2CoSimulation) {
+        report(name, functions, "fmi2Instantiate: this FMU supports co-simulation only (fmuType = fmi2CoSimulation)");
+        return NULL;
+    }
+    if (!resources_folder(resourceLocation, resources, sizeof resources)) snprintf(resources, sizeof resources, "resources");
+    const Table *table = read_table(resources, why, sizeof why);
+    if (!table) {
+        char message[sizeof why + 64];
+        snprintf(message, sizeof message, "fmi2Instantiate: %s", why);
+        report(name, functions, message);
+        return NULL;
+    }
+    if (table->guid[0] && (!guid || strcmp(guid, table->guid))) {
+        char message[512];
+        snprintf(message, sizeof message, "fmi2Instantiate: GUID %s is not this FMU's %s (modelDescription.xml)",
+                 guid ? guid : "NULL", table->guid);
+        report(name, functions, message);
+        return NULL;
+    }
+    if (!find_python(name, resourceLocation, functions)) return NULL;
+    if (!inner_lib) {
+        if (!load_inner(name, functions)) return NULL;
+        pin_shim();
+        atexit(release_python_state);
+    }
+    Shim *s = (Shim *)calloc(1, sizeof(Shim));
+    if (!s) return NULL;
+    snprintf(s->name, sizeof s->name, "%s", name);
+    s->host_logger = functions->logger;
+    s->host_env = functions->componentEnvironment;
+    s->host_logging_on = loggingOn;
+    s->mode = INSTANTIATED;
+    pthread_mutex_lock(&lock);
+    Inner **p = &pool;
+    while (*p && (*p)->table != table) p = &(*p)->next;
+    Inner *inner = *p;
+    if (inner) {
+        *p = inner->next;
+        pooled--;
+    }
+    pthread_mutex_unlock(&lock);
+    if (!inner) {
+        inner = (Inner *)calloc(1, sizeof(Inner));
+        inner->callbacks = *functions;
+        inner->callbacks.logger = shim_logger;
+        inner->callbacks.componentEnvironment = inner;
+        inner->table = table;
+        inner->owner = s;
+        /* pythonfmu drops every message while logging is off, errors included: keep it on and
+         * filter OK-status messages here instead. */
+        inner->c = INNER(fmi2Instantiate)(name, fmuType, guid, resourceLocation, &inner->callbacks, visible, fmi2True);
+        if (!inner->c) {
+            free(inner);
+            free(s);
+            return NULL;
+        }
+    }
+    inner->owner = s;
+    s->inner = inner;
+    pthread_mutex_lock(&lock);
+    s->next = live;
+    live = s;
+    pthread_mutex_unlock(&lock);
     return s;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
     Shim *s = (Shim *)c;
-    if (!s) return;
-    INNER(fmi2FreeInstance)(s->inner);
-    free(s);
-    /* pythonfmu's exit-time destructor uses its global PyState after the C++ runtime destroyed it
-     * (a use-after-free that corrupts the heap when a C host exits): release it with the last
-     * instance, so nothing is left for the exit handlers. */
-    if (--live_instances == 0) {
-        void (*release)(void) = (void (*)(void))dlsym(inner_lib, "finalizePythonInterpreter");
-        if (release) release();
+    if (!is_live(s)) return;
+    pthread_mutex_lock(&lock);
+    Shim **p = &live;
+    while (*p != s) p = &(*p)->next;
+    *p = s->next;
+    pthread_mutex_unlock(&lock);
+    Inner *inner = s->inner;
+    if (s->mode != FATAL) {
+        for (State *state = s->states, *next; state; state = next) {
+            next = state->next;
+            INNER(fmi2FreeFMUstate)(inner->c, &state->inner);
+            free(state);
+        }
+        /* pythonfmu leaks about 30 kB per fmi2Instantiate (its findClass, sys.path): keep the
+         * instance, reset (a new Python slave object), for the next fmi2Instantiate of this FMU */
+        inner->owner = NULL;
+        pthread_mutex_lock(&lock);
+        int keep = pooled < POOL_SIZE;
+        pooled += keep;
+        pthread_mutex_unlock(&lock);
+        if (keep && INNER(fmi2Reset)(inner->c) == fmi2OK) {
+            pthread_mutex_lock(&lock);
+            inner->next = pool;
+            pool = inner;
+            pthread_mutex_unlock(&lock);
+        } else {
+            if (keep) {
+                pthread_mutex_lock(&lock);
+                pooled--;
+                pthread_mutex_unlock(&lock);
+            }
+            INNER(fmi2FreeInstance)(inner->c);
+            free(inner);
+        }
     }
+    /* after a fatal error pythonfmu has released the instance's Python objects but not forgotten
+     * them: freeing it would release them again, so it is left (a true internal error) */
+    free(s);
 }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
-    Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    BEGIN("fmi2SetDebugLogging", ALL_BUT_FATAL)
     (void)n;
     (void)cats;
     s->host_logging_on = on;
-    return INNER(fmi2SetDebugLogging)(s->inner, fmi2True, 0, NULL);
+    return fmi2OK;
 }
+
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
-    FORWARD(fmi2SetupExperiment, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) FORWARD(fmi2EnterInitializationMode)
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) FORWARD(fmi2ExitInitializationMode)
-fmi2Status fmi2Terminate(fmi2Component c) FORWARD(fmi2Terminate)
-fmi2Status fmi2Reset(fmi2Component c) FORWARD(fmi2Reset)
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-    FORWARD(fmi2GetReal, vr, nvr, value)
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-    FORWARD(fmi2GetInteger, vr, nvr, value)
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-    FORWARD(fmi2GetBoolean, vr, nvr, value)
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
-    FORWARD(fmi2GetString, vr, nvr, value)
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-    FORWARD(fmi2SetReal, vr, nvr, value)
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-    FORWARD(fmi2SetInteger, vr, nvr, value)
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
-    FORWARD(fmi2SetBoolean, vr, nvr, value)
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
-    FORWARD(fmi2SetString, vr, nvr, value)
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) FORWARD(fmi2GetFMUstate, state)
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) FORWARD(fmi2SetFMUstate, state)
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) FORWARD(fmi2FreeFMUstate, state)
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
-    FORWARD(fmi2SerializedFMUstateSize, state, size)
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
-    FORWARD(fmi2SerializeFMUstate, state, bytes, size)
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
-    FORWARD(fmi2DeSerializeFMUstate, bytes, size, state)
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    static fmi2SetupExperimentTYPE *inner_function = NULL;
+    BEGIN("fmi2SetupExperiment", 1 << INSTANTIATED)
+    if (!isfinite(startTime)) return refuse(s, "fmi2SetupExperiment", "startTime = %g s must be finite", startTime);
+    if (stopTimeDefined && !(isfinite(stopTime) && stopTime >= startTime))
+        return refuse(s, "fmi2SetupExperiment", "stopTime = %g s must be finite and not before startTime = %g s",
+                      stopTime, startTime);
+    if (toleranceDefined && !(isfinite(tolerance) && tolerance > 0.0))
+        return refuse(s, "fmi2SetupExperiment", "tolerance = %g must be finite and positive", tolerance);
+    if (!inner_function) inner_function = INNER(fmi2SetupExperiment);
+    return settle(s, "fmi2SetupExperiment",
+                  inner_function(s->inner->c, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime));
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    static fmi2EnterInitializationModeTYPE *inner_function = NULL;
+    BEGIN("fmi2EnterInitializationMode", 1 << INSTANTIATED)
+    if (!inner_function) inner_function = INNER(fmi2EnterInitializationMode);
+    fmi2Status status = settle(s, "fmi2EnterInitializationMode", inner_function(s->inner->c));
+    if (s->mode == INSTANTIATED) s->mode = INITIALIZATION;
+    return status;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    static fmi2ExitInitializationModeTYPE *inner_function = NULL;
+    BEGIN("fmi2ExitInitializationMode", 1 << INITIALIZATION)
+    if (!inner_function) inner_function = INNER(fmi2ExitInitializationMode);
+    fmi2Status status = settle(s, "fmi2ExitInitializationMode", inner_function(s->inner->c));
+    if (s->mode == INITIALIZATION) s->mode = STEP;
+    return status;
+}
+
+/* fmi2Terminate is also accepted in the error state, so that a host can release what the model
+ * holds (the scenario FMUs' component FMUs) before fmi2FreeInstance. */
+fmi2Status fmi2Terminate(fmi2Component c) {
+    static fmi2TerminateTYPE *inner_function = NULL;
+    BEGIN("fmi2Terminate", (1 << STEP) | (1 << ERROR))
+    if (!inner_function) inner_function = INNER(fmi2Terminate);
+    int mode = s->mode;
+    fmi2Status status = settle(s, "fmi2Terminate", inner_function(s->inner->c));
+    if (s->mode == STEP || (mode == ERROR && s->mode == ERROR && status <= fmi2Warning)) s->mode = TERMINATED;
+    return status;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    static fmi2ResetTYPE *inner_function = NULL;
+    BEGIN("fmi2Reset", ALL_BUT_FATAL)
+    if (!inner_function) inner_function = INNER(fmi2Reset);
+    s->mode = INSTANTIATED;
+    return settle(s, "fmi2Reset", inner_function(s->inner->c));
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    static fmi2DoStepTYPE *inner_function = NULL;
+    BEGIN("fmi2DoStep", 1 << STEP)
+    if (!isfinite(t)) return refuse(s, "fmi2DoStep", "currentCommunicationPoint = %g s must be finite", t);
+    if (!(isfinite(h) && h > 0.0))
+        return refuse(s, "fmi2DoStep", "communicationStepSize = %g s must be finite and positive", h);
+    if (!isfinite(t + h) || t + h == t)
+        return refuse(s, "fmi2DoStep", "currentCommunicationPoint + communicationStepSize = %g + %g s must be "
+                      "finite and after currentCommunicationPoint", t, h);
+    if (!inner_function) inner_function = INNER(fmi2DoStep);
+    return settle(s, "fmi2DoStep", inner_function(s->inner->c, t, h, noSetPrior));
+}
+
+GET(fmi2GetReal, REAL, fmi2Real)
+GET(fmi2GetInteger, INTEGER, fmi2Integer)
+GET(fmi2GetBoolean, BOOLEAN, fmi2Boolean)
+GET(fmi2GetString, STRING, fmi2String)
+SET(fmi2SetReal, REAL, fmi2Real)
+SET(fmi2SetInteger, INTEGER, fmi2Integer)
+SET(fmi2SetBoolean, BOOLEAN, fmi2Boolean)
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
+    static fmi2SetStringTYPE *inner_function = NULL;
+    BEGIN("fmi2SetString", (1 << INSTANTIATED) | (1 << INITIALIZATION) | (1 << STEP))
+    if (!check_references(s, "fmi2SetString", vr, nvr, value, STRING, 1, &refused)) return refused;
+    for (size_t i = 0; i < nvr; i++)
+        if (!value[i]) return refuse(s, "fmi2SetString", "value %zu of %zu is NULL", i + 1, nvr);
+    if (!inner_function) inner_function = INNER(fmi2SetString);
+    return settle(s, "fmi2SetString", inner_function(s->inner->c, vr, nvr, value));
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    BEGIN("fmi2GetFMUstate", ALL_BUT_FATAL)
+    if (!state) return refuse(s, "fmi2GetFMUstate", "FMUstate is NULL");
+    State *own = *state ? own_state(s, *state) : NULL;
+    if (*state && !own) return refuse(s, "fmi2GetFMUstate", "*FMUstate is neither NULL nor a state of this instance");
+    fmi2FMUstate inner = NULL;
+    int mode = s->mode;
+    fmi2Status status = settle(s, "fmi2GetFMUstate", INNER(fmi2GetFMUstate)(s->inner->c, &inner));
+    if (status > fmi2Warning || !inner)
+        return status > fmi2Warning ? status : refuse(s, "fmi2GetFMUstate", "no state was returned");
+    if (own) {
+        INNER(fmi2FreeFMUstate)(s->inner->c, &own->inner);
+    } else {
+        own = (State *)calloc(1, sizeof(State));
+        own->next = s->states;
+        s->states = own;
+    }
+    own->inner = inner;
+    own->mode = mode;
+    *state = (fmi2FMUstate)own;
+    return status;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    BEGIN("fmi2SetFMUstate", ALL_BUT_FATAL)
+    State *own = own_state(s, state);
+    if (!own) return refuse(s, "fmi2SetFMUstate", "FMUstate is not a state of this instance (from its fmi2GetFMUstate "
+                            "or fmi2DeSerializeFMUstate, not freed)");
+    fmi2Status status = settle(s, "fmi2SetFMUstate", INNER(fmi2SetFMUstate)(s->inner->c, own->inner));
+    if (status <= fmi2Warning)
+        s->mode = own->mode >= 0 ? own->mode : s->mode == INITIALIZATION ? INITIALIZATION : INSTANTIATED;
+    return status;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    BEGIN("fmi2FreeFMUstate", ALL_BUT_FATAL)
+    if (!state || !*state) return fmi2OK;
+    State **p = &s->states;
+    while (*p && (fmi2FMUstate)*p != *state) p = &(*p)->next;
+    if (!*p) return refuse(s, "fmi2FreeFMUstate", "*FMUstate is not a state of this instance");
+    State *own = *p;
+    *p = own->next;
+    INNER(fmi2FreeFMUstate)(s->inner->c, &own->inner);
+    free(own);
+    *state = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    BEGIN("fmi2SerializedFMUstateSize", ALL_BUT_FATAL)
+    State *own = own_state(s, state);
+    if (!own) return refuse(s, "fmi2SerializedFMUstateSize", "FMUstate is not a state of this instance");
+    if (!size) return refuse(s, "fmi2SerializedFMUstateSize", "size is NULL");
+    return settle(s, "fmi2SerializedFMUstateSize", INNER(fmi2SerializedFMUstateSize)(s->inner->c, own->inner, size));
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+    BEGIN("fmi2SerializeFMUstate", ALL_BUT_FATAL)
+    State *own = own_state(s, state);
+    if (!own) return refuse(s, "fmi2SerializeFMUstate", "FMUstate is not a state of this instance");
+    size_t needed = 0;
+    fmi2Status status = settle(s, "fmi2SerializeFMUstate", INNER(fmi2SerializedFMUstateSize)(s->inner->c, own->inner, &needed));
+    if (status > fmi2Warning) return status;
+    if (size != needed)
+        return refuse(s, "fmi2SerializeFMUstate", "size = %zu bytes, but the state serializes to %zu "
+                      "(fmi2SerializedFMUstateSize)", size, needed);
+    if (!bytes && size) return refuse(s, "fmi2SerializeFMUstate", "serializedState is NULL");
+    return settle(s, "fmi2SerializeFMUstate", INNER(fmi2SerializeFMUstate)(s->inner->c, own->inner, bytes, size));
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
+    BEGIN("fmi2DeSerializeFMUstate", ALL_BUT_FATAL)
+    if (!state) return refuse(s, "fmi2DeSerializeFMUstate", "FMUstate is NULL");
+    if (!bytes && size) return refuse(s, "fmi2DeSerializeFMUstate", "serializedState is NULL");
+    if (!json_object(bytes, size))
+        return refuse(s, "fmi2DeSerializeFMUstate", "the %zu bytes are not a state serialized by this FMU", size);
+    fmi2FMUstate inner = NULL;
+    fmi2Status status = settle(s, "fmi2DeSerializeFMUstate", INNER(fmi2DeSerializeFMUstate)(s->inner->c, bytes, size, &inner));
+    if (status > fmi2Warning || !inner) return status > fmi2Warning ? status : refuse(s, "fmi2DeSerializeFMUstate", "no state");
+    State *own = (State *)calloc(1, sizeof(State));
+    own->inner = inner;
+    /* the slave's lifecycle record (fmi_adapter/slave.py) says whether it was initialised */
+    static const char initialised[] = "\"initialised\": true";
+    own->mode = memmem(bytes, size, initialised, sizeof initialised - 1) ? STEP : -1;
+    own->next = s->states;
+    s->states = own;
+    *state = (fmi2FMUstate)own;
+    return status;
+}
+
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[], size_t nUnknown,
                                         const fmi2ValueReference vKnown[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[])
-    FORWARD(fmi2GetDirectionalDerivative, vUnknown, nUnknown, vKnown, nKnown, dvKnown, dvUnknown)
+    FORWARD(fmi2GetDirectionalDerivative, ALL_BUT_FATAL, vUnknown, nUnknown, vKnown, nKnown, dvKnown, dvUnknown)
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[])
-    FORWARD(fmi2SetRealInputDerivatives, vr, nvr, order, value)
+    FORWARD(fmi2SetRealInputDerivatives, ALL_BUT_FATAL, vr, nvr, order, value)
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[])
-    FORWARD(fmi2GetRealOutputDerivatives, vr, nvr, order, value)
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior)
-    FORWARD(fmi2DoStep, t, h, noSetPrior)
-fmi2Status fmi2CancelStep(fmi2Component c) FORWARD(fmi2CancelStep)
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) FORWARD(fmi2GetStatus, k, v)
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) FORWARD(fmi2GetRealStatus, k, v)
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
-    FORWARD(fmi2GetIntegerStatus, k, v)
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
-    FORWARD(fmi2GetBooleanStatus, k, v)
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
-    FORWARD(fmi2GetStringStatus, k, v)
+    FORWARD(fmi2GetRealOutputDerivatives, ALL_BUT_FATAL, vr, nvr, order, value)
+fmi2Status fmi2CancelStep(fmi2Component c) FORWARD(fmi2CancelStep, ALL_BUT_FATAL)
+
+/* Status inquiries: forwarded, with the pointer checked; an unsupported kind is fmi2Discard and
+ * leaves the instance's state as it was. */
+#define STATUS(name, ctype)                                                                           \
+    fmi2Status name(fmi2Component c, const fmi2StatusKind k, ctype *v) {                              \
+        BEGIN(#name, ALL_BUT_FATAL)                                                                   \
+        if (!v) return refuse(s, #name, "value is NULL");                                             \
+        int mode = s->mode;                                                                           \
+        fmi2Status status = settle(s, #name, INNER(name)(s->inner->c, k, v));                         \
+        if (s->mode != FATAL && status <= fmi2Discard) s->mode = mode;                                \
+        return status;                                                                                \
+    }
+STATUS(fmi2GetStatus, fmi2Status)
+STATUS(fmi2GetRealStatus, fmi2Real)
+STATUS(fmi2GetIntegerStatus, fmi2Integer)
+STATUS(fmi2GetBooleanStatus, fmi2Boolean)
+STATUS(fmi2GetStringStatus, fmi2String)
