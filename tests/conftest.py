@@ -28,7 +28,7 @@ TIERS = {
              "test_core_swap_ins", "test_metrics", "test_plots"),
     "adapter": ("test_plant_adapter", "test_control_adapters"),
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
-            "test_fmu_docs", "test_relocation"),
+            "test_fmu_docs", "test_relocation", "test_fmi_misuse", "test_fuzz"),
     "system": ("test_system", "test_libcosim", "test_paper_results", "test_contract", "test_cli",
                "test_native_controller", "test_template"),
 }

@@ -14,12 +14,13 @@
  *   setr|seti|setb|sets VR VALUE ...   fmi2SetXxx (Real: strtod, so nan, inf, 1e300)
  *   getr_null N | setr_null N      fmi2GetReal/fmi2SetReal with NULL arrays and nvr = N
  *   getstate | setstate K | freestate K    FMU state K (0-based, in the order of getstate)
- *   serialize K            fmi2SerializedFMUstateSize + fmi2SerializeFMUstate of state K (kept)
+ *   serialize K            fmi2SerializedFMUstateSize + fmi2SerializeFMUstate of state K (kept; one
+ *                          result line, the first failing call's)
  *   deserialize [CUT]      fmi2DeSerializeFMUstate of the last serialized bytes, less CUT bytes
  *   deserialize_hex HEX    fmi2DeSerializeFMUstate of these bytes
- *   rss                    prints "rss KB" (resident set size)
+ *   rss                    prints "rss KB" (resident set size; no result line)
  *   cycles N               N times instantiate + free, silently (for the memory test)
- *   quit                   exit(0) at once, without fmi2FreeInstance
+ *   quit                   exit(0) at once, without fmi2FreeInstance (no result line)
  * At the end of the script: exit(0), also without fmi2FreeInstance unless the script freed.
  */
 #include <dlfcn.h>
@@ -189,8 +190,12 @@ int main(int argc, char **argv) {
                 if (k >= 0 && k < n_states) states[k] = state;
             } else {
                 size_t size = 0;
-                RESULT("serializedsize", fmi2SerializedFMUstateSize(c, state, &size));
-                if (size > 0 && size < ((size_t)1 << 30)) {
+                alarm(10);
+                fmi2Status s = fmi2SerializedFMUstateSize(c, state, &size);
+                alarm(0);
+                if (s > fmi2Warning || size == 0 || size >= ((size_t)1 << 30)) {
+                    printf("= %s %d\n", cmd, s > fmi2Warning ? s : fmi2Error);
+                } else {
                     free(blob);
                     blob = malloc(size);
                     blob_size = size;
