@@ -45,7 +45,7 @@ class Fmu:
             archive.extractall(folder)
         md = read_model_description(str(fmu))
         self.guid = md.guid
-        self.step = (md.defaultExperiment.stepSize if md.defaultExperiment and md.defaultExperiment.stepSize
+        self.step = (float(md.defaultExperiment.stepSize) if md.defaultExperiment and md.defaultExperiment.stepSize
                      else None)
         self.binary = folder / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
         self.resources = (folder / "resources").as_uri()
