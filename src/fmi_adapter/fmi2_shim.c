@@ -20,7 +20,22 @@
  *    has logging on (pythonfmu itself drops all messages, errors included, while it is off). The
  *    message is passed formatted, as the format string with '%' doubled and no further arguments.
  *
- * Every other call is forwarded unchanged to <modelIdentifier>_pythonfmu.so next to this file.
+ * 4. pythonfmu turns a Python exception into fmi2Fatal and leaves the instance pointing at released
+ *    Python objects (the next call corrupts the heap). So every call is checked first against the
+ *    FMI 2.0 co-simulation state machine and the FMU's variable table (resources/
+ *    emff_variables.tsv, fmi_adapter/shim_table.py): unknown value references, wrong types,
+ *    writes to outputs, parameter writes outside the modes their variability allows, calls in the
+ *    wrong state or after an error, NULL pointers, non-finite or non-advancing doStep times,
+ *    foreign FMU states and bytes that pythonfmu's json.loads would reject. A refused call returns
+ *    fmi2Error after one message naming the call and the variable (docs/runtime.md, "What the shim
+ *    refuses"); after fmi2Fatal nothing but fmi2FreeInstance is accepted, and that one leaves the
+ *    inner instance alone.
+ * 5. fmi2FreeInstance resets pythonfmu's instance and keeps it for the next fmi2Instantiate of the
+ *    FMU (pythonfmu leaks about 30 kB per instantiation); the shim stays loaded for the life of
+ *    the process, and an exit handler releases pythonfmu's global state before its own exit-time
+ *    destructors run, so a host that exits without fmi2FreeInstance exits cleanly.
+ *
+ * The calls are then forwarded to <modelIdentifier>_pythonfmu.so next to this file.
  * Compiled against the build Python's headers (the PyConfig layout of that major.minor, which
  * emff_runtime.py requires of every candidate). Build-time define: SHIM_INNER (file name of the
  * inner library).
