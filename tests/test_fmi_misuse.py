@@ -110,15 +110,25 @@ def test_do_step_at_a_bad_time_or_step(host, plant, line, words):
     (START + ["getr_null 3"], "getr_null 3", ["fmi2GetReal", "nvr = 3", "NULL"]),
     (START + ["setr_null 2"], "setr_null 2", ["fmi2SetReal", "NULL"]),
     (START + ["setstate 7"], "setstate 7", ["fmi2SetFMUstate", "not a state of this instance"]),
-    (START + ["deserialize_hex 7b2261223a"], "deserialize_hex 7b2261223a", ["not a state serialized by this FMU"]),
-    (START + ["deserialize_hex ff7b7d"], "deserialize_hex ff7b7d", ["not a state serialized by this FMU"]),
-    (START + ["getstate", "serialize 0", "deserialize 1"], "deserialize 1", ["not a state serialized"]),
+    (START + ["getstate", "serialize 1"], "serialize 1", ["fmi2SerializedFMUstateSize", "not a state of this instance"]),
+    (START + ["getstate", "freestate 0", "setstate 0"], "setstate 0", ["not a state of this instance"]),
     (START + ["gets 0"], "gets 0", ["fmi2GetString", "mass[1]", "not String"]),
 ])
 def test_call_in_the_wrong_state_or_with_bad_arguments(host, plant, script, line, words):
     r = run(host, plant, script + ["free"])
     assert r.clean, r.stderr
     refused(r, line, *words)
+
+
+@pytest.mark.parametrize("line", ["deserialize_hex 7b2261223a", "deserialize_hex ff7b7d", "deserialize 1"])
+def test_bytes_that_are_no_serialized_state(host, plant, line):
+    """Refused by the model (fmi_adapter/slave.py reads the bytes without raising) with fmi2Error,
+    never fatal; the instance then refuses to step."""
+    r = run(host, plant, START + ["getstate", "serialize 0", line, "setstate 1", "step 0 1", "free"])
+    assert r.clean, r.stderr
+    assert "Fatal" not in [c.status for c in r.calls], [(c.line, c.status, c.errors()) for c in r.calls]
+    assert [c.status for c in r.calls if c.line in (line, "setstate 1")].count("Error") == 1
+    refused(r, "step 0 1", "fmi2DoStep")
 
 
 def test_state_round_trip_through_a_fresh_instance(host, plant):

@@ -26,7 +26,7 @@
  *    emff_variables.tsv, fmi_adapter/shim_table.py): unknown value references, wrong types,
  *    writes to outputs, parameter writes outside the modes their variability allows, calls in the
  *    wrong state or after an error, NULL pointers, non-finite or non-advancing doStep times,
- *    foreign FMU states and bytes that pythonfmu's json.loads would reject. A refused call returns
+ *    FMU states that are not the instance's. A refused call returns
  *    fmi2Error after one message naming the call and the variable (docs/runtime.md, "What the shim
  *    refuses"); after fmi2Fatal nothing but fmi2FreeInstance is accepted, and that one leaves the
  *    inner instance alone.
@@ -747,124 +747,6 @@ static State *own_state(Shim *s, fmi2FMUstate state) {
     return p;
 }
 
-/* A strict check that pythonfmu's json.loads(bytes.decode("utf-8")) accepts the bytes and gives
- * a dict (a Python exception there is fatal): UTF-8, one JSON object (Python's NaN, Infinity and
- * -Infinity allowed), nesting at most 100 deep, integers of at most 4000 digits. */
-typedef struct {
-    const unsigned char *p, *end;
-} Json;
-
-static void json_space(Json *j) {
-    while (j->p < j->end && (*j->p == ' ' || *j->p == '\t' || *j->p == '\n' || *j->p == '\r')) j->p++;
-}
-
-static int json_literal(Json *j, const char *word) {
-    size_t n = strlen(word);
-    if ((size_t)(j->end - j->p) < n || memcmp(j->p, word, n)) return 0;
-    j->p += n;
-    return 1;
-}
-
-static int json_digits(Json *j) {
-    const unsigned char *start = j->p;
-    while (j->p < j->end && *j->p >= '0' && *j->p <= '9') j->p++;
-    return (int)(j->p - start);
-}
-
-static int json_string(Json *j) {
-    if (j->p >= j->end || *j->p != '"') return 0;
-    for (j->p++; j->p < j->end;) {
-        unsigned char c = *j->p;
-        if (c == '"') {
-            j->p++;
-            return 1;
-        }
-        if (c < 0x20) return 0;
-        if (c == '\\') {
-            if (++j->p >= j->end) return 0;
-            if (*j->p == 'u') {
-                for (int i = 1; i <= 4; i++)
-                    if (j->p + i >= j->end || hex((char)j->p[i]) < 0) return 0;
-                j->p += 5;
-            } else if (strchr("\"\\/bfnrt", *j->p) && *j->p) {
-                j->p++;
-            } else return 0;
-            continue;
-        }
-        if (c < 0x80) {
-            j->p++;
-            continue;
-        }
-        /* one UTF-8 sequence, as Python's strict decoder accepts it */
-        int n = c >= 0xC2 && c <= 0xDF ? 1 : c >= 0xE0 && c <= 0xEF ? 2 : c >= 0xF0 && c <= 0xF4 ? 3 : -1;
-        if (n < 0 || j->end - j->p <= n) return 0;
-        unsigned char c1 = j->p[1];
-        if ((c == 0xE0 && c1 < 0xA0) || (c == 0xED && c1 > 0x9F) || (c == 0xF0 && c1 < 0x90) || (c == 0xF4 && c1 > 0x8F))
-            return 0;
-        for (int i = 1; i <= n; i++)
-            if ((j->p[i] & 0xC0) != 0x80) return 0;
-        j->p += n + 1;
-    }
-    return 0;
-}
-
-static int json_value(Json *j, int depth) {
-    json_space(j);
-    if (j->p >= j->end || depth > 100) return 0;
-    unsigned char c = *j->p;
-    if (c == '{' || c == '[') {
-        unsigned char close = c == '{' ? '}' : ']';
-        j->p++;
-        json_space(j);
-        if (j->p < j->end && *j->p == close) {
-            j->p++;
-            return 1;
-        }
-        for (;;) {
-            if (c == '{') {
-                json_space(j);
-                if (!json_string(j)) return 0;
-                json_space(j);
-                if (j->p >= j->end || *j->p++ != ':') return 0;
-            }
-            if (!json_value(j, depth + 1)) return 0;
-            json_space(j);
-            if (j->p >= j->end) return 0;
-            if (*j->p == close) {
-                j->p++;
-                return 1;
-            }
-            if (*j->p++ != ',') return 0;
-        }
-    }
-    if (c == '"') return json_string(j);
-    if (json_literal(j, "true") || json_literal(j, "false") || json_literal(j, "null") ||
-        json_literal(j, "NaN") || json_literal(j, "Infinity") || json_literal(j, "-Infinity"))
-        return 1;
-    if (c == '-') j->p++;
-    if (j->p >= j->end) return 0;
-    int digits = *j->p == '0' ? (j->p++, 1) : json_digits(j);
-    if (digits == 0 || digits > 4000) return 0;
-    if (j->p < j->end && *j->p == '.') {
-        j->p++;
-        if (!json_digits(j)) return 0;
-    }
-    if (j->p < j->end && (*j->p == 'e' || *j->p == 'E')) {
-        j->p++;
-        if (j->p < j->end && (*j->p == '+' || *j->p == '-')) j->p++;
-        if (!json_digits(j)) return 0;
-    }
-    return 1;
-}
-
-static int json_object(const fmi2Byte *bytes, size_t size) {
-    Json j = {(const unsigned char *)bytes, (const unsigned char *)bytes + size};
-    json_space(&j);
-    if (j.p >= j.end || *j.p != '{' || !json_value(&j, 0)) return 0;
-    json_space(&j);
-    return j.p == j.end;
-}
-
 /* ---- the FMI functions ---------------------------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -1170,14 +1052,13 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     BEGIN("fmi2DeSerializeFMUstate", ALL_BUT_FATAL)
     if (!state) return refuse(s, "fmi2DeSerializeFMUstate", "FMUstate is NULL");
     if (!bytes && size) return refuse(s, "fmi2DeSerializeFMUstate", "serializedState is NULL");
-    if (!json_object(bytes, size))
-        return refuse(s, "fmi2DeSerializeFMUstate", "the %zu bytes are not a state serialized by this FMU", size);
     fmi2FMUstate inner = NULL;
     fmi2Status status = settle(s, "fmi2DeSerializeFMUstate", INNER(fmi2DeSerializeFMUstate)(s->inner->c, bytes, size, &inner));
     if (status > fmi2Warning || !inner) return status > fmi2Warning ? status : refuse(s, "fmi2DeSerializeFMUstate", "no state");
     State *own = (State *)calloc(1, sizeof(State));
     own->inner = inner;
-    /* the slave's lifecycle record (fmi_adapter/slave.py) says whether it was initialised */
+    /* the slave's lifecycle record (fmi_adapter/slave.py, written by json.dumps) says whether it was
+     * initialised; the slave checks the bytes themselves (its _fmu_state_from_bytes never raises) */
     static const char initialised[] = "\"initialised\": true";
     own->mode = memmem(bytes, size, initialised, sizeof initialised - 1) ? STEP : -1;
     own->next = s->states;
