@@ -62,6 +62,9 @@ def fmpy_host(fmu_path: Path, folder: Path, warm_up: int, cycles: int) -> tuple[
     gc.collect()
     after = rss_kb()
     tracemalloc.start()   # a shorter second pass: tracing costs memory of its own
+    for _ in range(20):   # so that what lives across cycles was allocated while tracing
+        cycle()
+    gc.collect()
     heap = tracemalloc.get_traced_memory()[0]
     for _ in range(min(cycles, 500)):
         cycle()

@@ -578,7 +578,8 @@ typedef struct Shim {
 static Shim *live = NULL;
 static Inner *pool = NULL;
 static int pooled = 0;
-#define POOL_SIZE 16
+static long instantiations = 0;           /* fmi2Instantiate calls of this FMU in this process */
+#define POOL_SIZE 4
 
 static int is_live(const Shim *s) {
     pthread_mutex_lock(&lock);
@@ -593,14 +594,16 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
     Shim *s = ((Inner *)env)->owner;
     (void)name;
     if (!s) return;
-    if (status == fmi2Error) s->error_logged = 1;
-    if (status == fmi2Fatal) s->fatal_logged = 1;
-    if (!s->host_logger || (status == fmi2OK && !s->host_logging_on)) return;
     char text[8192], escaped[2 * sizeof text];
     va_list args;
     va_start(args, message);
     vsnprintf(text, sizeof text, message ? message : "", args);
     va_end(args);
+    if (status >= fmi2Error && !s->error_logged && !s->fatal_logged && s->mode != ERROR)
+        snprintf(s->why, sizeof s->why, "%.500s", text);  /* the reason of the error state */
+    if (status == fmi2Error) s->error_logged = 1;
+    if (status == fmi2Fatal) s->fatal_logged = 1;
+    if (!s->host_logger || (status == fmi2OK && !s->host_logging_on)) return;
     /* hosts that cannot read varargs (a ctypes callback without FMPy's process-global proxy) still
      * get the text */
     escape_percent(text, escaped, sizeof escaped);
@@ -631,10 +634,10 @@ static int allowed(Shim *s, const char *call, int modes, fmi2Status *refused) {
     if (modes & (1 << s->mode)) return 1;
     if (s->mode == FATAL) {
         /* nothing may reach pythonfmu after a fatal error: its Python objects are gone */
+        char text[256];
+        snprintf(text, sizeof text, "%s: refused: the instance had a fatal error; only fmi2FreeInstance is allowed", call);
         *refused = fmi2Error;
-        if (s->host_logger)
-            s->host_logger(s->host_env, s->name, fmi2Error, "logStatusError",
-                           "refused: the instance had a fatal error; only fmi2FreeInstance is allowed");
+        if (s->host_logger) s->host_logger(s->host_env, s->name, fmi2Error, "logStatusError", text);
         return 0;
     }
     if (s->mode == ERROR)
@@ -653,7 +656,7 @@ static fmi2Status settle(Shim *s, const char *call, fmi2Status status) {
         return fmi2Fatal;
     }
     if (status >= fmi2Discard && s->mode != ERROR) {
-        snprintf(s->why, sizeof s->why, "%s failed", call);
+        if (!s->error_logged) snprintf(s->why, sizeof s->why, "%s returned status %d", call, status);
         s->mode = ERROR;
     }
     return status;
@@ -811,6 +814,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     s->host_logging_on = loggingOn;
     s->mode = INSTANTIATED;
     pthread_mutex_lock(&lock);
+    instantiations++;
     Inner **p = &pool;
     while (*p && (*p)->table != table) p = &(*p)->next;
     Inner *inner = *p;
@@ -859,25 +863,25 @@ void fmi2FreeInstance(fmi2Component c) {
             INNER(fmi2FreeFMUstate)(inner->c, &state->inner);
             free(state);
         }
-        /* pythonfmu leaks about 30 kB per fmi2Instantiate (its findClass, sys.path): keep the
-         * instance, reset (a new Python slave object), for the next fmi2Instantiate of this FMU */
+        /* pythonfmu leaks 10-30 kB per fmi2Instantiate (its findClass, sys.path): once this FMU
+         * was instantiated more than once (a host that cycles; an FMU extracted for one use, as
+         * the scenario FMUs' components are, never is), keep the instance, reset (a new Python
+         * slave object), for the next fmi2Instantiate */
         inner->owner = NULL;
         pthread_mutex_lock(&lock);
-        int keep = pooled < POOL_SIZE;
+        int keep = pooled < POOL_SIZE && instantiations > 1;
         pooled += keep;
         pthread_mutex_unlock(&lock);
-        if (keep && INNER(fmi2Reset)(inner->c) == fmi2OK) {
-            pthread_mutex_lock(&lock);
+        fmi2Status reset = keep ? INNER(fmi2Reset)(inner->c) : fmi2OK;
+        pthread_mutex_lock(&lock);
+        if (keep && reset == fmi2OK) {
             inner->next = pool;
             pool = inner;
-            pthread_mutex_unlock(&lock);
-        } else {
-            if (keep) {
-                pthread_mutex_lock(&lock);
-                pooled--;
-                pthread_mutex_unlock(&lock);
-            }
-            INNER(fmi2FreeInstance)(inner->c);
+        }
+        pooled -= keep && reset != fmi2OK;
+        pthread_mutex_unlock(&lock);
+        if (!keep || (reset != fmi2OK && reset != fmi2Fatal)) {
+            INNER(fmi2FreeInstance)(inner->c);   /* not after fmi2Fatal, see below */
             free(inner);
         }
     }
