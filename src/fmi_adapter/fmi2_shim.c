@@ -832,7 +832,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         inner->owner = s;
         /* pythonfmu drops every message while logging is off, errors included: keep it on and
          * filter OK-status messages here instead. */
-        inner->c = INNER(fmi2Instantiate)(name, fmuType, guid, resourceLocation, &inner->callbacks, visible, fmi2True);
+        /* the folder as decoded here (pythonfmu decodes only %20 and plain file://) */
+        char uri[PATH_SIZE + 8];
+        snprintf(uri, sizeof uri, "file://%s", resources);
+        inner->c = INNER(fmi2Instantiate)(name, fmuType, guid, uri, &inner->callbacks, visible, fmi2True);
         if (!inner->c) {
             free(inner);
             free(s);
