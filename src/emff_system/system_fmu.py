@@ -179,9 +179,13 @@ class EmffSystemFmu(EmffSlave):
                 raise ModelInputError(f"this FMU state's state of component {name} is not base64 text") from None
 
     def terminate(self):
-        if self.master is not None:
-            self.master.close()
-            self.master = None
+        """Release the component FMUs (also after a failure: an exception here would be fatal)."""
+        def close():
+            if self.master is not None:
+                master, self.master = self.master, None
+                master.close()
+
+        self.guard.run("terminate", close, after_failure=True)
 
 
 @contextmanager
