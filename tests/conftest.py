@@ -30,7 +30,7 @@ TIERS = {
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
             "test_fmu_docs", "test_relocation"),
     "system": ("test_system", "test_libcosim", "test_paper_results", "test_contract", "test_cli",
-               "test_native_controller", "test_template"),
+               "test_native_controller", "test_template", "test_master_checks"),
 }
 TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}
 

@@ -121,7 +121,7 @@ def controller_contract() -> tuple[Term, ...]:
     missing = [name for name in STATE if name not in inputs] + [name for name in COMMANDS if name not in outputs]
     if missing:
         raise RuntimeError(f"the project's controllers lack the contract's {missing}")
-    required = [replace(inputs[name], required=True) for name in STATE]
+    required = [replace(inputs[name], required=True) for name in required_inputs(ROLE)]
     required += [replace(outputs[name], required=True) for name in COMMANDS]
     optional = [term for name, term in inputs.items() if name not in STATE]
     return tuple(required + optional + list(parameters.values()))
@@ -130,6 +130,15 @@ def controller_contract() -> tuple[Term, ...]:
 def contract(role: str) -> dict[str, Term]:
     """The terms of ``role``'s contract by base name; {} for a role without one (all required)."""
     return {term.name: term for term in controller_contract()} if role == ROLE else {}
+
+
+def required_inputs(role: str) -> tuple[str, ...]:
+    """Base names of the inputs ``role``'s contract requires (the plant state for the controller),
+    without building the contract's tables."""
+    if role != ROLE:
+        return ()
+    from emff_fmus.formation import STATE
+    return STATE
 
 
 def is_optional(role: str, name: str) -> bool:

@@ -12,6 +12,8 @@ import itertools
 import re
 from pathlib import Path
 
+import numpy as np
+
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException, calloc, free
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
@@ -45,15 +47,43 @@ def _dispatch_unformatted(env, instance_name, status, category, message):
 _LOGGER_UNFORMATTED = fmi2CallbackLoggerTYPE(_dispatch_unformatted)
 
 
+def typed(kind: str, value):
+    """``value`` (a Python bool, int or float) as a value of the FMI type ``kind``: a Real takes an
+    int or a float, an Integer an int or a whole float within 32 bits, a Boolean a bool. ValueError
+    saying why otherwise (to follow the value in a message)."""
+    if kind == "Real" and isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        return float(value)
+    if kind == "Integer" and isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        if float(value).is_integer() and -2**31 <= value < 2**31:
+            return int(value)
+        raise ValueError(f"is not an Integer value (a whole number within 32 bits)")
+    if kind == "Boolean" and isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if kind not in ("Real", "Integer", "Boolean"):
+        raise ValueError(f"has type {kind}: the master sets Real, Integer and Boolean parameters only")
+    raise ValueError(f"({type(value).__name__}) is not a {kind} value")
+
+
+def unit(variable) -> str | None:
+    """A variable's unit, its own or its declared type's."""
+    return variable.unit or (variable.declaredType.unit if variable.declaredType is not None else None)
+
+
 class Instance:
     """One component: an FMU2Slave with its variables and log. Messages at ``log_level`` or above
     are also printed to stderr, each once (see the module docstring); ``clock``, when set, gives the
     system's time (s) for the repeat counts. ``logger_proxy=False`` leaves FMPy's process-global
     logger proxy alone (the FMU must then pass formatted messages, as the project's FMUs do)."""
 
-    def __init__(self, name: str, fmu_path: Path, unzip_dir: Path, log_level: int, logger_proxy: bool = True):
+    def __init__(self, name: str, unzip_dir: Path, log_level: int, logger_proxy: bool = True):
+        """``unzip_dir``: the extracted FMU. Raises MasterError for an FMU the master cannot run
+        (not FMI 2.0, no co-simulation) and FMPy's exceptions for one it cannot read."""
         self.name = name
-        self.md = read_model_description(str(fmu_path))
+        self.md = read_model_description(str(unzip_dir))
+        if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
+            raise MasterError(f"{self.md.modelName} is " + (f"an FMI {self.md.fmiVersion} FMU" if self.md.fmiVersion != "2.0"
+                                                           else "not a co-simulation FMU")
+                              + ": the master runs FMI 2.0 co-simulation FMUs")
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages: list[tuple[int, str]] = []
         self.log_level = log_level
@@ -128,20 +158,26 @@ class Instance:
                               f"{', '.join(bases)}")
         return found
 
+    def parameter(self, name: str, value, where: str):
+        """``value`` (bool, int or float) for the parameter ``name``, converted to its type;
+        MasterError naming ``where`` the value comes from otherwise."""
+        var = self.variables.get(name)
+        who = f"{self.name} ({self.md.modelName})"
+        if var is None:
+            raise MasterError(f"{where}: {who} has no variable {name!r}")
+        if var.causality != "parameter":
+            raise MasterError(f"{where}: {self.name}.{name} is an {var.causality} of {self.md.modelName}, not a "
+                              f"parameter: only parameters take values (inputs come from connections)")
+        try:
+            return typed(var.type, value)
+        except ValueError as exc:
+            raise MasterError(f"{where}: {self.name}.{name} = {value!r} {exc}") from None
+
     def set_values(self, values: dict) -> None:
+        """Set parameters to values of their types (see :meth:`parameter`)."""
+        setters = {"Real": self.slave.setReal, "Integer": self.slave.setInteger, "Boolean": self.slave.setBoolean}
         for name, value in values.items():
-            var = self.variables.get(name)
-            if var is None:
-                raise MasterError(f"component {self.name} ({self.md.modelName}) has no variable {name!r}")
-            vr = [var.valueReference]
-            if var.type == "Real":
-                self.slave.setReal(vr, [float(value)])
-            elif var.type == "Integer":
-                self.slave.setInteger(vr, [int(value)])
-            elif var.type == "Boolean":
-                self.slave.setBoolean(vr, [bool(value) if not isinstance(value, str) else value == "true"])
-            else:
-                raise MasterError(f"{self.name}.{name}: type {var.type} is not supported")
+            setters[self.variables[name].type]([self.variables[name].valueReference], [value])
 
     def get_values(self, names: list[str], time: float) -> list:
         """The values of variables ``names`` in that order, one get call per type (``time``, s,

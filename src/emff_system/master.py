@@ -27,19 +27,62 @@ import ctypes
 import shutil
 import sys
 import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2Real, fmi2True, fmi2ValueReference
 
-from .errors import MasterError
-from .instance import Instance
+from .errors import MasterError, one_line
+from .instance import Instance, unit
 from .progress import Progress
 from .recording import Probe, Recording
-from .ssp.read import read_ssp
+from .ssp.read import Binding, check_order, extract, read_ssp
+
+# Extraction folders still on disk. A component's FMU, once instantiated, has its Python package
+# imported into this interpreter (one sys.modules, kept after the master closes): its folder must
+# outlive the master, so it is removed when the interpreter exits. A master that never
+# instantiated anything removes its folder when it closes (or its constructor fails).
+_FOLDERS: set[Path] = set()
+
+
+def remove_folders() -> None:
+    """Remove every master's extraction folder: at interpreter exit, or from a signal path that is
+    about to end the process (idempotent; later imports from those FMUs' packages would fail)."""
+    for folder in list(_FOLDERS):
+        _remove(folder)
+
+
+def _remove(folder: Path) -> None:
+    shutil.rmtree(folder, ignore_errors=True)
+    _FOLDERS.discard(folder)
+
+
+atexit.register(remove_folders)
+
+
+def _a(word: str) -> str:
+    """``word`` with its indefinite article ("an output", "a Real")."""
+    return f"{'an' if word[:1].lower() in 'aeiou' else 'a'} {word}"
+
+
+def _runs(names: list[str], chosen: list[str]) -> list[str]:
+    """The ``chosen`` of ``names`` (element names in model-description order) as spans of
+    consecutive elements of one array (``mu_dc[1,1]..[5,3]``)."""
+    from .contract import span
+    from .ssp.write import split
+
+    picked, runs, run = set(chosen), [], []
+    for name in names + [None]:
+        if name in picked and (not run or split(name)[0] == split(run[-1])[0]):
+            run.append(name)
+            continue
+        if run:
+            runs.append(span(run))
+        run = [name] if name in picked else []
+    return runs
 
 
 class Outputs:
@@ -89,41 +132,67 @@ class Master:
                  log_level: int = 1, order: list[str] | None = None, logger_proxy: bool = True):
         """``logger_proxy=False`` leaves FMPy's process-global logger proxy alone (for a master
         inside an FMU whose host uses it); the components must then pass formatted messages, as
-        the project's FMUs do."""
+        the project's FMUs do. The master's own info and warning lines (:attr:`notes`,
+        :attr:`warnings`) also go to stderr when ``log_level`` ≤ 1. A constructor that fails
+        removes what it extracted."""
         self.ssp = Path(ssp)
+        self.log_level = log_level
+        self.components: dict[str, Instance] = {}
+        self.imported = False   # whether a component was instantiated (see :meth:`close`)
         self.tmp = Path(tempfile.mkdtemp(prefix="emff_master_"))
-        # The FMUs' Python packages stay imported (one interpreter, one sys.modules): their folders
-        # must outlive this master, so they are removed when the interpreter exits.
-        atexit.register(shutil.rmtree, self.tmp, True)
+        _FOLDERS.add(self.tmp)
+        try:
+            self._load(scenario, jacobi, log_level, order, logger_proxy)
+        except BaseException:
+            self.close()
+            raise
+
+    def _load(self, scenario, jacobi, log_level, order, logger_proxy) -> None:
         system = read_ssp(self.ssp, scenario, self.tmp)
         self.scenario, self.stop_time, self.step_size = system.scenario, system.stop_time, system.step_size
         self.shared_parameters = system.shared_parameters
         self.jacobi = jacobi
-        self.components: dict[str, Instance] = {}
-        self.parameters: dict[str, dict] = {}
-        for component in system.components:
-            try:
-                unzip = extract(str(component.fmu), unzipdir=str(self.tmp / "fmus" / component.name))
-                self.components[component.name] = Instance(component.name, component.fmu, Path(unzip), log_level,
-                                                           logger_proxy)
-            except Exception as exc:
-                raise MasterError(f"{self.ssp}: component {component.name}: cannot load "
-                                  f"{component.fmu.relative_to(self.tmp)}: {exc}") from None
-            self.parameters[component.name] = component.parameters
+        self.parameters: dict[str, dict] = {}   # component -> variable -> value, checked and typed
+        bindings: dict[str, dict[str, Binding]] = {}
+        for number, component in enumerate(system.components):
+            self.components[component.name] = self._instance(component, self.tmp / "fmus" / str(number),
+                                                             log_level, logger_proxy)
+            bindings[component.name] = {b.name: b for b in component.bindings}   # the last binding counts
         self.order = list(order or system.order)
-        if set(self.order) ^ set(self.components):
-            raise MasterError(f"stepping order {self.order} does not match the components {list(self.components)}")
+        if order:
+            check_order(self.order, list(self.components), "stepping order")
         self.notes: list[str] = []              # info lines: optional variables a component lacks
+        self.warnings: list[str] = []           # warning lines: inputs left unconnected
         self.outputs: dict[str, Outputs] = {}   # by source component
-        self.links = self._links(self._present(system.connections))
+        connections = self._present(system.connections, bindings)
+        self._check_bindings(bindings)
+        self._check_connections(connections)
+        self.links = self._links(connections)
         self.time = 0.0
 
+    def _instance(self, component, unzip: Path, log_level: int, logger_proxy: bool) -> Instance:
+        """The component's FMU, extracted into ``unzip`` and loaded (not instantiated)."""
+        where = f"{self.ssp}: component {component.name}: {component.source}"
+        try:
+            with zipfile.ZipFile(component.fmu) as fmu:
+                extract(where, fmu, unzip)
+        except (zipfile.BadZipFile, OSError, EOFError) as exc:
+            raise MasterError(f"{where} is not an FMU ({one_line(exc)})") from None
+        if not (unzip / "modelDescription.xml").is_file():
+            raise MasterError(f"{where} is not an FMU (no modelDescription.xml)")
+        try:
+            return Instance(component.name, unzip, log_level, logger_proxy)
+        except MasterError as exc:
+            raise MasterError(f"{where}: {exc}") from None
+        except Exception as exc:   # FMPy raises plain Exceptions (schema, binaries, platform)
+            raise MasterError(f"{where} cannot be loaded: {one_line(exc)}") from None
+
     # -- set-up ------------------------------------------------------------------------------
-    def _present(self, connections) -> list:
-        """The connections, and (in :attr:`parameters`) the bound values, whose variables the
-        components have. A variable a component lacks is skipped, with an info line on stderr, if
-        its role's contract marks it optional (:mod:`emff_system.contract`: the ``controller``'s);
-        every other one is missing, and all of them are reported in one :class:`MasterError`."""
+    def _present(self, connections, bindings: dict[str, dict[str, Binding]]) -> list:
+        """The connections, and (in ``bindings``) the bound values, whose variables the
+        components have. A variable a component lacks is skipped, with an info line, if its role's
+        contract marks it optional (:mod:`emff_system.contract`: the ``controller``'s); every
+        other one is missing, and all of them are reported in one :class:`MasterError`."""
         lacking: dict[tuple[str, str], list[str]] = {}    # (component, what) -> variable names
         ends: dict[tuple[str, str], set[str]] = {}        # -> the components at the other end
         kept = []
@@ -137,7 +206,7 @@ class Master:
                     ok = False
             if ok:
                 kept.append(c)
-        for name, values in self.parameters.items():
+        for name, values in bindings.items():
             for variable in [v for v in values if v not in self.components[name].variables]:
                 del values[variable]
                 lacking.setdefault((name, "parameter"), []).append(variable)
@@ -170,18 +239,81 @@ class Master:
             raise MasterError(f"{self.ssp}: " + "; ".join(text for _, text in missing) + (
                 " (required by the controller contract, docs/ControllerContract.md)"
                 if any(name == ROLE for name, _ in missing) else ""))
-        self.notes += notes
-        for note in notes:
-            print(f"info: {note}", file=sys.stderr)
+        self._say("info", notes)
+
+    def _say(self, kind: str, lines: list[str]) -> None:
+        """Keep the master's own ``kind`` ("info" or "warning") lines; print them (log level ≤ 1)."""
+        (self.notes if kind == "info" else self.warnings).extend(lines)
+        if self.log_level <= 1:
+            for line in lines:
+                print(f"{kind}: {line}", file=sys.stderr)
+
+    def _check_bindings(self, bindings: dict[str, dict[str, Binding]]) -> None:
+        """Every bound value sets a parameter and fits its type (into :attr:`parameters`)."""
+        for name, values in bindings.items():
+            inst = self.components[name]
+            self.parameters[name] = {variable: inst.parameter(variable, b.value, f"{self.ssp}: {b.file}")
+                                     for variable, b in values.items()}
+
+    def _check_connections(self, connections) -> None:
+        """Each connection goes from an output to an input of the same type (Real) and unit (or
+        no unit at one end), each input has at most one; inputs left unconnected keep their start
+        values, with a warning, except those the component's role contract requires."""
+        problems, fed = [], {}
+        for c in connections:
+            src, dst = self.components[c.source], self.components[c.target]
+            a, b = src.variables[c.output], dst.variables[c.input]
+            if a.causality != "output":
+                problems.append(f"connection {c}: {c.source}.{c.output} is {_a(a.causality)} of {src.md.modelName}; "
+                                f"a connection starts at an output")
+            elif b.causality != "input":
+                problems.append(f"connection {c}: {c.target}.{c.input} is {_a(b.causality)} of {dst.md.modelName}; "
+                                f"a connection ends at an input")
+            elif a.type != b.type:
+                problems.append(f"connection {c}: {c.source}.{c.output} is {_a(a.type)}, {c.target}.{c.input} "
+                                f"{_a(b.type)}")
+            elif a.type != "Real":
+                problems.append(f"connection {c}: only Real connections are supported, not {a.type}")
+            elif unit(a) and unit(b) and unit(a) != unit(b):
+                problems.append(f"connection {c}: units differ, {c.source}.{c.output} is in {unit(a)!r}, "
+                                f"{c.target}.{c.input} in {unit(b)!r}")
+            fed.setdefault((c.target, c.input), []).append(c)
+        problems += [f"input {target}.{variable} is fed twice: from " + " and from ".join(f"{c.source}.{c.output}"
+                                                                                           for c in sources)
+                     for (target, variable), sources in fed.items() if len(sources) > 1]
+        if problems:
+            more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+            raise MasterError(f"{self.ssp}: {problems[0]}{more}")
+        self._unconnected(set(fed))
+
+    def _unconnected(self, fed: set[tuple[str, str]]) -> None:
+        """An error for the unconnected inputs a contract requires, a warning line per component
+        for the others."""
+        from .contract import required_inputs
+        from .ssp.write import split
+
+        lines = []
+        for name, inst in self.components.items():
+            inputs = [v.name for v in inst.md.modelVariables if v.causality == "input"]
+            loose = [variable for variable in inputs if (name, variable) not in fed]
+            if not loose:
+                continue
+            required = [variable for variable in loose if split(variable)[0] in required_inputs(name)]
+            if required:
+                raise MasterError(f"{self.ssp}: {name} ({inst.md.modelName}) input {', '.join(_runs(inputs, required))} "
+                                  f"is not connected (required by the controller contract, "
+                                  f"docs/ControllerContract.md)")
+            many = len(loose) > 1
+            lines.append(f"{name} ({inst.md.modelName}) input{'s' * many} {', '.join(_runs(inputs, loose))} "
+                         f"{'are' if many else 'is'} not connected: {'they keep their' if many else 'it keeps its'} "
+                         f"start value{'s' * many}")
+        self._say("warning", lines)
 
     def _links(self, connections) -> dict[str, list[Link]]:
         grouped: dict[tuple[str, str], list[tuple[int, int]]] = {}
         for c in connections:
             src, dst = self.components[c.source], self.components[c.target]
             a, b = src.variables[c.output], dst.variables[c.input]
-            if a.type != "Real" or b.type != "Real":
-                raise MasterError(f"connection {c.source}.{c.output} -> {c.target}.{c.input}: only Real "
-                                  f"connections are supported")
             grouped.setdefault((c.source, c.target), []).append((a.valueReference, b.valueReference))
         links: dict[str, list[Link]] = {name: [] for name in self.components}
         for src in self.components:
@@ -200,14 +332,16 @@ class Master:
         """Instantiate (or reset), set the parameters and ``overrides`` (component → values),
         check the shared parameters, leave initialisation mode (see the module docstring)."""
         self.start_time, self.time, self.k = float(start_time), float(start_time), 0
-        overrides = overrides or {}
-        for name in overrides:
+        for name in overrides or {}:
             if name not in self.components:
                 raise MasterError(f"parameter override for unknown component {name!r}")
+        overrides = {name: {variable: self.components[name].parameter(variable, value, "parameter override")
+                            for variable, value in values.items()} for name, values in (overrides or {}).items()}
         for name, inst in self.components.items():
             if inst.instantiated:  # a second run: back to the instantiated state
                 inst.call("reset", self.time, inst.slave.reset)
                 continue
+            self.imported = True   # its Python package may be imported from here on (see _FOLDERS)
             try:
                 inst.slave.instantiate(False, inst.callbacks, False)
             except Exception:  # FMPy raises a plain Exception when fmi2Instantiate returns NULL
@@ -367,6 +501,9 @@ class Master:
         return recording
 
     def close(self) -> None:
+        """Terminate and free the components (idempotent); remove the extraction folder now if no
+        component was instantiated, else at interpreter exit (see :data:`_FOLDERS`). Not while a
+        step is running (the components are gone after it)."""
         for inst in self.components.values():
             if inst.instantiated:
                 try:
@@ -376,6 +513,8 @@ class Master:
                 inst.slave.freeInstance()
                 inst.instantiated = False
             inst.detach()
+        if not self.imported:
+            _remove(self.tmp)
 
     def __enter__(self):
         return self

@@ -28,7 +28,7 @@ from .contract import contract, span
 from .errors import MasterError
 from .master import Master
 from .ssp.names import NS, SSD, q
-from .ssp.read import scenario_names
+from .ssp.read import member_name, open_archive, parse, read_member, read_structure, scenario_names
 from .ssp.write import connectors, parameter_set, split, validate_ssp
 
 
@@ -110,20 +110,22 @@ class _Archive:
     """An SSP's files in memory, with its parsed SSD."""
 
     def __init__(self, path: Path):
-        if not path.is_file():
-            raise MasterError(f"{path}: no such SSP file")
-        try:
-            with zipfile.ZipFile(path) as archive:
-                self.files = {name: archive.read(name) for name in archive.namelist()}
-            self.root = ET.fromstring(self.files[SSD])
-        except (zipfile.BadZipFile, KeyError, ET.ParseError) as exc:
-            raise MasterError(f"{path}: not a readable SSP archive ({exc})") from None
+        self.path = path
+        with open_archive(path) as archive:
+            self.root = read_structure(path, archive)
+            self.files = {name: read_member(path, archive, name, "member") for name in archive.namelist()}
         self.components = {c.get("name"): c for c in self.root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS)}
         system = self.root.find("ssd:System", NS)
         self.connections = system.find("ssd:Connections", NS)
         if self.connections is None:
             self.connections = ET.SubElement(system, q("ssd:Connections"))
         self.scenarios = scenario_names(self.files)
+        for name, component in self.components.items():   # what the master would refuse, refused on reading
+            source = member_name(path, component.get("source"), f"component {name}: FMU")
+            if source not in self.files:
+                raise MasterError(f"{path}: component {name}: FMU {source} is not in the archive")
+            for parameter_set in self.parameter_sets(component):
+                self.parameter_root(parameter_set)
 
     def parameter_sets(self, component: ET.Element) -> list[str]:
         """The archive's SSV files of ``component`` in every scenario."""
@@ -141,10 +143,14 @@ class _Archive:
         """Parameter name → (type, value text) over every scenario's set of ``component``."""
         values = {}
         for source in self.parameter_sets(component):
-            for p in ET.fromstring(self.files[source]).iterfind("ssv:Parameters/ssv:Parameter", NS):
+            for p in self.parameter_root(source).iterfind("ssv:Parameters/ssv:Parameter", NS):
                 kind = next(iter(p))
                 values[p.get("name")] = (kind.tag.split("}")[1], kind.get("value"))
         return values
+
+    def parameter_root(self, source: str) -> ET.Element:
+        """The parsed SSV ``source``, schema-valid."""
+        return parse(self.path, source, self.files[source], "SystemStructureParameterValues.xsd")
 
     def needed(self, name: str) -> dict[str, str]:
         """Variable → causality of what the SSP connects or binds at component ``name``."""
@@ -229,7 +235,7 @@ def _rewrite_parameter_sets(archive: _Archive, name: str, fmu: Path, md, who: st
     variables = {v.name: v for v in md.modelVariables}
     unset: dict[str, list[str]] = {}   # parameter -> the sets it was dropped from
     for path in archive.parameter_sets(archive.components[name]):
-        parameter_root = ET.fromstring(archive.files[path])
+        parameter_root = archive.parameter_root(path)
         values = {}
         for p in parameter_root.iterfind("ssv:Parameters/ssv:Parameter", NS):
             key, kind = p.get("name"), next(iter(p))
