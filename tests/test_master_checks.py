@@ -158,6 +158,14 @@ def _binding(**attributes):
     return edit
 
 
+def _inline_binding(root):
+    bindings = components(root)["plant"].find("ssd:ParameterBindings", NS)
+    values = ET.SubElement(ET.SubElement(bindings, q("ssd:ParameterBinding")), q("ssd:ParameterValues"))
+    parameters = ET.SubElement(ET.SubElement(values, q("ssv:ParameterSet"), version="1.0", name="inline"),
+                               q("ssv:Parameters"))
+    ET.SubElement(ET.SubElement(parameters, q("ssv:Parameter"), name="h[1,1]"), q("ssv:Real"), value="0.5")
+
+
 def _connection_from(element, connector, end=("controller", "r[1,1]")):
     def edit(root):
         c = ending_at(root, *end)
@@ -262,6 +270,13 @@ CASES = {
     "system connector": (lambda tmp, base: rewrite(base, tmp / "h.ssp", lambda root: ending_at(
                          root, "controller", "r[1,1]").attrib.pop("startElement")),
                          r"connection None\.r\[1,1\] -> controller\.r\[1,1\] uses a connector of the system itself"),
+    "connector unit": (lambda tmp, base: text_edit(base, tmp / "h.ssp", SSD, '<ssd:Connector name="r[1,1]" kind="output">\n'
+                       '            <ssc:Real unit="m" />', '<ssd:Connector name="r[1,1]" kind="output">\n'
+                       '            <ssc:Real unit="km" />'),
+                       r"component plant: connector r\[1,1\] declares unit 'km', but it is in 'm' of OrbitPlant"),
+    "connector kind": (lambda tmp, base: text_edit(base, tmp / "h.ssp", SSD, '<ssd:Connector name="r[1,1]" kind="output">',
+                                                   '<ssd:Connector name="r[1,1]" kind="parameter">'),
+                       r"component plant: connector r\[1,1\] declares kind 'parameter', but it is an output of OrbitPlant"),
     "transformation": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _transformation),
                        r"connection plant\.r\[1,1\] -> controller\.r\[1,1\] has a LinearTransformation"),
     # default experiment and annotation
@@ -304,6 +319,9 @@ CASES = {
     "String for Real": (lambda tmp, base: text_edit(base, tmp / "h.ssp", PLANT_SSV, '<ssv:Real value="25.132741228718345" />',
                                                     '<ssv:String value="fast" />'),
                         r"plant\.ac_frequency = 'fast' \(str\) is not a Real value"),
+    "binding unit": (lambda tmp, base: text_edit(base, tmp / "h.ssp", PLANT_SSV, '<ssv:Real value="25.132741228718345" />',
+                                                 '<ssv:Real value="25.132741228718345" unit="Hz" />'),
+                     r"plant\.ssv: plant\.ac_frequency = 25\.132741228718345 Hz, but OrbitPlant takes it in rad/s"),
     "binding to an output": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members=plant_parameter(
                              "r[1,1]", '<ssv:Real value="1.0" />')(base)),
                              r"h\.ssp: resources/maintenance/plant\.ssv: plant\.r\[1,1\] is an output of OrbitPlant, "
@@ -311,6 +329,8 @@ CASES = {
     "binding to an input": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members=plant_parameter(
                             "mu_dc[1,1]", '<ssv:Real value="1.0" />')(base)),
                             r"plant\.ssv: plant\.mu_dc\[1,1\] is an input of OrbitPlant, not a parameter"),
+    "inline binding to an output": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _inline_binding),
+                                    r"h\.ssp: SystemStructure\.ssd: plant\.h\[1,1\] is an output of OrbitPlant"),
     "binding to nothing": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members=plant_parameter(
                            "mass_total", '<ssv:Real value="1.0" />')(base)),
                            r"plant \(OrbitPlant\) has no parameter mass_total, bound in the SSP"),

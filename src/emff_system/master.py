@@ -164,6 +164,7 @@ class Master:
         self.notes: list[str] = []              # info lines: optional variables a component lacks
         self.warnings: list[str] = []           # warning lines: inputs left unconnected
         self.outputs: dict[str, Outputs] = {}   # by source component
+        self._check_connectors(system.components)
         connections = self._present(system.connections, bindings)
         self._check_bindings(bindings)
         self._check_connections(connections)
@@ -188,6 +189,27 @@ class Master:
             raise MasterError(f"{where} cannot be loaded: {one_line(exc)}") from None
 
     # -- set-up ------------------------------------------------------------------------------
+    def _check_connectors(self, components) -> None:
+        """The connectors the SSD declares agree with the FMUs' variables of those names in kind
+        (causality), type and unit (where both give one)."""
+        problems = []
+        for component in components:
+            inst = self.components[component.name]
+            for c in component.connectors:
+                v = inst.variables.get(c.name)
+                if v is None:
+                    continue   # matters only where it is connected or bound (see _present)
+                problem = (f"kind {c.kind!r}, but it is {_a(v.causality)}" if c.kind != v.causality
+                           else f"type {c.type}, but it is {_a(v.type)}" if c.type and c.type != v.type
+                           else f"unit {c.unit!r}, but it is in {unit(v)!r}" if c.unit and unit(v) and c.unit != unit(v)
+                           else None)
+                if problem:
+                    problems.append(f"component {component.name}: connector {c.name} declares {problem} of "
+                                    f"{inst.md.modelName}")
+        if problems:
+            more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+            raise MasterError(f"{self.ssp}: {problems[0]}{more}")
+
     def _present(self, connections, bindings: dict[str, dict[str, Binding]]) -> list:
         """The connections, and (in ``bindings``) the bound values, whose variables the
         components have. A variable a component lacks is skipped, with an info line, if its role's
@@ -249,9 +271,14 @@ class Master:
                 print(f"{kind}: {line}", file=sys.stderr)
 
     def _check_bindings(self, bindings: dict[str, dict[str, Binding]]) -> None:
-        """Every bound value sets a parameter and fits its type (into :attr:`parameters`)."""
+        """Every bound value sets a parameter and fits its type and unit (into :attr:`parameters`)."""
         for name, values in bindings.items():
             inst = self.components[name]
+            for variable, b in values.items():
+                declared = unit(inst.variables[variable])
+                if b.unit and declared and b.unit != declared:
+                    raise MasterError(f"{self.ssp}: {b.file}: {name}.{variable} = {b.value!r} {b.unit}, but "
+                                      f"{inst.md.modelName} takes it in {declared}")
             self.parameters[name] = {variable: inst.parameter(variable, b.value, f"{self.ssp}: {b.file}")
                                      for variable, b in values.items()}
 

@@ -40,6 +40,17 @@ class Binding:
     kind: str                 # the SSV's type: Real, Integer, Boolean, String, …
     value: object             # float, int, bool (str for the types the master does not set)
     file: str                 # the archive member it comes from (an SSV, or the SSD for inline values)
+    unit: str | None = None   # a Real's, when the SSV gives one
+
+
+@dataclass(frozen=True)
+class Connector:
+    """A connector the SSD declares for a component."""
+
+    name: str                 # variable name
+    kind: str                 # input, output, parameter, …
+    type: str | None          # Real, Integer, Boolean, … (None if not given)
+    unit: str | None
 
 
 @dataclass(frozen=True)
@@ -48,6 +59,7 @@ class Component:
     source: str               # the FMU's member name in the archive
     fmu: Path                 # the FMU file, extracted from the archive
     bindings: tuple[Binding, ...]
+    connectors: tuple[Connector, ...]
 
 
 @dataclass(frozen=True)
@@ -117,9 +129,9 @@ def read_member(path: Path, archive: zipfile.ZipFile, name: str, what: str) -> b
         raise MasterError(f"{path}: {what} {name} cannot be read ({one_line(exc)})") from None
 
 
-def extract(path: Path, archive: zipfile.ZipFile, dest: Path, names: list[str] | None = None) -> None:
-    """Write the members ``names`` (default: all) of ``archive`` (the file ``path``, for messages)
-    into the folder ``dest``, refusing any member that would land outside it or is a symbolic link."""
+def extract(label: str | Path, archive: zipfile.ZipFile, dest: Path, names: list[str] | None = None) -> None:
+    """Write the members ``names`` (default: all) of ``archive`` into the folder ``dest``, refusing
+    any member that would land outside it or is a symbolic link (``label`` starts the message)."""
     root = dest.resolve()
     infos = archive.infolist() if names is None else [archive.getinfo(name) for name in names]
     for info in infos:
@@ -127,9 +139,9 @@ def extract(path: Path, archive: zipfile.ZipFile, dest: Path, names: list[str] |
         target = (root / info.filename).resolve()
         if (info.filename.startswith(("/", "\\")) or ".." in parts or ":" in parts[0]
                 or not target.is_relative_to(root)):
-            raise MasterError(f"{path}: member {info.filename!r} would be written outside the extraction folder")
+            raise MasterError(f"{label}: member {info.filename!r} would be written outside the extraction folder")
         if stat.S_ISLNK(info.external_attr >> 16):
-            raise MasterError(f"{path}: member {info.filename!r} is a symbolic link")
+            raise MasterError(f"{label}: member {info.filename!r} is a symbolic link")
     for info in infos:
         target = root / info.filename
         if info.is_dir():
@@ -226,7 +238,8 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
             read_member(path, archive, source, what)   # there, and not a link
             extract(path, archive, folder, [source])
             components.append(Component(name, source, folder / source,
-                                        _bindings(path, archive, element, scenario, default)))
+                                        _bindings(path, archive, element, scenario, default),
+                                        tuple(_connector(c) for c in element.iterfind("ssd:Connectors/ssd:Connector", NS))))
     names = [c.name for c in components]
     order = tuple(settings.get("order", "").split()) or tuple(names)
     check_order(order, names, f"{path}: annotation {MASTER_ANNOTATION}: order")
@@ -321,10 +334,16 @@ def _bindings(path: Path, archive: zipfile.ZipFile, element: ET.Element, scenari
     return tuple(found)
 
 
+def _connector(element: ET.Element) -> Connector:
+    kind = next((child for child in element if child.tag.startswith(f"{{{NS['ssc']}}}")), None)
+    return Connector(element.get("name"), element.get("kind"), None if kind is None else kind.tag.rpartition("}")[2],
+                     None if kind is None else kind.get("unit"))
+
+
 def _binding(parameter: ET.Element, file: str) -> Binding:
     """One schema-valid ``<ssv:Parameter>``; its value as a Python value of its SSV type."""
     value = parameter[0]
     kind = value.tag.rpartition("}")[2]
     text = value.get("value")
     converted = {"Real": float, "Integer": int, "Boolean": lambda t: t in ("true", "1")}.get(kind, str)(text)
-    return Binding(parameter.get("name"), kind, converted, file)
+    return Binding(parameter.get("name"), kind, converted, file, value.get("unit"))
