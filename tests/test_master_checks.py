@@ -73,8 +73,9 @@ def ending_at(root, element: str, connector: str):
     return next(c for c in connections(root) if (c.get("endElement"), c.get("endConnector")) == (element, connector))
 
 
-def fmu_with(base: Path, member: str, extra: dict) -> bytes:
-    """The FMU ``member`` of ``base`` with ``extra`` members (name → bytes) added or replacing."""
+def fmu_with(base: Path, member: str, extra: dict, drop=()) -> bytes:
+    """The FMU ``member`` of ``base`` with ``extra`` members (name → bytes) added or replacing,
+    ``drop`` left out."""
     with zipfile.ZipFile(base) as ssp:
         data = ssp.read(member)
     source = Path(tempfile.mkdtemp()) / "in.fmu"
@@ -82,7 +83,7 @@ def fmu_with(base: Path, member: str, extra: dict) -> bytes:
     out = source.with_name("out.fmu")
     with zipfile.ZipFile(source) as src, zipfile.ZipFile(out, "w") as dst:
         for item in src.infolist():
-            if item.filename not in extra:
+            if item.filename not in extra and item.filename not in drop:
                 dst.writestr(item, src.read(item))
         for name, content in extra.items():
             dst.writestr(zipfile.ZipInfo(name), content)
@@ -140,6 +141,13 @@ def plant_parameter(name: str, element: str) -> dict:
 def _nested_system(root):
     elements = root.find("ssd:System/ssd:Elements", NS)
     ET.SubElement(elements, q("ssd:System"), name="inner")
+
+
+def _empty(root):
+    system = root.find("ssd:System", NS)
+    for part in ("ssd:Elements", "ssd:Connections"):
+        system.remove(system.find(part, NS))
+    root.remove(root.find("ssd:Annotations", NS))
 
 
 def _duplicate(root):
@@ -248,11 +256,15 @@ CASES = {
         lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_FMU: fmu_with(
             base, PLANT_FMU, {"modelDescription.xml": b"<fmiModelDescription"})}),
         r"component plant: resources/OrbitPlant\.fmu cannot be loaded: "),
+    "FMU without binary": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_FMU: fmu_with(
+                           base, PLANT_FMU, {}, drop=("binaries/linux64/OrbitPlant.so",))}),
+                           r"component plant: resources/OrbitPlant\.fmu cannot be loaded: .* binaries/linux64/OrbitPlant\.so"),
     "FMU zip slip": (_zip_slip_ssp, r"member '\.\./\.\./evil\.txt' would be written outside the extraction folder"),
     "FMU symlink member": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_FMU: _zip(
                            {symlink("resources/link", "/etc/passwd"): b"/etc/passwd"}, base=fmu_with(base, PLANT_FMU, {}))}),
                            r"member 'resources/link' is a symbolic link"),
     # the structure
+    "no components": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _empty), r"h\.ssp: the system has no components"),
     "duplicate names": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _duplicate),
                         r"two components are named 'controller'"),
     "nested system": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _nested_system),
@@ -348,9 +360,9 @@ CASES = {
                       "allocator", "status", end=("plant", "mu_sin[1,1]"))),
                       r"allocator\.status is an Integer, plant\.mu_sin\[1,1\] a Real"),
     "fed twice": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _fed_twice),
-                  r"input controller\.r\[1,1\] is fed twice: from plant\.r\[1,1\] and from plant\.r\[2,1\]"),
+                  r"input controller\.r\[1,1\] is fed more than once: from plant\.r\[1,1\] and from plant\.r\[2,1\]"),
     "required input unconnected": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _unconnect("controller", "r[2,")),
-                                   r"controller \(EmffController\) input r\[2,1\]\.\.\[2,3\] is not connected "
+                                   r"controller \(EmffController\) inputs r\[2,1\]\.\.\[2,3\] are not connected "
                                    r"\(required by the controller contract"),
 }
 
@@ -453,6 +465,14 @@ def test_cli_subprocess_errors_have_no_traceback(ssp_dir, tmp_path):
         assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
         assert re.search(CASES[case][1], done.stderr.strip().splitlines()[-1]), done.stderr
         assert leftovers(tmp_path / "tmpdir") == []
+
+
+def test_cli_run_ended_by_an_error_leaves_no_folder(ssp_dir, tmp_path):
+    """The FMUs ran (their packages imported), then the run failed: removed at the process's exit."""
+    done = _emff(["run", ssp_dir / "EmffProposed.ssp", "--stop-time", "1", "--set", "plant.mass[3]=-1",
+                  "--set", "controller.mass[3]=-1", "-o", tmp_path / "out", "--quiet"], tmp_path)
+    assert done.returncode == 1 and "mass[3] = -1.0 kg" in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert leftovers(tmp_path / "tmpdir") == []
 
 
 def _emff(args, tmp: Path, **kwargs):

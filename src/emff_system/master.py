@@ -2,6 +2,12 @@
 
 * reads the ``.ssp`` (:mod:`emff_system.ssp.read`), loads the FMUs (:mod:`emff_system.instance`),
   applies each component's parameter values for the chosen scenario;
+* checks what it is given before anything runs, each problem one :class:`MasterError` line naming
+  the archive and the element: the archive itself (:mod:`emff_system.ssp.read`), then against the
+  FMUs the SSD's connectors, connections (output → input, same type, same unit where both ends
+  give one, each input fed once) and bound values (parameters only, of their type and unit); the
+  inputs left unconnected keep their start values with one warning line per component, except
+  those the component's role contract requires (:mod:`emff_system.contract`), an error;
 * checks before the first step that the components agree on the shared parameters the SSP's
   annotation names (same elements, same values);
 * initialises consistently: the components leave initialisation mode in the order last, first,
@@ -186,7 +192,7 @@ class Master:
         except MasterError as exc:
             raise MasterError(f"{where}: {exc}") from None
         except Exception as exc:   # FMPy raises plain Exceptions (schema, binaries, platform)
-            raise MasterError(f"{where} cannot be loaded: {one_line(exc)}") from None
+            raise MasterError(f"{where} cannot be loaded: {one_line(exc).replace(f'{unzip}/', '')}") from None
 
     # -- set-up ------------------------------------------------------------------------------
     def _check_connectors(self, components) -> None:
@@ -305,7 +311,7 @@ class Master:
                 problems.append(f"connection {c}: units differ, {c.source}.{c.output} is in {unit(a)!r}, "
                                 f"{c.target}.{c.input} in {unit(b)!r}")
             fed.setdefault((c.target, c.input), []).append(c)
-        problems += [f"input {target}.{variable} is fed twice: from " + " and from ".join(f"{c.source}.{c.output}"
+        problems += [f"input {target}.{variable} is fed more than once: from " + " and from ".join(f"{c.source}.{c.output}"
                                                                                            for c in sources)
                      for (target, variable), sources in fed.items() if len(sources) > 1]
         if problems:
@@ -327,9 +333,10 @@ class Master:
                 continue
             required = [variable for variable in loose if split(variable)[0] in required_inputs(name)]
             if required:
-                raise MasterError(f"{self.ssp}: {name} ({inst.md.modelName}) input {', '.join(_runs(inputs, required))} "
-                                  f"is not connected (required by the controller contract, "
-                                  f"docs/ControllerContract.md)")
+                many = len(required) > 1
+                raise MasterError(f"{self.ssp}: {name} ({inst.md.modelName}) input{'s' * many} "
+                                  f"{', '.join(_runs(inputs, required))} {'are' if many else 'is'} not connected "
+                                  f"(required by the controller contract, docs/ControllerContract.md)")
             many = len(loose) > 1
             lines.append(f"{name} ({inst.md.modelName}) input{'s' * many} {', '.join(_runs(inputs, loose))} "
                          f"{'are' if many else 'is'} not connected: {'they keep their' if many else 'it keeps its'} "

@@ -241,6 +241,8 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
                                         _bindings(path, archive, element, scenario, default),
                                         tuple(_connector(c) for c in element.iterfind("ssd:Connectors/ssd:Connector", NS))))
     names = [c.name for c in components]
+    if not names:
+        raise MasterError(f"{path}: the system has no components")
     order = tuple(settings.get("order", "").split()) or tuple(names)
     check_order(order, names, f"{path}: annotation {MASTER_ANNOTATION}: order")
     return SspSystem(
