@@ -167,7 +167,8 @@ class Instance:
             raise MasterError(f"{where}: {who} has no variable {name!r}")
         if var.causality != "parameter":
             raise MasterError(f"{where}: {self.name}.{name} is an {var.causality} of {self.md.modelName}, not a "
-                              f"parameter: only parameters take values (inputs come from connections)")
+                              f"parameter: only parameters take values"
+                              + (" (inputs come from connections)" if var.causality == "input" else ""))
         try:
             return typed(var.type, value)
         except ValueError as exc:

@@ -167,7 +167,10 @@ def parse(path: Path, name: str, data: bytes, schema: str) -> ET.Element:
     except Exception as exc:  # FMPy raises a plain Exception: a title line, then one line per problem
         problems = str(exc).splitlines()[1:] or [str(exc)]
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise MasterError(f"{path}: {name} fails the SSP 1.0 schema: {one_line(problems[0])}{more}") from None
+        first = one_line(problems[0])
+        for prefix, uri in NS.items():
+            first = first.replace(f"{{{uri}}}", f"{prefix}:")
+        raise MasterError(f"{path}: {name} fails the SSP 1.0 schema: {first}{more}") from None
     return ET.fromstring(data)
 
 
