@@ -227,6 +227,9 @@ CASES = {
                r"the system structure SystemStructure\.ssd is not in the archive"),
     "SSD not XML": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={SSD: b"<ssd:System name='x'>"}),
                     r"SystemStructure\.ssd is not well-formed XML \(.*line 1"),
+    "SSD with a DTD": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={SSD: b'<?xml version="1.0"?><!DOCTYPE '
+                       b'x [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;&a;&a;">]><x>&b;</x>'}),
+                       r"SystemStructure\.ssd has a document type declaration"),
     "SSD schema": (lambda tmp, base: text_edit(base, tmp / "h.ssp", SSD, 'version="1.0"', 'version="one"'),
                    r"SystemStructure\.ssd fails the SSP 1\.0 schema: ERROR \(line 2, .*version"),
     "SSD damaged": (_corrupt_member, r"SystemStructure\.ssd cannot be read \((Bad CRC-32|Error -3)"),

@@ -45,7 +45,7 @@ from .errors import MasterError, one_line
 from .instance import Instance, unit
 from .progress import Progress
 from .recording import Probe, Recording
-from .ssp.read import Binding, check_order, extract, read_ssp
+from .ssp.read import UNREADABLE, Binding, check_order, extract, read_ssp
 
 # Extraction folders still on disk. A component's FMU, once instantiated, has its Python package
 # imported into this interpreter (one sys.modules, kept after the master closes): its folder must
@@ -183,7 +183,7 @@ class Master:
         try:
             with zipfile.ZipFile(component.fmu) as fmu:
                 extract(where, fmu, unzip)
-        except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        except UNREADABLE as exc:
             raise MasterError(f"{where} is not an FMU ({one_line(exc)})") from None
         if not (unzip / "modelDescription.xml").is_file():
             raise MasterError(f"{where} is not an FMU (no modelDescription.xml)")

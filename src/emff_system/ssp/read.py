@@ -9,7 +9,8 @@ schema errors, elements other than FMU components (sub-systems, signal dictionar
 component names, a component ``source`` outside the archive (absolute, ``../``, a URI with a
 scheme, a symbolic link), connections to unknown elements or connectors or with transformations,
 parameter mappings and prefixes, a default experiment or annotation with unusable numbers.
-Archive members are only ever written inside the extraction folder (:func:`extract`).
+Archive members are only ever written inside the extraction folder (an FMU's members:
+:func:`extract`).
 """
 from __future__ import annotations
 
@@ -30,6 +31,8 @@ from .names import MASTER_ANNOTATION, NS, SSD, q
 FMU_TYPE = "application/x-fmu-sharedlibrary"   # SSP 1.0's default component type
 SSV_TYPE = "application/x-ssp-parameter-set"   # the default type of a parameter binding
 SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]*:")
+# what zipfile raises for a damaged, encrypted or oddly compressed member
+UNREADABLE = (zipfile.BadZipFile, OSError, EOFError, RuntimeError, NotImplementedError)
 
 
 @dataclass(frozen=True)
@@ -125,15 +128,15 @@ def read_member(path: Path, archive: zipfile.ZipFile, name: str, what: str) -> b
                           f"the SSP only")
     try:
         return archive.read(info)
-    except (zipfile.BadZipFile, OSError, EOFError, zipfile.LargeZipFile) as exc:
+    except UNREADABLE as exc:
         raise MasterError(f"{path}: {what} {name} cannot be read ({one_line(exc)})") from None
 
 
-def extract(label: str | Path, archive: zipfile.ZipFile, dest: Path, names: list[str] | None = None) -> None:
-    """Write the members ``names`` (default: all) of ``archive`` into the folder ``dest``, refusing
-    any member that would land outside it or is a symbolic link (``label`` starts the message)."""
+def extract(label: str, archive: zipfile.ZipFile, dest: Path) -> None:
+    """Write the members of ``archive`` (an FMU) into the folder ``dest``, refusing any member that
+    would land outside it or is a symbolic link (``label`` starts the message)."""
     root = dest.resolve()
-    infos = archive.infolist() if names is None else [archive.getinfo(name) for name in names]
+    infos = archive.infolist()
     for info in infos:
         parts = info.filename.replace("\\", "/").split("/")
         target = (root / info.filename).resolve()
@@ -162,6 +165,8 @@ def parse(path: Path, name: str, data: bytes, schema: str) -> ET.Element:
         tree = etree.fromstring(data, etree.XMLParser(resolve_entities=False, no_network=True))
     except etree.XMLSyntaxError as exc:
         raise MasterError(f"{path}: {name} is not well-formed XML ({one_line(exc)})") from None
+    if tree.getroottree().docinfo.doctype:
+        raise MasterError(f"{path}: {name} has a document type declaration, which SSP files do not use")
     try:
         validate_tree(tree, schema)
     except Exception as exc:  # FMPy raises a plain Exception: a title line, then one line per problem
@@ -238,9 +243,14 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
             name = element.get("name")
             what = f"component {name}: FMU"
             source = member_name(path, element.get("source"), what)
-            read_member(path, archive, source, what)   # there, and not a link
-            extract(path, archive, folder, [source])
-            components.append(Component(name, source, folder / source,
+            fmu = folder / source   # inside: member_name leaves no leading / or ..
+            data = read_member(path, archive, source, what)
+            try:
+                fmu.parent.mkdir(parents=True, exist_ok=True)
+                fmu.write_bytes(data)
+            except OSError as exc:
+                raise MasterError(f"{path}: {what} {source} cannot be extracted ({one_line(exc)})") from None
+            components.append(Component(name, source, fmu,
                                         _bindings(path, archive, element, scenario, default),
                                         tuple(_connector(c) for c in element.iterfind("ssd:Connectors/ssd:Connector", NS))))
     names = [c.name for c in components]
