@@ -537,3 +537,41 @@ def test_cli_run_ended_by_a_signal_leaves_no_folder(ssp_dir, tmp_path, signum):
     _, err = process.communicate(timeout=120)
     assert process.returncode > 0 and "Traceback" not in err, (process.returncode, err)
     assert leftovers(private) == []
+
+
+def test_random_ssd_and_ssv_edits_load_or_give_one_line(ssp_dir, tmp_path, private_tmp):
+    """Bounded fuzz: 40 random edits (an attribute set to junk, an element removed or doubled) of the
+    SSD or a parameter set; each loads or gives one MasterError line, never another exception."""
+    import copy
+    import random
+
+    rng = random.Random(20261216)
+    junk = ["", "abc", "-1", "0", "NaN", "inf", "../x", "/etc/passwd", "resources/DipoleAllocator.fmu",
+            "controller", "plant", "r[1,1]", "1e400", "2.5", "true"]
+    base = ssp_dir / "EmffProposed.ssp"
+    with zipfile.ZipFile(base) as src:
+        originals = {SSD: src.read(SSD), PLANT_SSV: src.read(PLANT_SSV)}
+    outcomes = {"loaded": 0, "refused": 0}
+    for k in range(40):
+        member = rng.choice([SSD, SSD, PLANT_SSV])
+        root = ET.fromstring(originals[member])
+        parents = {child: parent for parent in root.iter() for child in parent}
+        for _ in range(rng.randint(1, 3)):
+            element = rng.choice(list(parents))
+            choice = rng.random()
+            if choice < 0.5 and element.attrib:
+                element.set(rng.choice(list(element.attrib)), rng.choice(junk))
+            elif choice < 0.75:
+                if element in list(parents[element]):   # not removed already
+                    parents[element].remove(element)
+            else:
+                parents[element].append(copy.deepcopy(element))
+        hostile = rewrite(base, tmp_path / f"fuzz{k}.ssp", members={member: ET.tostring(root)})
+        try:
+            Master(hostile, log_level=5).close()
+            outcomes["loaded"] += 1
+        except MasterError as exc:
+            assert "\n" not in str(exc), str(exc)
+            outcomes["refused"] += 1
+    assert outcomes["refused"] >= 20, outcomes
+    assert leftovers(private_tmp) == []
