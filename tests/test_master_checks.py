@@ -1,11 +1,14 @@
 """The master checks what it is given: hand-made hostile SSPs (written with zipfile from
-EmffProposed.ssp) each give one line of MasterError naming the element, in the master and through
-the CLI (exit status 1, no traceback); nothing is loaded from outside the archive and nothing
-written outside the extraction folder; the extraction folders are gone after a failed constructor,
-a closed master that never ran, a run's normal exit and a CLI run ended by SIGTERM or SIGINT.
+EmffProposed.ssp, one per case of :data:`CASES`) each give one line of MasterError naming the
+archive and the element, in the master and through the CLI (exit status 1, no traceback); so do
+``swap``, parameter overrides and a bounded fuzz of random SSD and SSV edits. Nothing is loaded from
+outside the archive and nothing written outside the extraction folder; the extraction folders are
+gone after a failed constructor, a closed master that never ran, a run's normal or failed exit and a
+run ended by SIGTERM or SIGINT (the CLI's handlers stop it between steps).
 """
 from __future__ import annotations
 
+import io
 import os
 import re
 import shutil
@@ -61,6 +64,21 @@ def text_edit(base: Path, out: Path, member: str, old: str, new: str, count: int
     return rewrite(base, out, members={member: text.replace(old, new, count).encode()})
 
 
+def in_ssv(old: str, new: str):
+    """A case's builder: plant.ssv with ``old`` replaced by ``new``."""
+    return lambda tmp, base: text_edit(base, tmp / "h.ssp", PLANT_SSV, old, new)
+
+
+def in_ssd(old: str, new: str):
+    """A case's builder: the SSD's text with ``old`` replaced by ``new``."""
+    return lambda tmp, base: text_edit(base, tmp / "h.ssp", SSD, old, new)
+
+
+AC = '<ssv:Real value="25.132741228718345" />'   # plant.ac_frequency in plant.ssv
+PLANT_R = '<ssd:Connector name="r[1,1]" kind="output">'   # the first r[1,1] output: the plant's
+PLANT_R_UNIT = f'{PLANT_R}\n            <ssc:Real unit="m" />'
+
+
 def components(root):
     return {c.get("name"): c for c in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS)}
 
@@ -86,10 +104,17 @@ def fmu_with(base: Path, member: str, extra: dict, drop=()) -> bytes:
             if item.filename not in extra and item.filename not in drop:
                 dst.writestr(item, src.read(item))
         for name, content in extra.items():
-            dst.writestr(zipfile.ZipInfo(name), content)
+            dst.writestr(name if isinstance(name, zipfile.ZipInfo) else zipfile.ZipInfo(name), content)
     data = out.read_bytes()
     shutil.rmtree(source.parent)
     return data
+
+
+def _model_exchange(base: Path) -> bytes:
+    """The plant's model description with ModelExchange in place of CoSimulation."""
+    with zipfile.ZipFile(base) as ssp, zipfile.ZipFile(io.BytesIO(ssp.read(PLANT_FMU))) as fmu:
+        text = fmu.read("modelDescription.xml").decode()
+    return re.sub(r"<CoSimulation [^>]*/>", '<ModelExchange modelIdentifier="OrbitPlant" />', text).encode()
 
 
 def symlink(name: str, target: str) -> zipfile.ZipInfo:
@@ -133,8 +158,8 @@ def plant_parameter(name: str, element: str) -> dict:
     def build(base):
         with zipfile.ZipFile(base) as src:
             text = src.read(PLANT_SSV).decode()
-        return {PLANT_SSV: text.replace("</ssv:Parameters>",
-                                        f'<ssv:Parameter name="{name}">{element}</ssv:Parameter></ssv:Parameters>').encode()}
+        added = f'<ssv:Parameter name="{name}">{element}</ssv:Parameter></ssv:Parameters>'
+        return {PLANT_SSV: text.replace("</ssv:Parameters>", added).encode()}
     return build
 
 
@@ -230,7 +255,7 @@ CASES = {
     "SSD with a DTD": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={SSD: b'<?xml version="1.0"?><!DOCTYPE '
                        b'x [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;&a;&a;">]><x>&b;</x>'}),
                        r"SystemStructure\.ssd has a document type declaration"),
-    "SSD schema": (lambda tmp, base: text_edit(base, tmp / "h.ssp", SSD, 'version="1.0"', 'version="one"'),
+    "SSD schema": (in_ssd('version="1.0"', 'version="one"'),
                    r"SystemStructure\.ssd fails the SSP 1\.0 schema: ERROR \(line 2, .*version"),
     "SSD damaged": (_corrupt_member, r"SystemStructure\.ssd cannot be read \((Bad CRC-32|Error -3)"),
     # component sources
@@ -261,10 +286,14 @@ CASES = {
         r"component plant: resources/OrbitPlant\.fmu cannot be loaded: "),
     "FMU without binary": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_FMU: fmu_with(
                            base, PLANT_FMU, {}, drop=("binaries/linux64/OrbitPlant.so",))}),
-                           r"component plant: resources/OrbitPlant\.fmu cannot be loaded: .* binaries/linux64/OrbitPlant\.so"),
+                           r"component plant: resources/OrbitPlant\.fmu cannot be loaded: "
+                           r".* binaries/linux64/OrbitPlant\.so"),
+    "FMU model exchange only": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_FMU: fmu_with(
+                                base, PLANT_FMU, {"modelDescription.xml": _model_exchange(base)})}),
+                                r"component plant: resources/OrbitPlant\.fmu: OrbitPlant is not a co-simulation FMU"),
     "FMU zip slip": (_zip_slip_ssp, r"member '\.\./\.\./evil\.txt' would be written outside the extraction folder"),
-    "FMU symlink member": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_FMU: _zip(
-                           {symlink("resources/link", "/etc/passwd"): b"/etc/passwd"}, base=fmu_with(base, PLANT_FMU, {}))}),
+    "FMU symlink member": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_FMU: fmu_with(
+                           base, PLANT_FMU, {symlink("resources/link", "/etc/passwd"): b"/etc/passwd"})}),
                            r"member 'resources/link' is a symbolic link"),
     # the structure
     "no components": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _empty), r"h\.ssp: the system has no components"),
@@ -273,7 +302,8 @@ CASES = {
     "nested system": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _nested_system),
                       r"element 'inner' is a System: the master runs flat systems of FMU components only"),
     "component type": (lambda tmp, base: rewrite(base, tmp / "h.ssp", lambda root: components(root)["plant"].set(
-                       "type", "application/x-ssp-package")), r"component 'plant' has type 'application/x-ssp-package'"),
+                       "type", "application/x-ssp-package")),
+                       r"component 'plant' has type 'application/x-ssp-package'"),
     "unknown element": (lambda tmp, base: rewrite(base, tmp / "h.ssp", lambda root: ending_at(
                         root, "controller", "r[1,1]").set("startElement", "plant2")),
                         r"connection plant2\.r\[1,1\] -> controller\.r\[1,1\]: no component 'plant2' \(components: "
@@ -284,14 +314,12 @@ CASES = {
                           r"connector 'q\[1,1\]'"),
     "system connector": (lambda tmp, base: rewrite(base, tmp / "h.ssp", lambda root: ending_at(
                          root, "controller", "r[1,1]").attrib.pop("startElement")),
-                         r"connection None\.r\[1,1\] -> controller\.r\[1,1\] uses a connector of the system itself"),
-    "connector unit": (lambda tmp, base: text_edit(base, tmp / "h.ssp", SSD, '<ssd:Connector name="r[1,1]" kind="output">\n'
-                       '            <ssc:Real unit="m" />', '<ssd:Connector name="r[1,1]" kind="output">\n'
-                       '            <ssc:Real unit="km" />'),
+                         r"connection r\[1,1\] -> controller\.r\[1,1\] uses a connector of the system itself"),
+    "connector unit": (in_ssd(PLANT_R_UNIT, PLANT_R_UNIT.replace('"m"', '"km"')),
                        r"component plant: connector r\[1,1\] declares unit 'km', but it is in 'm' of OrbitPlant"),
-    "connector kind": (lambda tmp, base: text_edit(base, tmp / "h.ssp", SSD, '<ssd:Connector name="r[1,1]" kind="output">',
-                                                   '<ssd:Connector name="r[1,1]" kind="parameter">'),
-                       r"component plant: connector r\[1,1\] declares kind 'parameter', but it is an output of OrbitPlant"),
+    "connector kind": (in_ssd(PLANT_R, PLANT_R.replace("output", "parameter")),
+                       r"component plant: connector r\[1,1\] declares kind 'parameter', but it is an output of "
+                       r"OrbitPlant"),
     "transformation": (lambda tmp, base: rewrite(base, tmp / "h.ssp", _transformation),
                        r"connection plant\.r\[1,1\] -> controller\.r\[1,1\] has a LinearTransformation"),
     # default experiment and annotation
@@ -320,22 +348,17 @@ CASES = {
                         r"parameter binding resources/maintenance/plant\.ssv is not in the archive"),
     "SSV not XML": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_SSV: b"<ssv:ParameterSet"}),
                     r"resources/maintenance/plant\.ssv is not well-formed XML"),
-    "Real 'abc'": (lambda tmp, base: text_edit(base, tmp / "h.ssp", PLANT_SSV, 'value="25.132741228718345"', 'value="abc"'),
+    "Real 'abc'": (in_ssv('value="25.132741228718345"', 'value="abc"'),
                    r"resources/maintenance/plant\.ssv fails the SSP 1\.0 schema: .*'abc' is not a valid value"),
-    "Integer 2.5": (lambda tmp, base: text_edit(base, tmp / "h.ssp", PLANT_SSV, '<ssv:Integer value="5" />',
-                                                '<ssv:Real value="2.5" />'),
+    "Integer 2.5": (in_ssv('<ssv:Integer value="5" />', '<ssv:Real value="2.5" />'),
                     r"resources/maintenance/plant\.ssv: plant\.rw_count = 2\.5 is not an Integer value"),
-    "Integer too large": (lambda tmp, base: text_edit(base, tmp / "h.ssp", PLANT_SSV, '<ssv:Integer value="5" />',
-                                                      '<ssv:Real value="3e9" />'),
+    "Integer too large": (in_ssv('<ssv:Integer value="5" />', '<ssv:Real value="3e9" />'),
                           r"plant\.rw_count = 3000000000\.0 is not an Integer value \(a whole number within 32 bits\)"),
-    "Boolean for Real": (lambda tmp, base: text_edit(base, tmp / "h.ssp", PLANT_SSV, '<ssv:Real value="25.132741228718345" />',
-                                                     '<ssv:Boolean value="true" />'),
+    "Boolean for Real": (in_ssv(AC, '<ssv:Boolean value="true" />'),
                          r"plant\.ssv: plant\.ac_frequency = True \(bool\) is not a Real value"),
-    "String for Real": (lambda tmp, base: text_edit(base, tmp / "h.ssp", PLANT_SSV, '<ssv:Real value="25.132741228718345" />',
-                                                    '<ssv:String value="fast" />'),
+    "String for Real": (in_ssv(AC, '<ssv:String value="fast" />'),
                         r"plant\.ac_frequency = 'fast' \(str\) is not a Real value"),
-    "binding unit": (lambda tmp, base: text_edit(base, tmp / "h.ssp", PLANT_SSV, '<ssv:Real value="25.132741228718345" />',
-                                                 '<ssv:Real value="25.132741228718345" unit="Hz" />'),
+    "binding unit": (in_ssv(AC, AC.replace(" />", ' unit="Hz" />')),
                      r"plant\.ssv: plant\.ac_frequency = 25\.132741228718345 Hz, but OrbitPlant takes it in rad/s"),
     "binding to an output": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members=plant_parameter(
                              "r[1,1]", '<ssv:Real value="1.0" />')(base)),
@@ -375,12 +398,10 @@ def _written(path: Path, data: bytes) -> Path:
     return path
 
 
-def _zip(members: dict, base: bytes | None = None) -> bytes:
-    """A zip archive's bytes: ``base``'s members (bytes of a zip) and ``members``."""
+def _zip(members: dict) -> bytes:
+    """A zip archive's bytes, of ``members`` (name → bytes)."""
     path = Path(tempfile.mkdtemp()) / "z.zip"
-    if base is not None:
-        path.write_bytes(base)
-    with zipfile.ZipFile(path, "a" if base is not None else "w") as archive:
+    with zipfile.ZipFile(path, "w") as archive:
         for name, data in members.items():
             archive.writestr(name, data)
     data = path.read_bytes()

@@ -81,9 +81,8 @@ class Instance:
         self.name = name
         self.md = read_model_description(str(unzip_dir))
         if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
-            raise MasterError(f"{self.md.modelName} is " + (f"an FMI {self.md.fmiVersion} FMU" if self.md.fmiVersion != "2.0"
-                                                           else "not a co-simulation FMU")
-                              + ": the master runs FMI 2.0 co-simulation FMUs")
+            what = f"an FMI {self.md.fmiVersion} FMU" if self.md.fmiVersion != "2.0" else "not a co-simulation FMU"
+            raise MasterError(f"{self.md.modelName} is {what}: the master runs FMI 2.0 co-simulation FMUs")
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages: list[tuple[int, str]] = []
         self.log_level = log_level

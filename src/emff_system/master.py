@@ -311,8 +311,8 @@ class Master:
                 problems.append(f"connection {c}: units differ, {c.source}.{c.output} is in {unit(a)!r}, "
                                 f"{c.target}.{c.input} in {unit(b)!r}")
             fed.setdefault((c.target, c.input), []).append(c)
-        problems += [f"input {target}.{variable} is fed more than once: from " + " and from ".join(f"{c.source}.{c.output}"
-                                                                                           for c in sources)
+        problems += [f"input {target}.{variable} is fed more than once: from "
+                     + " and from ".join(f"{c.source}.{c.output}" for c in sources)
                      for (target, variable), sources in fed.items() if len(sources) > 1]
         if problems:
             more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""

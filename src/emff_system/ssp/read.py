@@ -201,7 +201,8 @@ def read_structure(path: Path, archive: zipfile.ZipFile) -> ET.Element:
         names[element.get("name")] = {c.get("name") for c in element.iterfind("ssd:Connectors/ssd:Connector", NS)}
     for connection in system.iterfind("ssd:Connections/ssd:Connection", NS):
         ends = [(connection.get(f"{end}Element"), connection.get(f"{end}Connector")) for end in ("start", "end")]
-        label = f"connection {ends[0][0]}.{ends[0][1]} -> {ends[1][0]}.{ends[1][1]}"
+        label = "connection " + " -> ".join(f"{element}.{connector}" if element else str(connector)
+                                            for element, connector in ends)
         for element, connector in ends:
             if element is None:
                 raise MasterError(f"{path}: {label} uses a connector of the system itself: the master connects "
@@ -252,7 +253,7 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
                 raise MasterError(f"{path}: {what} {source} cannot be extracted ({one_line(exc)})") from None
             components.append(Component(name, source, fmu,
                                         _bindings(path, archive, element, scenario, default),
-                                        tuple(_connector(c) for c in element.iterfind("ssd:Connectors/ssd:Connector", NS))))
+                                        tuple(map(_connector, element.iterfind("ssd:Connectors/ssd:Connector", NS)))))
     names = [c.name for c in components]
     if not names:
         raise MasterError(f"{path}: the system has no components")
