@@ -21,7 +21,6 @@ import argparse
 import json
 import os
 import re
-import shutil
 import signal
 import sys
 import time
@@ -34,7 +33,7 @@ from orbit_plant.environment import Orbit
 from . import metrics, plots
 from .complete import complete_fmu
 from .errors import MasterError
-from .master import Master
+from .master import Master, remove_folders
 from .progress import Progress, echo
 from .recording import PARTIAL
 from .report import (EXIT_ERROR, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_STATUS, EXIT_TERMINATED, EXIT_USAGE,
@@ -183,7 +182,7 @@ def _incomplete(recording, stopped_at: float) -> dict:
 def _abandon(master: Master, folder: Path, facts: dict, reason: str) -> str:
     """The process ends now, inside a step: keep the rows written so far, say so in the summary and
     remove the FMUs' extraction folder (no exit handler runs); what to print."""
-    shutil.rmtree(master.tmp, ignore_errors=True)
+    remove_folders()   # every master's folder: no exit handler runs after os._exit
     if master.recording is None:
         return reason
     master.recording.abandon(reason)

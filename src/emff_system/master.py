@@ -146,6 +146,7 @@ class Master:
         self.log_level = log_level
         self.components: dict[str, Instance] = {}
         self.imported = False   # whether a component was instantiated (see :meth:`close`)
+        self.recording: Recording | None = None   # the last run's (:meth:`run`)
         self.tmp = Path(tempfile.mkdtemp(prefix="emff_master_"))
         _FOLDERS.add(self.tmp)
         try:
