@@ -453,21 +453,21 @@ def test_swap_reads_with_the_same_checks(ssp_dir, tmp_path, private_tmp):
     assert leftovers(private_tmp) == []
 
 
-def test_unconnected_inputs_give_one_warning_line_per_component(ssp_dir, tmp_path, private_tmp, capsys):
+def test_unconnected_inputs_give_one_info_line_per_component(ssp_dir, tmp_path, private_tmp, capsys):
     with Master(ssp_dir / "EmffProposed.ssp") as master:
-        warnings = master.warnings
-    assert warnings == [
+        notes = master.notes
+    assert notes == [
         "controller (EmffController) inputs mu_dc[1,1]..[5,3] are not connected: they keep their start values",
         "plant (OrbitPlant) inputs mu_dc[1,1]..[5,3] are not connected: they keep their start values"]
     err = capsys.readouterr().err
-    assert all(f"warning: {line}" in err for line in warnings)
+    assert all(f"info: {line}" in err for line in notes)
     hostile = rewrite(ssp_dir / "EmffProposed.ssp", tmp_path / "h.ssp", _unconnect("plant", "hdot_cmd[2,"))
     with Master(hostile, log_level=5) as master:   # above warnings: kept, not printed
-        assert master.warnings[1] == ("plant (OrbitPlant) inputs mu_dc[1,1]..[5,3], hdot_cmd[2,1]..[2,3] are not "
+        assert master.notes[1] == ("plant (OrbitPlant) inputs mu_dc[1,1]..[5,3], hdot_cmd[2,1]..[2,3] are not "
                                       "connected: they keep their start values")
-    assert "warning" not in capsys.readouterr().err
+    assert "info" not in capsys.readouterr().err
     with Master(ssp_dir / "EmffUnloading.ssp") as master:
-        assert master.warnings == []
+        assert master.notes == []
     assert leftovers(private_tmp) == []             # closed without running: removed at once
 
 

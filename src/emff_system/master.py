@@ -6,7 +6,7 @@
   the archive and the element: the archive itself (:mod:`emff_system.ssp.read`), then against the
   FMUs the SSD's connectors, connections (output → input, same type, same unit where both ends
   give one, each input fed once) and bound values (parameters only, of their type and unit); the
-  inputs left unconnected keep their start values with one warning line per component, except
+  inputs left unconnected keep their start values with one info line per component, except
   those the component's role contract requires (:mod:`emff_system.contract`), an error;
 * checks before the first step that the components agree on the shared parameters the SSP's
   annotation names (same elements, same values);
@@ -139,8 +139,8 @@ class Master:
                  log_level: int = 1, order: list[str] | None = None, logger_proxy: bool = True):
         """``logger_proxy=False`` leaves FMPy's process-global logger proxy alone (for a master
         inside an FMU whose host uses it); the components must then pass formatted messages, as
-        the project's FMUs do. The master's own info and warning lines (:attr:`notes`,
-        :attr:`warnings`) also go to stderr when ``log_level`` ≤ 1. A constructor that fails
+        the project's FMUs do. The master's own info lines (:attr:`notes`) also go
+        to stderr when ``log_level`` ≤ 1. A constructor that fails
         removes what it extracted."""
         self.ssp = Path(ssp)
         self.log_level = log_level
@@ -169,8 +169,7 @@ class Master:
         self.order = list(order or system.order)
         if order:
             check_order(self.order, list(self.components), "stepping order")
-        self.notes: list[str] = []              # info lines: optional variables a component lacks
-        self.warnings: list[str] = []           # warning lines: inputs left unconnected
+        self.notes: list[str] = []   # info lines: optional variables a component lacks, inputs left unconnected
         self.outputs: dict[str, Outputs] = {}   # by source component
         self._check_connectors(system.components)
         connections = self._present(system.connections, bindings)
@@ -269,14 +268,14 @@ class Master:
             raise MasterError(f"{self.ssp}: " + "; ".join(text for _, text in missing) + (
                 " (required by the controller contract, docs/ControllerContract.md)"
                 if any(name == ROLE for name, _ in missing) else ""))
-        self._say("info", notes)
+        self._say(notes)
 
-    def _say(self, kind: str, lines: list[str]) -> None:
-        """Keep the master's own ``kind`` ("info" or "warning") lines; print them (log level ≤ 1)."""
-        (self.notes if kind == "info" else self.warnings).extend(lines)
+    def _say(self, lines: list[str]) -> None:
+        """Keep the master's own info lines; print them (log level ≤ 1)."""
+        self.notes.extend(lines)
         if self.log_level <= 1:
             for line in lines:
-                print(f"{kind}: {line}", file=sys.stderr)
+                print(f"info: {line}", file=sys.stderr)
 
     def _check_bindings(self, bindings: dict[str, dict[str, Binding]]) -> None:
         """Every bound value sets a parameter and fits its type and unit (into :attr:`parameters`)."""
@@ -293,7 +292,7 @@ class Master:
     def _check_connections(self, connections) -> None:
         """Each connection goes from an output to an input of the same type (Real) and unit (or
         no unit at one end), each input has at most one; inputs left unconnected keep their start
-        values, with a warning, except those the component's role contract requires."""
+        values, with an info line, except those the component's role contract requires."""
         problems, fed = [], {}
         for c in connections:
             src, dst = self.components[c.source], self.components[c.target]
@@ -322,7 +321,7 @@ class Master:
         self._unconnected(set(fed))
 
     def _unconnected(self, fed: set[tuple[str, str]]) -> None:
-        """An error for the unconnected inputs a contract requires, a warning line per component
+        """An error for the unconnected inputs a contract requires, an info line per component
         for the others."""
         from .contract import required_inputs
         from .ssp.write import split
@@ -343,7 +342,7 @@ class Master:
             lines.append(f"{name} ({inst.md.modelName}) input{'s' * many} {', '.join(_runs(inputs, loose))} "
                          f"{'are' if many else 'is'} not connected: {'they keep their' if many else 'it keeps its'} "
                          f"start value{'s' * many}")
-        self._say("warning", lines)
+        self._say(lines)
 
     def _links(self, connections) -> dict[str, list[Link]]:
         grouped: dict[tuple[str, str], list[tuple[int, int]]] = {}

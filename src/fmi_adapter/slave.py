@@ -48,6 +48,7 @@ import re
 import traceback
 from pathlib import Path
 
+import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status
 
@@ -155,15 +156,18 @@ class EmffSlave(Fmi2Slave):
 
     def _checked(self, work) -> None:
         """``work()``, then every output checked finite (:meth:`OutputCheck.accept`); if ``work``
-        fails leaving a non-finite output, the outputs go back to their last good values too."""
+        fails leaving a non-finite output, the outputs go back to their last good values too.
+        numpy's overflow and invalid-value warnings stay silent: the check reports the result, in
+        the FMU's log, naming the variable."""
         outputs = self.outputs   # built before the first work: its values are the last good ones
-        try:
-            work()
-        except BaseException:
-            if not outputs.finite():
-                outputs.restore()
-            raise
-        outputs.accept()
+        with np.errstate(all="ignore"):
+            try:
+                work()
+            except BaseException:
+                if not outputs.finite():
+                    outputs.restore()
+                raise
+            outputs.accept()
 
     def _parameter_values(self) -> dict:
         """Every parameter's current value by name."""
