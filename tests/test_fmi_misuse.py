@@ -1,5 +1,5 @@
 """FMI misuse refused by the shim (src/fmi_adapter/fmi2_shim.c; docs/runtime.md, "What the shim
-refuses"): each crash-prone case of issue 14 runs in a C host process of its own and must give
+refuses"): each crash-prone misuse case runs in a C host process of its own and must give
 fmi2Error with one message naming the call and the variable, and a clean exit. Also: a host that
 exits without fmi2FreeInstance exits cleanly, and instantiate/free cycles keep memory flat."""
 from __future__ import annotations

@@ -9,7 +9,6 @@ an FMU through FMPy, a scenario FMU and the master's command line without compil
 """
 from __future__ import annotations
 
-import os
 import re
 import subprocess
 import sys

@@ -94,7 +94,7 @@ def test_allocator_fmu_restarts_and_nan_command(fmu_dir):
 
 
 def test_a_parameter_set_after_initialisation_never_takes_effect(fmu_dir):
-    """The issue: after a getFMUstate/setFMUstate round trip the illegal mass took effect. The FMI
+    """Formerly: after a getFMUstate/setFMUstate round trip the illegal mass took effect. The FMI
     layer may refuse the set itself; either way the mass in effect stays 200 kg."""
     d = Driver(fmu_dir / "OrbitPlant.fmu", "plant")
     reference = Driver(fmu_dir / "OrbitPlant.fmu", "reference")

@@ -73,7 +73,7 @@ def _v0(slave):
     slave.v0[0, 0] = 1e300
 
 
-PLANT_CASES = [   # (case, setup, step size, message part); the issue's silent and unclear cases
+PLANT_CASES = [   # (case, setup, step size, message part): values once accepted silently or refused with a raw traceback
     ("r0 = 1e300 (was L = inf with OK)", _r0, 0.1, "r0[1,1] = 1e+300 m of satellite 1 is beyond the orbit radius"),
     ("v0 = 1e300 (L overflows)", _v0, 0.1, "output L[3] = nan is not finite"),
     ("altitude = 1e300 (was OverflowError)", dict(altitude=1e300), 0.1, "altitude = 1e+300 m must be positive and "
@@ -130,7 +130,7 @@ def test_doStep_at_a_nan_time_is_refused():
                                       "satellite 1, z, body frame B_1"),
 ])
 def test_controller_overflow_is_an_error_keeping_the_last_good_commands(cls, name, message, rng):
-    """The issue: controller inputs of 1e300 gave 45 NaN outputs with status OK."""
+    """Formerly: controller inputs of 1e300 gave 45 NaN outputs with status OK."""
     slave = started(cls)
     slave.state["r"][...] = paper_targets() + rng.normal(scale=0.01, size=(5, 3))
     assert slave.do_step(0.0, 0.1)
@@ -169,7 +169,7 @@ def test_allocator_restarts_outside_0_to_100_are_refused(restarts):
 
 
 def test_an_infeasible_command_with_the_most_restarts_takes_bounded_time():
-    """The issue: restarts = 2**31-1 blocked one doStep for more than 150 s; 100 is the bound."""
+    """Formerly: restarts = 2**31-1 blocked one doStep for more than 150 s; 100 is the bound."""
     slave = started(DipoleAllocator, restarts=100, mu_max=10.0)
     slave.r[...], slave.f_cmd[...], slave.tau_cmd[...] = allocator_command()
     started_at = time.perf_counter()
@@ -221,7 +221,7 @@ def test_core_allocator_holds_a_nan_command():
 
 # -- parameters: the ones in effect, whatever was set since -----------------------------------
 def test_a_parameter_set_after_initialisation_never_takes_effect_through_a_state_round_trip():
-    """The issue: after a getFMUstate/setFMUstate round trip the illegal mass took effect."""
+    """Formerly: after a getFMUstate/setFMUstate round trip the illegal mass took effect."""
     reference, slave = started(OrbitPlant), started(OrbitPlant)
     for s in (reference, slave):
         s.inputs.mu_sin[0, 0] = s.inputs.mu_sin[1, 0] = 3e3

@@ -56,7 +56,7 @@ def typed(kind: str, value):
     if kind == "Integer" and isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
         if float(value).is_integer() and -2**31 <= value < 2**31:
             return int(value)
-        raise ValueError(f"is not an Integer value (a whole number within 32 bits)")
+        raise ValueError("is not an Integer value (a whole number within 32 bits)")
     if kind == "Boolean" and isinstance(value, (bool, np.bool_)):
         return bool(value)
     if kind not in ("Real", "Integer", "Boolean"):

@@ -26,6 +26,7 @@ from fmpy import read_model_description
 
 from .contract import contract, span
 from .errors import MasterError
+from .instance import typed
 from .master import Master
 from .ssp.names import NS, SSD, q
 from .ssp.read import member_name, open_archive, parse, read_member, read_structure, scenario_names
@@ -94,16 +95,12 @@ def contract_problems(role: str, md, n: int | None, needed: dict[str, str]) -> l
 
 
 def _typed(value: str, old: str, new: str):
-    """The SSV value ``value`` of type ``old`` as a value of type ``new``, or None if that would
-    change it."""
-    number = (value == "true") if old == "Boolean" else float(value)
-    if new == "Real":
-        return float(number)
-    if new == "Integer" and float(number).is_integer():
-        return int(number)
-    if new == "Boolean" and old == "Boolean":
-        return bool(number)
-    return None
+    """The SSV value ``value`` of type ``old`` as a value of type ``new`` (:func:`~emff_system.instance.typed`,
+    the master's rule), or None if that would change it."""
+    try:
+        return typed(new, (value == "true") if old == "Boolean" else float(value))
+    except ValueError:
+        return None
 
 
 class _Archive:
@@ -124,8 +121,8 @@ class _Archive:
             source = member_name(path, component.get("source"), f"component {name}: FMU")
             if source not in self.files:
                 raise MasterError(f"{path}: component {name}: FMU {source} is not in the archive")
-            for parameter_set in self.parameter_sets(component):
-                self.parameter_root(parameter_set)
+            for ssv in self.parameter_sets(component):
+                self.parameter_root(ssv)
 
     def parameter_sets(self, component: ET.Element) -> list[str]:
         """The archive's SSV files of ``component`` in every scenario."""
