@@ -9,12 +9,14 @@ Unknowns ``x = [μs_1 … μs_n, μc_1 … μc_n]`` (6n, A·m², frame I). With 
 * objective 1 (conventional law): minimise Σ_j |τ_j|² subject to f_j = f_cmd,j, j = 2..n.
 
 Satellite 1 then follows from Σ f = 0 and Σ (r × f + τ) = 0, so a command must satisfy them (to
-``CONSERVATION_TOLERANCE``); the residual is measured on satellites 2..n. The constraints are
+``kkt.CONSERVATION_TOLERANCE``); the residual is measured on satellites 2..n. The constraints are
 bilinear (:mod:`~dipole_allocator.derivatives`). The sine and cosine sets decouple and each is
 invariant under a common rotation of the (μs, μc) phase, so the minimum-norm solutions form a
 one-parameter family; a small Levenberg term keeps the Newton-KKT matrix regular
 (:mod:`~dipole_allocator.newton`) and makes warm-started solutions follow the family continuously.
-The objectives are in :mod:`~dipole_allocator.objectives`.
+The objectives are in :mod:`~dipole_allocator.objectives`, their formulas and the Newton iteration in
+:mod:`~dipole_allocator.kkt` (compiled); a warm solve runs compiled from end to end
+(:func:`~dipole_allocator.kkt.warm_solve`), anything else in Python on the same functions.
 """
 from __future__ import annotations
 
@@ -25,13 +27,13 @@ import numpy as np
 from orbit_plant.electromagnetics import PairGeometry
 
 from .derivatives import set_force_torque
-from .objectives import CONSERVATION_TOLERANCE, OBJECTIVES
+from .kkt import (ANGULAR, BAD_F, BAD_R, COMMAND_OK, LINEAR, MAX_COMMAND, MAX_POSITION, command_check,
+                  warm_solve)
+from .objectives import OBJECTIVES
 from .problem import Problem
 from .settings import AllocatorSettings
 
 SOLVED, HELD, NO_SOLUTION = 0, 1, 2
-MAX_POSITION = 1e9     # m: largest |r| element allocated (fields fall as d^-4, dipoles as d^2: powers overflow)
-MAX_COMMAND = 1e100    # N, N·m: largest |f_cmd|, |tau_cmd| element allocated (the solver squares them)
 MAX_RESIDUAL = 1e300    # the residual of a held solution where it cannot be evaluated (never inf or NaN)
 
 
@@ -62,6 +64,15 @@ class WarmStart:
     previous: tuple[np.ndarray, np.ndarray | None] | None = None
 
     @property
+    def flat_last(self) -> np.ndarray:
+        """The last solution as ``x`` (6n)."""
+        flat = self.__dict__.get("_flat")
+        if flat is None:
+            flat = _flat(self.last)
+            object.__setattr__(self, "_flat", flat)
+        return flat
+
+    @property
     def usable(self) -> bool:
         """A previous solution to continue from (not the trivial zero of a zero command)."""
         last = self.last
@@ -70,7 +81,7 @@ class WarmStart:
     def prediction(self):
         """Start ``(x, multipliers)``: the last solution, linearly extrapolated from the previous one if
         there is one (commands change smoothly, so this predictor leaves a second-order residual)."""
-        x, nu = _flat(self.last), self.last.multipliers
+        x, nu = self.flat_last, self.last.multipliers
         if self.previous is not None:
             x_prev, nu_prev = self.previous
             x = 2.0 * x - x_prev
@@ -80,7 +91,7 @@ class WarmStart:
 
     def after(self, solution: Allocation, continued: bool) -> WarmStart:
         """The memory once ``solution`` is accepted (``continued``: from this memory's prediction)."""
-        return WarmStart(solution, (_flat(self.last), self.last.multipliers) if continued else None)
+        return WarmStart(solution, (self.flat_last, self.last.multipliers) if continued else None)
 
     def to_json(self) -> dict:
         def pack(x):
@@ -137,6 +148,11 @@ class DipoleAllocator:
     # -- public ------------------------------------------------------------------------------
     def solve(self, r: np.ndarray, f_cmd: np.ndarray, tau_cmd: np.ndarray) -> Allocation:
         """Dipoles realising the commands at positions ``r`` (all (n, 3), frame I)."""
+        r, f_cmd, tau_cmd = (np.ascontiguousarray(a, dtype=float) for a in (r, f_cmd, tau_cmd))
+        if self.warm.usable:
+            solution = self._warm_solve(r, f_cmd, tau_cmd)
+            if solution is not None:
+                return solution
         g = PairGeometry(r)
         reason = self._check_command(g, r, f_cmd, tau_cmd)
         if reason is not None:
@@ -169,19 +185,43 @@ class DipoleAllocator:
                   f"after {tried} start(s)" + (f" (best: {best})" if best else ""))
         return self._hold(g, f_cmd, tau_cmd, total, reason)
 
+    def _warm_solve(self, r, f_cmd, tau_cmd) -> Allocation | None:
+        """The compiled warm path (:func:`~dipole_allocator.kkt.warm_solve`): the solution if it
+        succeeds, else None (then :meth:`solve` starts again in Python, with the same result)."""
+        warm, n = self.warm, self.n
+        nu_last = warm.last.multipliers
+        if nu_last is None:   # (a restored state without multipliers: Python's least-squares start)
+            return None
+        x_previous, nu_previous = warm.previous if warm.previous is not None else (None, None)
+        s, c, nu = np.empty((n, 3)), np.empty((n, 3)), np.empty(nu_last.size)
+        solved, iterations, residual = warm_solve(
+            self.objective.code, self.objective.regularisation, self.settings.tolerance, self.settings.mu_max,
+            r, f_cmd, tau_cmd, warm.flat_last, nu_last, True, x_previous is not None,
+            warm.flat_last if x_previous is None else x_previous, nu_last if nu_previous is None else nu_previous,
+            nu_previous is not None, s, c, nu)
+        if not solved:
+            return None
+        solution = Allocation(s, c, float(residual), int(iterations), SOLVED, multipliers=nu)
+        self.warm = warm.after(solution, True)
+        return solution
+
     def _check_command(self, g, r, f_cmd, tau_cmd) -> str | None:
-        """Why the command cannot be allocated (non-finite, beyond :data:`MAX_POSITION` or
-        :data:`MAX_COMMAND`, or not conserving momentum), or None."""
-        limits = (("r", r, MAX_POSITION, "m"), ("f_cmd", f_cmd, MAX_COMMAND, "N"), ("tau_cmd", tau_cmd, MAX_COMMAND, "N.m"))
-        for name, value, limit, unit in limits:
-            if not np.abs(value).max() <= limit:   # NaN too
-                j, k = np.argwhere(~(np.abs(value) <= limit))[0]
-                return (f"{name}[{j + 1},{k + 1}] = {float(value[j, k])!r} {unit} is "
-                        + ("not finite" if not np.isfinite(value[j, k]) else f"beyond {limit:g} {unit} in magnitude "
-                           f"(the solver's floating-point range)") + f" (satellite {j + 1})")
-        if np.abs(f_cmd.sum(0)).max() > CONSERVATION_TOLERANCE * np.abs(f_cmd).max():
+        """Why the command cannot be allocated (non-finite, beyond :data:`~dipole_allocator.kkt.MAX_POSITION`
+        or :data:`~dipole_allocator.kkt.MAX_COMMAND`, or not conserving momentum), or None
+        (:func:`~dipole_allocator.kkt.command_check`)."""
+        verdict, j, k = command_check(self.objective.code, r, f_cmd, tau_cmd)
+        if verdict == COMMAND_OK:
+            return None
+        if verdict == LINEAR:
             return f"command violates linear momentum conservation: sum of f_cmd = {f_cmd.sum(0)} N"
-        return self.objective.momentum_violation(g, r, f_cmd, tau_cmd)
+        if verdict == ANGULAR:
+            lsum = np.cross(r, f_cmd).sum(0) + tau_cmd.sum(0)
+            return f"command violates angular momentum conservation: sum of r x f_cmd + tau_cmd = {lsum} N.m"
+        name, value, limit, unit = {BAD_R: ("r", r, MAX_POSITION, "m"), BAD_F: ("f_cmd", f_cmd, MAX_COMMAND, "N")}.get(
+            verdict, ("tau_cmd", tau_cmd, MAX_COMMAND, "N.m"))
+        return (f"{name}[{j + 1},{k + 1}] = {float(value[j, k])!r} {unit} is "
+                + ("not finite" if not np.isfinite(value[j, k]) else f"beyond {limit:g} {unit} in magnitude "
+                   f"(the solver's floating-point range)") + f" (satellite {j + 1})")
 
     def _starts(self, problem: Problem, warm: bool):
         """``(x0, multipliers)``: the warm prediction first, then seeded random starts scaled to the

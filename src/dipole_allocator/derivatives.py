@@ -114,18 +114,44 @@ def set_hessian(g: PairGeometry, alpha: np.ndarray, beta: np.ndarray) -> np.ndar
     return H
 
 
-def averaged_derivatives(g: PairGeometry, s: np.ndarray, c: np.ndarray):
-    """Averaged force f (n, 3) and torque t (n, 3) of the sine and cosine sets ``s``, ``c`` on all n
-    satellites, and their Jacobians with respect to ``x = [s; c]``, each (3n × 6n).
+@jit
+def averaged_derivatives_loop(r, s, c, f, t, Jf_all, Jt_all):
+    """Averaged force f and torque t (n, 3) of the sine and cosine sets ``s``, ``c`` (n, 3) on all n
+    satellites and their Jacobians with respect to ``x = [s; c]`` (3n × 6n), into the arrays.
 
     Force and torque are homogeneous quadratics of each set, so ``f_set = ½ J_f s`` (Euler).
     """
+    n = r.shape[0]
+    n3 = 3 * n
+    sets = np.empty((2, n, 3))
+    sets[0] = s
+    sets[1] = c
+    Jf, Jt = np.empty((2, n, 3, n, 3)), np.empty((2, n, 3, n, 3))
+    set_jacobians_loop(r, sets, Jf, Jt)
+    Jf2, Jt2, x = Jf.reshape(2, n3, n3), Jt.reshape(2, n3, n3), sets.reshape(2, n3)
+    fo, to = f.reshape(n3), t.reshape(n3)
+    for i in range(n3):
+        fs = fc = ts = tc = 0.0
+        for q in range(n3):
+            fs += Jf2[0, i, q] * x[0, q]
+            fc += Jf2[1, i, q] * x[1, q]
+            ts += Jt2[0, i, q] * x[0, q]
+            tc += Jt2[1, i, q] * x[1, q]
+            Jf_all[i, q] = 0.5 * Jf2[0, i, q]
+            Jf_all[i, n3 + q] = 0.5 * Jf2[1, i, q]
+            Jt_all[i, q] = 0.5 * Jt2[0, i, q]
+            Jt_all[i, n3 + q] = 0.5 * Jt2[1, i, q]
+        fo[i] = 0.25 * (fs + fc)
+        to[i] = 0.25 * (ts + tc)
+
+
+def averaged_derivatives(g: PairGeometry, s: np.ndarray, c: np.ndarray):
+    """Averaged force f (n, 3) and torque t (n, 3) of the sine and cosine sets ``s``, ``c`` on all n
+    satellites, and their Jacobians with respect to ``x = [s; c]``, each (3n × 6n)
+    (:func:`averaged_derivatives_loop`)."""
     n = s.shape[0]
-    sets = np.stack((s, c))
-    Jf, Jt = set_jacobians(g, sets)                                   # (2, n, 3, n, 3)
-    flat = sets.reshape(2, 3 * n, 1)
-    f = 0.25 * (Jf.reshape(2, 3 * n, 3 * n) @ flat).sum(0).reshape(n, 3)
-    t = 0.25 * (Jt.reshape(2, 3 * n, 3 * n) @ flat).sum(0).reshape(n, 3)
-    Jf_all = 0.5 * np.concatenate((Jf[0].reshape(3 * n, 3 * n), Jf[1].reshape(3 * n, 3 * n)), axis=1)
-    Jt_all = 0.5 * np.concatenate((Jt[0].reshape(3 * n, 3 * n), Jt[1].reshape(3 * n, 3 * n)), axis=1)
+    f, t = np.empty((n, 3)), np.empty((n, 3))
+    Jf_all, Jt_all = np.empty((3 * n, 6 * n)), np.empty((3 * n, 6 * n))
+    averaged_derivatives_loop(g.r_N, np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(c, dtype=float),
+                              f, t, Jf_all, Jt_all)
     return f, t, Jf_all, Jt_all

@@ -1,33 +1,99 @@
-"""Second-order checks on the null space of the constraint Jacobian (the reduced Hessian ZᵀHZ)."""
+"""Second-order checks on the null space of the constraint Jacobian (the reduced Hessian ZᵀHZ), compiled."""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
-
-def null_space(J: np.ndarray) -> np.ndarray:
-    """Orthonormal basis Z of null(J) for a full-row-rank J (rows < columns)."""
-    Q, _ = np.linalg.qr(J.T, mode="complete")
-    return Q[:, J.shape[0]:]
+from orbit_plant.compiled import jit
 
 
-def reduced_min_eigenvalue(H: np.ndarray, J: np.ndarray) -> float:
+@jit
+def null_space_rows(J):
+    """Zᵀ (m × columns): an orthonormal basis of null(J), m = columns − rows, for a full-row-rank J.
+
+    Householder QR of Jᵀ, worked on J's rows (contiguous): reflector k maps row k's part from k on
+    to ``β e_k`` with ``β = −sign(α)|x|`` (LAPACK's convention), and Z = H_1 … H_rows [0; E_m] are
+    the last columns of the complete Q (those of ``numpy.linalg.qr(Jᵀ, mode="complete")`` to
+    rounding), computed without forming Q.
+    """
+    rows, columns = J.shape
+    B = J.copy()
+    tau = np.zeros(rows)
+    for k in range(rows):
+        alpha = B[k, k]
+        tail = 0.0
+        for i in range(k + 1, columns):
+            tail += B[k, i] * B[k, i]
+        if tail == 0.0:   # (H_k = E)
+            continue
+        beta = -math.copysign(math.sqrt(alpha * alpha + tail), alpha)
+        tau[k] = (beta - alpha) / beta
+        scale = 1.0 / (alpha - beta)
+        B[k, k] = 1.0   # row k now holds the reflector's vector v (v_k = 1)
+        for i in range(k + 1, columns):
+            B[k, i] *= scale
+        for j in range(k + 1, rows):   # row j ← H_k row j
+            d = 0.0
+            for i in range(k, columns):
+                d += B[k, i] * B[j, i]
+            d *= tau[k]
+            for i in range(k, columns):
+                B[j, i] -= d * B[k, i]
+    m = columns - rows
+    Zt = np.zeros((m, columns))
+    for j in range(m):
+        Zt[j, rows + j] = 1.0
+    for k in range(rows - 1, -1, -1):
+        if tau[k] == 0.0:
+            continue
+        for j in range(m):
+            d = 0.0
+            for i in range(k, columns):
+                d += B[k, i] * Zt[j, i]
+            d *= tau[k]
+            for i in range(k, columns):
+                Zt[j, i] -= d * B[k, i]
+    return Zt
+
+
+@jit
+def null_space(J):
+    """Orthonormal basis Z (columns × m) of null(J) for a full-row-rank J (rows < columns)."""
+    return np.ascontiguousarray(null_space_rows(J).T)
+
+
+@jit
+def reduced_hessian(H, J):
+    """(ZᵀHZ, Z)."""
+    Zt = null_space_rows(J)
+    Z = np.ascontiguousarray(Zt.T)
+    return Zt @ H @ Z, Z
+
+
+@jit
+def reduced_min_eigenvalue(H, J):
     """Smallest eigenvalue of the reduced Hessian ZᵀHZ on null(J)."""
-    Z = null_space(J)
-    return float(np.linalg.eigvalsh(Z.T @ H @ Z)[0])
+    return np.linalg.eigvalsh(reduced_hessian(H, J)[0])[0]
 
 
-def lowest_curvature_direction(H: np.ndarray, J: np.ndarray) -> np.ndarray:
+@jit
+def lowest_curvature_direction(H, J):
     """Unit vector in null(J) along the reduced Hessian's lowest eigenvalue."""
-    Z = null_space(J)
-    return Z @ np.linalg.eigh(Z.T @ H @ Z)[1][:, 0]
+    R, Z = reduced_hessian(H, J)
+    return Z @ np.ascontiguousarray(np.linalg.eigh(R)[1][:, 0])
 
 
-def is_local_minimum(H: np.ndarray, J: np.ndarray, tol: float = 1e-8, atol: float = 0.0) -> bool:
+@jit
+def is_local_minimum(H, J, tol=1e-8, atol=0.0):
     """Second-order condition: the Lagrangian Hessian is positive semi-definite on null(J), to
-    ``tol·max(1, |H|) + atol``."""
-    Z = null_space(J)
+    ``tol·max(1, |H|) + atol`` (a Cholesky factorisation of the shifted ZᵀHZ exists)."""
+    R = reduced_hessian(H, J)[0]
+    shift = tol * max(1.0, np.abs(H).max()) + atol
+    for i in range(R.shape[0]):
+        R[i, i] += shift
     try:
-        np.linalg.cholesky(Z.T @ H @ Z + (tol * max(1.0, np.abs(H).max()) + atol) * np.eye(Z.shape[1]))
-    except np.linalg.LinAlgError:
+        np.linalg.cholesky(R)
+    except Exception:
         return False
     return True

@@ -8,7 +8,7 @@ import numpy as np
 
 from orbit_plant.electromagnetics import PairGeometry
 
-from .derivatives import averaged_derivatives
+from .kkt import constraint_count, constraints, relative_residual
 from .scaling import Scaling
 from .settings import AllocatorSettings
 
@@ -43,6 +43,7 @@ class Problem:
     @classmethod
     def of(cls, g: PairGeometry, f_cmd: np.ndarray, tau_cmd: np.ndarray, objective: Objective,
            settings: AllocatorSettings) -> Problem:
+        f_cmd, tau_cmd = (np.ascontiguousarray(a, dtype=float) for a in (f_cmd, tau_cmd))
         return cls(g, f_cmd, tau_cmd, objective, settings, Scaling.of(g, objective, f_cmd, tau_cmd))
 
     def with_objective(self, objective: Objective) -> Problem:
@@ -60,11 +61,17 @@ class Problem:
 
     def constraints(self, s: np.ndarray, c: np.ndarray):
         """Residuals and Jacobian (rows × 6n) of the objective's equality constraints, physical units;
-        the averaged force and torque on all n satellites, and the torque Jacobian of all n (3n × 6n)."""
-        f, t, Jf_all, Jt_all = averaged_derivatives(self.g, s, c)
-        res, J = self.objective.residuals(f, t, Jf_all, Jt_all, self.f_cmd, self.tau_cmd)
+        the averaged force and torque on all n satellites, and the torque Jacobian of all n (3n × 6n)
+        (:func:`~dipole_allocator.kkt.constraints`)."""
+        n, code = self.n, self.objective.code
+        rows = constraint_count(code, n)
+        res, J = np.empty(rows), np.empty((rows, 6 * n))
+        f, t = np.empty((n, 3)), np.empty((n, 3))
+        Jf_all, Jt_all = np.empty((3 * n, 6 * n)), np.empty((3 * n, 6 * n))
+        constraints(code, self.g.r_N, np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(c, dtype=float),
+                    self.f_cmd, self.tau_cmd, res, J, f, t, Jf_all, Jt_all)
         return res, J, f, t, Jt_all
 
     def metric(self, f: np.ndarray, t: np.ndarray) -> float:
-        """Relative residual of averaged force ``f`` and torque ``t`` (the objective's metric)."""
-        return self.objective.metric(self.g, f, t, self.f_cmd, self.tau_cmd)
+        """Relative residual of averaged force ``f`` and torque ``t`` (:func:`~dipole_allocator.kkt.relative_residual`)."""
+        return float(relative_residual(self.objective.code, self.scaling.length, f, t, self.f_cmd, self.tau_cmd))

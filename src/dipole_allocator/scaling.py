@@ -1,4 +1,4 @@
-"""Scale factors of one allocation: they make the Newton-KKT quantities O(1)."""
+"""Scale factors of one allocation: they make the Newton-KKT quantities O(1) (:func:`~dipole_allocator.kkt.scales`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -6,7 +6,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from orbit_plant.electromagnetics import PairGeometry
-from orbit_plant.electromagnetics import MU0_OVER_4PI
+
+from .kkt import row_scales, scales
 
 
 @dataclass(frozen=True)
@@ -26,8 +27,6 @@ class Scaling:
     @classmethod
     def of(cls, g: PairGeometry, objective, f_cmd: np.ndarray, tau_cmd: np.ndarray) -> Scaling:
         """The scales of ``objective``'s constraints (:class:`~dipole_allocator.objectives.Objective`)
-        for the command ``f_cmd``, ``tau_cmd`` (n, 3) at geometry ``g``."""
-        length = g.mean_separation
-        force = max(objective.command_scale(g, f_cmd, tau_cmd) / length, 1e-300)
-        dipole = np.sqrt(force * length ** 4 / (3.0 * MU0_OVER_4PI))
-        return cls(length, force, dipole, objective.row_scale(force, length, 3 * f_cmd.shape[0] - 3))
+        for the command ``f_cmd``, ``tau_cmd`` (n, 3, C-contiguous) at geometry ``g``."""
+        length, force, dipole = scales(objective.code, g.r_N, f_cmd, tau_cmd)
+        return cls(length, force, dipole, row_scales(objective.code, force, length, f_cmd.shape[0]))

@@ -123,6 +123,17 @@ def closest_pair(r):
 
 
 @jit
+def mean_separation(r):
+    """Mean distance between distinct satellites of positions r (n, 3), m."""
+    n = r.shape[0]
+    total = 0.0
+    for j in range(n):
+        for k in range(j + 1, n):
+            total += math.sqrt((r[j, 0] - r[k, 0]) ** 2 + (r[j, 1] - r[k, 1]) ** 2 + (r[j, 2] - r[k, 2]) ** 2)
+    return total / (n * (n - 1) // 2)
+
+
+@jit
 def dipole_sets(t, em_mode, omega_f, mu_sin, mu_cos, mu_dc, sets, weights):
     """Dipole sets and weights of the EM model at time t; returns the dipoles acting on B_e.
 
@@ -169,9 +180,7 @@ class PairGeometry:
     def mean_separation(self) -> float:
         """Mean distance between distinct satellites (m)."""
         if self._mean_separation is None:
-            n = self.r_N.shape[0]
-            d = np.linalg.norm(self.r_N[:, None, :] - self.r_N[None, :, :], axis=-1)
-            self._mean_separation = float(d[~np.eye(n, dtype=bool)].mean())
+            self._mean_separation = float(mean_separation(self.r_N))
         return self._mean_separation
 
     def force_torque(self, mu_k: np.ndarray, mu_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
