@@ -1,8 +1,11 @@
-"""Core tier: the null-space kinematics controller (paper Sec. IV, Theorems 1–2; docs/model.md)."""
+"""Core tier: the null-space kinematics controller (paper Sec. IV, Theorems 1–2; docs/model.md), its
+compiled law against the dense numpy law of :mod:`oracles`."""
 import numpy as np
 import pytest
 
-from emff_controller.kinematics import (ControllerParams, constraint_matrix, control, null_space_basis, sizes)
+import oracles
+from emff_controller.kinematics import ControllerParams, Gains, control, null_space_law
+from oracles import constraint_matrix, law_sizes, null_space_basis
 from orbit_plant.attitude import cross, dcm_from_mrp
 from orbit_plant.dynamics import PlantInputs, angular_momentum, propagate
 from orbit_plant.errors import ModelInputError
@@ -13,7 +16,8 @@ from orbit_plant.formation import PAPER_INERTIA, default_positions, paper_target
 def params(n, m, **kw):
     kw.setdefault("r_d", default_positions(n))
     kw.setdefault("sigma_d", np.zeros((n, 3)))
-    return ControllerParams(mass=np.full(n, 200.0), inertia=np.tile(PAPER_INERTIA, (n, 1, 1)), rw_count=m, **kw)
+    kw.setdefault("mass", np.full(n, 200.0))
+    return ControllerParams(inertia=np.tile(PAPER_INERTIA, (n, 1, 1)), rw_count=m, **kw)
 
 
 def random_state(rng, n, m):
@@ -30,7 +34,7 @@ def random_state(rng, n, m):
 def test_null_space_and_theorem_1_on_random_states(rng, n, m):
     """A S = 0; Σ f_c = 0 and Σ (r_j × f_c,j + C^{I/B_j} τ_c,j) = 0 to rounding (Theorem 1)."""
     p = params(n, m)
-    N, K = sizes(n, m)
+    N, K = law_sizes(n, m)
     for _ in range(10):
         r, v, sigma, omega, h = random_state(rng, n, m)
         C = dcm_from_mrp(sigma)
@@ -43,6 +47,52 @@ def test_null_space_and_theorem_1_on_random_states(rng, n, m):
         np.testing.assert_allclose(out.f_cmd.sum(0), 0.0, atol=1e-13 * np.abs(out.f_cmd).max())
         np.testing.assert_allclose((cross(r, out.f_cmd) + out.tau_cmd).sum(0), 0.0, atol=1e-12 * scale)
         np.testing.assert_array_equal(out.hdot_cmd[m:], 0.0)
+
+
+ORACLE_CASES = [(2, 1), (2, 2), (3, 1), (3, 3), (5, 2), (5, 5), (10, 3), (10, 10)]
+
+
+@pytest.mark.parametrize("n, m", ORACLE_CASES)
+@pytest.mark.parametrize("gravity_gradient", [True, False])
+@pytest.mark.parametrize("external_torque", [False, True])
+def test_compiled_law_equals_the_dense_law(rng, n, m, gravity_gradient, external_torque):
+    """The O(n) compiled law (Woodbury on Sᵀ[M]S = W + A_sᵀA_s) equals u = [B]⁻¹[M]S(Sᵀ[M]S)⁻¹ w built
+    densely, to 1e-12 of each command's largest element: uneven masses, targets σ_d ≠ 0 and L_d ≠ 0,
+    gains off the paper's, random states. (The oracle solves in extended precision: a float64 LU
+    solve alone differs by up to 5e-11 because of the condition of Sᵀ[M]S.)"""
+    gains = Gains(**{name: value * rng.uniform(0.5, 2.0) for name, value in vars(Gains()).items()})
+    p = params(n, m, mass=rng.uniform(100.0, 300.0, n), sigma_d=rng.uniform(-0.6, 0.6, size=(n, 3)),
+               L_d=rng.normal(size=3), gravity_gradient=gravity_gradient, gains=gains)
+    for _ in range(5):
+        state = random_state(rng, n, m)
+        tau_ext = rng.normal(scale=0.05, size=(n, 3)) if external_torque else None
+        out = control(321.0, *state, p, tau_ext_I=tau_ext)
+        expected = oracles.null_space_control(321.0, *state, p, tau_ext_I=tau_ext)
+        for got, want in zip((out.f_cmd, out.tau_cmd, out.hdot_cmd), expected):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
+def test_no_external_torque_is_zero_external_torque(rng):
+    """``control(..., tau_ext_I=None)`` is the compiled law with tau_ext_I = 0, bitwise."""
+    p = params(5, 3)
+    state = random_state(rng, 5, 3)
+    out = control(10.0, *state, p)
+    f, tau, hdot = np.empty((3, 5, 3))
+    null_space_law(10.0, *state, p.constants, np.zeros((5, 3)), f, tau, hdot)
+    for got, want in zip((out.f_cmd, out.tau_cmd, out.hdot_cmd), (f, tau, hdot)):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_non_finite_state_gives_non_finite_commands_without_raising():
+    """A state overflowing the law (1e300 m) gives NaN commands, which the adapters report; the kernel
+    never raises inside a compiled loop."""
+    p = params(5, 5)
+    r, z = default_positions(5), np.zeros((5, 3))
+    r[0, :2] = 1e300
+    out = control(0.0, r, z, z, z, z, p)
+    assert np.isnan(out.f_cmd[0, 0])
+    with pytest.raises(ModelInputError, match=r"shape \(4, 3\), expected \(5, 3\)"):
+        control(0.0, r[:4], z, z, z, z, p)
 
 
 def test_constraint_restates_conservation_of_L(rng):

@@ -17,11 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error
+from orbit_plant.attitude import cross1, dcm_from_mrp1, mrp_error1
+from orbit_plant.compiled import jit
 from orbit_plant.declared import parameter
-from orbit_plant.environment import tidal_acceleration
+from orbit_plant.environment import radial_unit1, tidal_acceleration1
 
-from .kinematics import ControlOutput, ControllerParams, validate_gains
+from .kinematics import ControlOutput, ControllerParams, state_arrays, validate_gains
 
 
 PAPER_CONVENTIONAL_GAINS = {"lambda_p1": 0.0125, "lambda_p2": 0.0125, "lambda_a1": 10.0, "lambda_a2": 15.0}
@@ -44,18 +45,56 @@ class ConventionalGains:
         validate_gains(self)
 
 
+@jit
+def conventional_law(t, r, v, sigma, omega, h, tau_em_I, c, lambdas, f_cmd, tau_cmd, hdot_cmd):
+    """The comparison law at time t (module docstring) into f_cmd (n, 3, N, frame I), tau_cmd (n, 3,
+    zero) and hdot_cmd (n, 3, N·m, body frames, zero for j > m).
+
+    State as in :mod:`orbit_plant.dynamics`; ``tau_em_I`` (n, 3) the EM torque generated, N·m, frame I;
+    ``c`` the :class:`~emff_controller.kinematics.ControllerConstants`; ``lambdas`` = (λ_p1, λ_p2, λ_a1, λ_a2).
+    """
+    n, m = r.shape[0], c.rw_count
+    lp1, lp2, la1, la2 = lambdas[0], lambdas[1], lambdas[2], lambdas[3]
+    kp, kd = lp1 * lp2, lp1 + lp2
+    o = np.empty(3)
+    t3 = np.empty(3)
+    radial_unit1(t, c.mean_motion, c.phase0, o)
+    for i in range(3):
+        f_cmd[0, i] = 0.0
+    for j in range(1, n):   # f_1 = −Σ f_j exactly (it holds analytically when Σ m r = Σ m r_d = Σ m v = 0)
+        if c.gravity_gradient:
+            tidal_acceleration1(r[j], o, c.mean_motion, t3)
+        else:
+            t3[:] = 0.0
+        for i in range(3):
+            f_cmd[j, i] = -(c.mass[j] * t3[i]) + c.mass[j] * (kp * (c.r_d[j, i] - r[j, i]) - kd * v[j, i])
+            f_cmd[0, i] -= f_cmd[j, i]
+    C = np.empty((3, 3))
+    b = np.empty(3)
+    wb = np.empty(3)
+    for j in range(n):
+        for i in range(3):
+            tau_cmd[j, i] = 0.0
+            hdot_cmd[j, i] = 0.0
+        if j >= m:
+            continue
+        dcm_from_mrp1(sigma[j], C)
+        mrp_error1(sigma[j], c.sigma_d[j], t3)
+        J, w = c.inertia[j], omega[j]
+        for i in range(3):   # J ω + h
+            b[i] = J[i, 0] * w[0] + J[i, 1] * w[1] + J[i, 2] * w[2] + h[j, i]
+        cross1(w, b, wb)
+        for i in range(3):   # τ_B − ω × (J ω + h) + λ_a1 δσ + λ_a2 ω
+            hdot_cmd[j, i] = (C[i, 0] * tau_em_I[j, 0] + C[i, 1] * tau_em_I[j, 1] + C[i, 2] * tau_em_I[j, 2]
+                              - wb[i] + la1 * t3[i] + la2 * w[i])
+
+
 def conventional_control(t: float, r, v, sigma, omega, h, tau_em_I, p: ControllerParams,
                          g: ConventionalGains) -> ControlOutput:
-    """Commands at time t; ``tau_em_I`` (n, 3) is the EM torque generated, frame I."""
-    n, m = p.n, p.rw_count
-    f_g = np.zeros((n, 3))
-    if p.gravity_gradient:
-        f_g = p.mass[:, None] * tidal_acceleration(r, p.orbit.radial_unit(t), p.orbit.mean_motion)
-    f = -f_g + p.mass[:, None] * (g.lambda_p1 * g.lambda_p2 * (p.r_d - r) - (g.lambda_p1 + g.lambda_p2) * v)
-    f[0] = -f[1:].sum(0)  # exact Σ f = 0 (it holds analytically when Σ m r = Σ m r_d = Σ m v = 0)
-    C = dcm_from_mrp(sigma)
-    tau_B = np.einsum("jkl,jl->jk", C, tau_em_I)
-    Jw = np.einsum("jkl,jl->jk", p.inertia, omega)
-    hdot = tau_B - cross(omega, Jw + h) + g.lambda_a1 * mrp_error(sigma, p.sigma_d) + g.lambda_a2 * omega
-    hdot[m:] = 0.0
-    return ControlOutput(f_cmd=f, tau_cmd=np.zeros((n, 3)), hdot_cmd=hdot)
+    """Commands at time t by :func:`conventional_law`; ``tau_em_I`` (n, 3) is the EM torque generated, frame I."""
+    n = p.n
+    out = ControlOutput(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)))
+    conventional_law(float(t), *state_arrays(n, r, v, sigma, omega, h, tau_em_I), p.constants,
+                     (float(g.lambda_p1), float(g.lambda_p2), float(g.lambda_a1), float(g.lambda_a2)),
+                     out.f_cmd, out.tau_cmd, out.hdot_cmd)
+    return out

@@ -10,21 +10,32 @@ Sizes: n satellites, m wheel-carrying satellites (1..m), N = 6n + 3m − 3, K = 
 ``u_c = [f_c,2 … f_c,n (frame I), τ_c,1 … τ_c,n (body), ḣ_1 … ḣ_m (body)]`` and
 ``f_c,1 = −Σ_{j≥2} f_c,j``. The commanded EM forces and torques conserve L (Theorem 1):
 ``Σ_j (r_j × f_c,j + C^{I/B_j} τ_c,j) = 0``, so the dipole allocator can realise them.
+
+The compiled law :func:`null_space_law` never forms A, S or [M]: [M] = blkdiag(W, E_3) with W the
+block-diagonal first K rows (m_j E, J_j, E) and C^{B_m/I} orthogonal, so Sᵀ[M]S = W + A_sᵀA_s, and
+with ``z = (E_3 + A_s W⁻¹ A_sᵀ)⁻¹ A_s W⁻¹ w`` (Woodbury; E_3 + A_s W⁻¹ A_sᵀ ≥ E_3)
+
+    [M] S (Sᵀ[M]S)⁻¹ w = [w − A_sᵀ z ; −C^{B_m/I} z],
+    A_s W⁻¹ A_sᵀ = Σ_{j≥2} m_j (|r_j1|² E − r_j1 r_j1ᵀ) + Σ_j C^{I/B_j} J_jᵀ C^{B_j/I} + (m − 1) E,
+
+one 3 × 3 solve and O(n) work; A_s W⁻¹ = [r̃_21 … r̃_n1, C^{I/B_1} … C^{I/B_n}, C^{I/B_1} … C^{I/B_m−1}].
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
-from orbit_plant.attitude import cross, dcm_from_mrp, mrp_error, tilde
+from orbit_plant.attitude import cross1, dcm_from_mrp1, mrp_error1
+from orbit_plant.compiled import jit
 from orbit_plant.declared import N, declared_as, group, parameter
-from orbit_plant.dynamics import angular_momentum
+from orbit_plant.dynamics import _angular_momentum
+from orbit_plant.environment import Orbit, gravity_gradient_torque1, radial_unit1, tidal_acceleration1
 from orbit_plant.errors import ModelInputError, check_finite
 from orbit_plant.formation import default_positions
 from orbit_plant.parameters import PlantParams, validate_formation, validate_orbit
-from orbit_plant.environment import Orbit, gravity_gradient_torque, tidal_acceleration
 
 PAPER_GAINS = {"k1_position": 150.0, "k1_attitude": 620.0, "k2_velocity": 130.0, "k2_rate": 530.0, "k2_wheel": 0.01}
 """The paper's gains of the null-space law (Sec. V), the defaults of :class:`Gains`."""
@@ -56,6 +67,22 @@ def validate_gains(gains) -> None:
             raise ModelInputError(f"{name} = {value!r} must be finite and non-negative")
 
 
+class ControllerConstants(NamedTuple):
+    """:class:`ControllerParams` as the compiled laws take them (one numba record)."""
+
+    mass: np.ndarray          # (n,) kg
+    inertia: np.ndarray       # (n, 3, 3) kg·m², body frames
+    rw_count: int             # m: satellites 1..m carry wheels
+    r_d: np.ndarray           # (n, 3) m, target positions, frame I
+    sigma_d: np.ndarray       # (n, 3) target MRPs relative to I
+    L_d: np.ndarray           # (3,) N·m·s, target system angular momentum, frame I
+    k1: np.ndarray            # (K,) diagonal of K1
+    k2: np.ndarray            # (K,) diagonal of K2
+    gravity_gradient: bool    # feed the tidal force and the gravity-gradient torque forward
+    mean_motion: float        # n, rad/s
+    phase0: float             # angle of ô from I's x axis at t = 0, rad
+
+
 @dataclass(frozen=True, kw_only=True)
 class ControllerParams:
     """What the controller knows of the formation (SI units; targets fixed in frame I)."""
@@ -80,18 +107,18 @@ class ControllerParams:
         return int(self.mass.shape[0])
 
     @cached_property
-    def mass_matrix(self) -> np.ndarray:
-        """[M] of the law (constant for a parameter set), see :func:`mass_matrix`."""
-        return mass_matrix(self)
-
-    @cached_property
-    def gain_vectors(self) -> tuple[np.ndarray, np.ndarray]:
-        """Diagonals of K1 and K2 (N − 3 each)."""
+    def constants(self) -> ControllerConstants:
+        """These parameters as one record for the compiled laws, built once."""
         n, m, g = self.n, self.rw_count, self.gains
         k1 = np.concatenate((np.full(3 * n - 3, g.k1_position), np.full(3 * n, g.k1_attitude), np.zeros(3 * m - 3)))
         k2 = np.concatenate((np.full(3 * n - 3, g.k2_velocity), np.full(3 * n, g.k2_rate),
                              np.full(3 * m - 3, g.k2_wheel)))
-        return k1, k2
+        return ControllerConstants(
+            mass=np.ascontiguousarray(self.mass, dtype=float), inertia=np.ascontiguousarray(self.inertia, dtype=float),
+            rw_count=int(m), r_d=np.ascontiguousarray(self.r_d, dtype=float),
+            sigma_d=np.ascontiguousarray(self.sigma_d, dtype=float), L_d=np.ascontiguousarray(self.L_d, dtype=float),
+            k1=k1, k2=k2, gravity_gradient=bool(self.gravity_gradient),
+            mean_motion=float(self.orbit.mean_motion), phase0=float(self.orbit.phase0))
 
     def validate(self) -> None:
         n = self.n
@@ -109,50 +136,6 @@ class ControllerParams:
         self.gains.validate()
 
 
-def sizes(n: int, m: int) -> tuple[int, int]:
-    """(N, K) = (6n + 3m − 3, N − 3)."""
-    N = 6 * n + 3 * m - 3
-    return N, N - 3
-
-
-def constraint_matrix(r: np.ndarray, dcm_BI: np.ndarray, p: ControllerParams) -> np.ndarray:
-    """A (3 × N) with A ζ = 0 ⇔ conservation of L (paper eq. 3-3)."""
-    m = p.rw_count
-    C_IB = np.swapaxes(dcm_BI, 1, 2)
-    blocks = np.concatenate((p.mass[1:, None, None] * tilde(r[1:] - r[0]), C_IB @ p.inertia, C_IB[:m]))
-    return blocks.transpose(1, 0, 2).reshape(3, -1)
-
-
-def null_space_basis(A: np.ndarray, dcm_BI: np.ndarray, m: int) -> np.ndarray:
-    """S = [E_K ; −C^{B_m/I} A_s] (N × K), so that A S = 0."""
-    K = A.shape[1] - 3
-    return np.vstack((np.eye(K), -dcm_BI[m - 1] @ A[:, :K]))
-
-
-def mass_matrix(p: ControllerParams) -> np.ndarray:
-    """[M] = blkdiag(m_2 E … m_n E, J_1 … J_n, E_3m)."""
-    n, m = p.n, p.rw_count
-    N, _ = sizes(n, m)
-    M = np.zeros((N, N))
-    for j in range(1, n):
-        i = 3 * (j - 1)
-        M[i:i + 3, i:i + 3] = p.mass[j] * np.eye(3)
-    for j in range(n):
-        i = 3 * (n - 1) + 3 * j
-        M[i:i + 3, i:i + 3] = p.inertia[j]
-    i = 6 * n - 3
-    M[i:, i:] = np.eye(3 * m)
-    return M
-
-
-def apply_B_inverse(y: np.ndarray, n: int, m: int) -> np.ndarray:
-    """u = [B]⁻¹ y, where [B] = E_N except the block (attitude rows j, wheel columns j) = −E, j ≤ m."""
-    u = y.copy()
-    a, w = 3 * (n - 1), 6 * n - 3
-    u[a:a + 3 * m] += y[w:w + 3 * m]
-    return u
-
-
 @dataclass
 class ControlOutput:
     f_cmd: np.ndarray       # (n, 3) N, frame I, all n satellites
@@ -160,49 +143,195 @@ class ControlOutput:
     hdot_cmd: np.ndarray    # (n, 3) N·m, body frames (zero for j > m)
 
 
+# -- compiled law --------------------------------------------------------------------------------
+@jit
+def null_space_law(t, r, v, sigma, omega, h, c, tau_ext_I, f_cmd, tau_cmd, hdot_cmd):
+    """The null-space law at time t (module docstring) into f_cmd (n, 3, N, frame I), tau_cmd (n, 3,
+    N·m, frame I) and hdot_cmd (n, 3, N·m, body frames, zero for j > m).
+
+    The state r, v (frame I), sigma, omega, h (body) as in :mod:`orbit_plant.dynamics`; ``c`` the
+    :class:`ControllerConstants`; ``tau_ext_I`` (n, 3), N·m, frame I: known external torques besides
+    τ_g (the chief's magnetorquer torque μdc × B_e, else zeros), fed into u_d and L̇ like τ_g.
+    Never raises: a non-finite or overflowing state gives non-finite commands (callers check).
+    """
+    n, m = r.shape[0], c.rw_count
+    mass, inertia = c.mass, c.inertia
+    a, wh = 3 * (n - 1), 6 * n - 3          # first attitude and wheel rows of ζ
+    K = 6 * n + 3 * m - 6
+    C = np.empty((n, 3, 3))                  # C^{B_j/I}
+    for j in range(n):
+        dcm_from_mrp1(sigma[j], C[j])
+    X = np.empty((5, n, 3))
+    X[0], X[1], X[2], X[3], X[4] = r, v, sigma, omega, h
+    L = _angular_momentum(X, mass, inertia)
+
+    # known external inputs (gravity gradient, paper eq. 1 and τ_g; given torques) and L̇
+    f_g = np.zeros((n, 3))                   # frame I
+    tau_known = np.zeros((n, 3))             # body frames
+    o = np.empty(3)
+    o_B = np.empty(3)
+    t3 = np.empty(3)
+    if c.gravity_gradient:
+        radial_unit1(t, c.mean_motion, c.phase0, o)
+        for j in range(n):
+            tidal_acceleration1(r[j], o, c.mean_motion, t3)
+            for i in range(3):
+                f_g[j, i] = mass[j] * t3[i]
+                o_B[i] = C[j, i, 0] * o[0] + C[j, i, 1] * o[1] + C[j, i, 2] * o[2]
+            gravity_gradient_torque1(o_B, inertia[j], c.mean_motion, tau_known[j])
+    L_dot = np.zeros(3)
+    for j in range(n):
+        for i in range(3):
+            tau_known[j, i] += C[j, i, 0] * tau_ext_I[j, 0] + C[j, i, 1] * tau_ext_I[j, 1] \
+                + C[j, i, 2] * tau_ext_I[j, 2]
+        cross1(r[j], f_g[j], t3)
+        for i in range(3):
+            L_dot[i] += t3[i]
+    for j in range(n):
+        for i in range(3):
+            L_dot[i] += C[j, 0, i] * tau_known[j, 0] + C[j, 1, i] * tau_known[j, 1] + C[j, 2, i] * tau_known[j, 2]
+
+    # w = −K1 δq − K2 δv − Sᵀ u_d, with Sᵀ u_d = u_d,s − A_sᵀ q and q = C^{I/B_m} u_d,m
+    dq = np.zeros(K)
+    dv = np.empty(K)
+    ud = np.empty(K)                         # Sᵀ u_d
+    wheel_d = np.empty((m, 3))               # u_d of the wheels: −(C^{B_j/I} L̇ − ω_j × C^{B_j/I} L) / m
+    CL = np.empty(3)
+    for j in range(m):
+        Cj = C[j]
+        for i in range(3):
+            CL[i] = Cj[i, 0] * L[0] + Cj[i, 1] * L[1] + Cj[i, 2] * L[2]
+        cross1(omega[j], CL, t3)
+        for i in range(3):
+            wheel_d[j, i] = -(Cj[i, 0] * L_dot[0] + Cj[i, 1] * L_dot[1] + Cj[i, 2] * L_dot[2] - t3[i]) / m
+            if j < m - 1:                    # ξ_j − ξ_jd = h_j − (C L)/m + (C L_d)/m
+                CLd = Cj[i, 0] * c.L_d[0] + Cj[i, 1] * c.L_d[1] + Cj[i, 2] * c.L_d[2]
+                dv[wh + 3 * j + i] = (h[j, i] - CL[i] / m) - (-CLd / m)
+    Cm = C[m - 1]
+    q = np.empty(3)
+    for i in range(3):
+        q[i] = Cm[0, i] * wheel_d[m - 1, 0] + Cm[1, i] * wheel_d[m - 1, 1] + Cm[2, i] * wheel_d[m - 1, 2]
+    d = np.empty((n, 3))                     # r_j1 = r_j − r_1
+    for j in range(1, n):
+        for i in range(3):
+            d[j, i] = r[j, i] - r[0, i]
+        cross1(d[j], q, t3)                  # (A_sᵀ q)_j = −m_j r_j1 × q
+        for i in range(3):
+            k = 3 * (j - 1) + i
+            dq[k] = r[j, i] - c.r_d[j, i]
+            dv[k] = v[j, i]
+            ud[k] = f_g[j, i] + mass[j] * t3[i]
+    Cq = np.empty(3)
+    for j in range(n):
+        J, Cj = inertia[j], C[j]
+        mrp_error1(sigma[j], c.sigma_d[j], t3)
+        for i in range(3):
+            Cq[i] = Cj[i, 0] * q[0] + Cj[i, 1] * q[1] + Cj[i, 2] * q[2]
+        for i in range(3):                   # (A_sᵀ q)_j = J_jᵀ C^{B_j/I} q
+            k = a + 3 * j + i
+            dq[k] = t3[i]
+            dv[k] = omega[j, i]
+            ud[k] = tau_known[j, i] - (J[0, i] * Cq[0] + J[1, i] * Cq[1] + J[2, i] * Cq[2])
+    for j in range(m - 1):
+        Cj = C[j]
+        for i in range(3):
+            ud[wh + 3 * j + i] = wheel_d[j, i] - (Cj[i, 0] * q[0] + Cj[i, 1] * q[1] + Cj[i, 2] * q[2])
+    w = np.empty(K)
+    for k in range(K):
+        w[k] = -c.k1[k] * dq[k] - c.k2[k] * dv[k] - ud[k]
+
+    # y = A_s W⁻¹ w and G = E + A_s W⁻¹ A_sᵀ (module docstring), then z = G⁻¹ y
+    y = np.zeros(3)
+    G = np.zeros((3, 3))
+    for j in range(1, n):
+        cross1(d[j], w[3 * (j - 1):3 * j], t3)
+        d2 = d[j, 0] * d[j, 0] + d[j, 1] * d[j, 1] + d[j, 2] * d[j, 2]
+        for i in range(3):
+            y[i] += t3[i]
+            G[i, i] += mass[j] * d2
+            for k in range(3):
+                G[i, k] -= mass[j] * d[j, i] * d[j, k]
+    for j in range(n):
+        J, Cj = inertia[j], C[j]
+        for i in range(3):
+            y[i] += Cj[0, i] * w[a + 3 * j] + Cj[1, i] * w[a + 3 * j + 1] + Cj[2, i] * w[a + 3 * j + 2]
+        for p in range(3):                   # (Jᵀ C)[p, k], then G += Cᵀ (Jᵀ C)
+            for k in range(3):
+                t3[k] = J[0, p] * Cj[0, k] + J[1, p] * Cj[1, k] + J[2, p] * Cj[2, k]
+            for i in range(3):
+                for k in range(3):
+                    G[i, k] += Cj[p, i] * t3[k]
+    for j in range(m - 1):
+        Cj = C[j]
+        for i in range(3):
+            y[i] += Cj[0, i] * w[wh + 3 * j] + Cj[1, i] * w[wh + 3 * j + 1] + Cj[2, i] * w[wh + 3 * j + 2]
+    for i in range(3):
+        G[i, i] += m                         # E + (m − 1) E of the wheels
+    z = np.empty(3)
+    _solve3_spd(G, y, z)
+
+    # [w − A_sᵀ z ; −C^{B_m/I} z], then [B]⁻¹ (wheel torques added to the attitude rows j ≤ m)
+    f_cmd[0, 0] = f_cmd[0, 1] = f_cmd[0, 2] = 0.0
+    for j in range(1, n):
+        cross1(d[j], z, t3)
+        for i in range(3):
+            f_cmd[j, i] = w[3 * (j - 1) + i] + mass[j] * t3[i]
+            f_cmd[0, i] -= f_cmd[j, i]
+    tau_B = np.empty(3)
+    for j in range(n):
+        J, Cj = inertia[j], C[j]
+        for i in range(3):
+            hdot_cmd[j, i] = 0.0
+        if j < m:
+            for i in range(3):
+                Cz = Cj[i, 0] * z[0] + Cj[i, 1] * z[1] + Cj[i, 2] * z[2]
+                hdot_cmd[j, i] = -Cz if j == m - 1 else w[wh + 3 * j + i] - Cz
+        for p in range(3):
+            t3[p] = Cj[p, 0] * z[0] + Cj[p, 1] * z[1] + Cj[p, 2] * z[2]
+        for i in range(3):
+            tau_B[i] = w[a + 3 * j + i] - (J[0, i] * t3[0] + J[1, i] * t3[1] + J[2, i] * t3[2]) + hdot_cmd[j, i]
+        for i in range(3):
+            tau_cmd[j, i] = Cj[0, i] * tau_B[0] + Cj[1, i] * tau_B[1] + Cj[2, i] * tau_B[2]
+
+
+@jit
+def _solve3_spd(G, y, z):
+    """z = G⁻¹ y for a symmetric positive definite 3 × 3 G (Cholesky, lower triangle of G). A G that
+    is not (numerically) positive definite gives non-finite z, never an exception."""
+    l00 = np.sqrt(G[0, 0])
+    l10 = G[1, 0] / l00
+    l20 = G[2, 0] / l00
+    l11 = np.sqrt(G[1, 1] - l10 * l10)
+    l21 = (G[2, 1] - l20 * l10) / l11
+    l22 = np.sqrt(G[2, 2] - l20 * l20 - l21 * l21)
+    x0 = y[0] / l00
+    x1 = (y[1] - l10 * x0) / l11
+    x2 = (y[2] - l20 * x0 - l21 * x1) / l22
+    z[2] = x2 / l22
+    z[1] = (x1 - l21 * z[2]) / l11
+    z[0] = (x0 - l10 * z[1] - l20 * z[2]) / l00
+
+
+# -- numpy front end -----------------------------------------------------------------------------
+def state_arrays(n: int, *arrays) -> tuple[np.ndarray, ...]:
+    """The arrays as C-contiguous float64 (n, 3), for the compiled laws; ModelInputError for another shape."""
+    out = tuple(np.ascontiguousarray(x, dtype=float) for x in arrays)
+    for x in out:
+        if x.shape != (n, 3):
+            raise ModelInputError(f"a state or input array has shape {x.shape}, expected ({n}, 3)")
+    return out
+
+
 def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np.ndarray, h: np.ndarray,
             p: ControllerParams, tau_ext_I: np.ndarray | None = None) -> ControlOutput:
-    """The null-space law at time t for the state (frames as in :mod:`orbit_plant.dynamics`).
+    """The null-space law at time t for the state (frames as in :mod:`orbit_plant.dynamics`), by
+    :func:`null_space_law`.
 
     ``tau_ext_I`` (n, 3), N·m, frame I: known external torques besides τ_g (the chief's
     magnetorquer torque μdc × B_e); they enter u_d and L̇ like τ_g.
     """
-    n, m = p.n, p.rw_count
-    C = dcm_from_mrp(sigma)                        # C^{B_j/I}
-    C_IB = np.swapaxes(C, 1, 2)
-    L = angular_momentum(np.array((r, v, sigma, omega, h)), p)
-
-    # known external inputs u_d and L̇ (gravity gradient, paper eq. 1 and τ_g; given torques)
-    f_g = np.zeros((n, 3))
-    tau_known = np.zeros((n, 3))                  # body frames
-    if p.gravity_gradient:
-        o_hat = p.orbit.radial_unit(t)
-        f_g = p.mass[:, None] * tidal_acceleration(r, o_hat, p.orbit.mean_motion)
-        tau_known += gravity_gradient_torque(C @ o_hat, p.inertia, p.orbit.mean_motion)
-    if tau_ext_I is not None:
-        tau_known += np.einsum("jkl,jl->jk", C, tau_ext_I)
-    L_dot = cross(r, f_g).sum(0) + np.einsum("jkl,jl->k", C_IB, tau_known)
-    CL = C[:m] @ L
-    L_dot_b = C[:m] @ L_dot - cross(omega[:m], CL)
-    u_d = np.concatenate((f_g[1:].ravel(), tau_known.ravel(), (-L_dot_b / m).ravel()))
-
-    # errors
-    xi = h[:m] - CL / m
-    xi_d = -(C[:m] @ p.L_d) / m
-    dq = np.concatenate(((r[1:] - p.r_d[1:]).ravel(), mrp_error(sigma, p.sigma_d).ravel(), np.zeros(3 * m - 3)))
-    dv = np.concatenate((v[1:].ravel(), omega.ravel(), (xi[:m - 1] - xi_d[:m - 1]).ravel()))
-    k1, k2 = p.gain_vectors
-
-    A = constraint_matrix(r, C, p)
-    S = null_space_basis(A, C, m)
-    MS = p.mass_matrix @ S
-    w = -k1 * dq - k2 * dv - S.T @ u_d
-    u = apply_B_inverse(MS @ np.linalg.solve(S.T @ MS, w), n, m)
-
-    f_cmd = np.zeros((n, 3))
-    f_cmd[1:] = u[:3 * n - 3].reshape(n - 1, 3)
-    f_cmd[0] = -f_cmd[1:].sum(0)
-    tau_B = u[3 * n - 3:6 * n - 3].reshape(n, 3)
-    hdot = np.zeros((n, 3))
-    hdot[:m] = u[6 * n - 3:].reshape(m, 3)
-    return ControlOutput(f_cmd=f_cmd, tau_cmd=np.einsum("jkl,jl->jk", C_IB, tau_B), hdot_cmd=hdot)
+    n = p.n
+    *state, tau_ext = state_arrays(n, r, v, sigma, omega, h, np.zeros((n, 3)) if tau_ext_I is None else tau_ext_I)
+    out = ControlOutput(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)))
+    null_space_law(float(t), *state, p.constants, tau_ext, out.f_cmd, out.tau_cmd, out.hdot_cmd)
+    return out

@@ -10,9 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orbit_plant.attitude import cross, dcm_from_mrp
+from orbit_plant.attitude import cross1, dcm_from_mrp1
+from orbit_plant.compiled import jit
 from orbit_plant.declared import parameter
 from orbit_plant.errors import ModelInputError
+
+from .kinematics import state_arrays
 
 PAPER_K_DC = 0.02
 """The paper's unloading gain k_DC (1/s, Sec. V-C), the default of :class:`UnloadingParams`."""
@@ -34,13 +37,39 @@ class UnloadingParams:
             raise ModelInputError(f"k_dc = {self.k_dc!r} 1/s must be finite and non-negative")
 
 
+@jit
+def unloading_dipole_into(h_B, sigma, B_earth_I, chief, k_dc, mu):
+    """DC dipoles into mu (n, 3), A·m², frame I: ``k_DC / (B_e·B_e) · (h_I × B_e)`` on satellite
+    ``chief`` (0-based), zero elsewhere and when B_e = 0; ``h_B`` (n, 3) wheel momenta, N·m·s, body
+    frames, ``B_earth_I`` (3,) the geomagnetic field, T, frame I."""
+    mu[:] = 0.0
+    B = B_earth_I
+    b2 = B[0] * B[0] + B[1] * B[1] + B[2] * B[2]
+    if b2 > 0.0:
+        C = np.empty((3, 3))
+        h_I = np.empty(3)
+        dcm_from_mrp1(sigma[chief], C)
+        hb = h_B[chief]
+        for i in range(3):                   # C^{I/B} h_B
+            h_I[i] = C[0, i] * hb[0] + C[1, i] * hb[1] + C[2, i] * hb[2]
+        cross1(h_I, B, mu[chief])
+        gain = k_dc / b2
+        for i in range(3):
+            mu[chief, i] *= gain
+
+
 def unloading_dipole(h_B: np.ndarray, sigma: np.ndarray, B_earth_I: np.ndarray, chief: int,
                      k_dc: float = PAPER_K_DC) -> np.ndarray:
-    """DC dipoles (n, 3), A·m², frame I: non-zero only for ``chief`` (0-based index); ``h_B`` (n, 3)
-    wheel momenta (N·m·s, body frames), ``B_earth_I`` (3,) the geomagnetic field (T, frame I)."""
-    mu = np.zeros_like(h_B)
-    b2 = float(B_earth_I @ B_earth_I)
-    if b2 > 0.0:
-        h_I = dcm_from_mrp(sigma[chief]).T @ h_B[chief]
-        mu[chief] = k_dc / b2 * cross(h_I, B_earth_I)
+    """DC dipoles (n, 3), A·m², frame I, by :func:`unloading_dipole_into`: non-zero only for ``chief``
+    (0-based index); ``h_B`` (n, 3) wheel momenta (N·m·s, body frames), ``B_earth_I`` (3,) the
+    geomagnetic field (T, frame I)."""
+    n = np.shape(h_B)[0]
+    h_B, sigma = state_arrays(n, h_B, sigma)
+    B = np.ascontiguousarray(B_earth_I, dtype=float)
+    if B.shape != (3,):
+        raise ModelInputError(f"B_earth_I has shape {B.shape}, expected (3,)")
+    if not 0 <= chief < n:
+        raise ModelInputError(f"chief = {chief} is not a satellite index 0..{n - 1}")
+    mu = np.empty((n, 3))
+    unloading_dipole_into(h_B, sigma, B, int(chief), float(k_dc), mu)
     return mu

@@ -5,7 +5,8 @@ Conventions follow Schaub & Junkins, *Analytical Mechanics of Space Systems*, ch
 ``sigma_BI`` is the MRP of body frame B relative to frame I and ``dcm_BI = C^{B/I}`` maps I
 components to B components (``x_B = C^{B/I} x_I``); ``omega_BI_B`` is the angular velocity of B
 relative to I in B components (rad/s). The compiled loops (``*1`` for one satellite, used by the
-equations of motion) hold the one implementation of the DCM and of the MRP rate.
+equations of motion and the controller laws) hold the one implementation of the cross product, the DCM,
+the MRP rate, the shadow switch and the MRP error.
 """
 from __future__ import annotations
 
@@ -15,6 +16,14 @@ from .compiled import jit
 
 
 # -- compiled loops ------------------------------------------------------------------------------
+@jit
+def cross1(a, b, out):
+    """``a × b`` into out (3,)."""
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
 @jit
 def dcm_from_mrp1(s, C):
     """``C^{B/I} = E + (8 σ~² − 4 (1 − σᵀσ) σ~) / (1 + σᵀσ)²`` into C (3, 3)."""
@@ -41,6 +50,48 @@ def mrp_rate1(s, w, out):
     out[0] = 0.25 * ((1.0 - s2) * w[0] + 2.0 * (s[1] * w[2] - s[2] * w[1]) + 2.0 * sw * s[0])
     out[1] = 0.25 * ((1.0 - s2) * w[1] + 2.0 * (s[2] * w[0] - s[0] * w[2]) + 2.0 * sw * s[1])
     out[2] = 0.25 * ((1.0 - s2) * w[2] + 2.0 * (s[0] * w[1] - s[1] * w[0]) + 2.0 * sw * s[2])
+
+
+@jit
+def mrp_shadow1(s):
+    """Switch s (3,) in place to its shadow set ``−σ / σᵀσ`` if σᵀσ > 1 (same attitude)."""
+    s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    if s2 > 1.0:
+        for i in range(3):
+            s[i] = -s[i] / s2
+
+
+@jit
+def mrp_error1(sb, sd, out):
+    """MRP ``σ_{B/D}`` of B relative to D (both relative to I) into out (3,), the short set:
+    ``[(1 − |σ_D|²) σ_B − (1 − |σ_B|²) σ_D + 2 σ_B × σ_D] / (1 + |σ_D|²|σ_B|² + 2 σ_D·σ_B)``
+    (Schaub & Junkins eq. 3.154). The denominator vanishes only when B and D differ by exactly
+    360°, i.e. coincide on opposite shadow sets; D's shadow set then gives a regular expression."""
+    d0, d1, d2 = sd[0], sd[1], sd[2]
+    nb = sb[0] * sb[0] + sb[1] * sb[1] + sb[2] * sb[2]
+    nd = d0 * d0 + d1 * d1 + d2 * d2
+    den = 1.0 + nd * nb + 2.0 * (d0 * sb[0] + d1 * sb[1] + d2 * sb[2])
+    if abs(den) < 1e-12:
+        scale = -1.0 / max(nd, 1e-300)
+        d0, d1, d2 = d0 * scale, d1 * scale, d2 * scale
+        nd = d0 * d0 + d1 * d1 + d2 * d2
+        den = 1.0 + nd * nb + 2.0 * (d0 * sb[0] + d1 * sb[1] + d2 * sb[2])
+    out[0] = ((1.0 - nd) * sb[0] - (1.0 - nb) * d0 + 2.0 * (sb[1] * d2 - sb[2] * d1)) / den
+    out[1] = ((1.0 - nd) * sb[1] - (1.0 - nb) * d1 + 2.0 * (sb[2] * d0 - sb[0] * d2)) / den
+    out[2] = ((1.0 - nd) * sb[2] - (1.0 - nb) * d2 + 2.0 * (sb[0] * d1 - sb[1] * d0)) / den
+    mrp_shadow1(out)
+
+
+@jit
+def _mrp_shadow_rows(sigma):
+    for j in range(sigma.shape[0]):
+        mrp_shadow1(sigma[j])
+
+
+@jit
+def _mrp_error_rows(sb, sd, out):
+    for j in range(sb.shape[0]):
+        mrp_error1(sb[j], sd[j], out[j])
 
 
 @jit
@@ -143,30 +194,17 @@ def mrp_rate(sigma_BI: np.ndarray, omega_BI_B: np.ndarray) -> np.ndarray:
 
 
 def mrp_shadow(sigma_BI: np.ndarray) -> np.ndarray:
-    """Switch every set with σᵀσ > 1 to its shadow ``−σ / σᵀσ`` (same attitude)."""
+    """Switch every set with σᵀσ > 1 to its shadow ``−σ / σᵀσ`` (same attitude), :func:`mrp_shadow1`."""
     s = np.array(sigma_BI, dtype=float)
-    flat = s.reshape(-1, 3)
-    s2 = np.einsum("ij,ij->i", flat, flat)
-    mask = s2 > 1.0
-    flat[mask] = -flat[mask] / s2[mask, None]
+    _mrp_shadow_rows(s.reshape(-1, 3))
     return s
 
 
 def mrp_error(sigma_BI: np.ndarray, sigma_DI: np.ndarray) -> np.ndarray:
-    """MRP ``σ_{B/D}`` of body B relative to target D, both given relative to I (paper eq. 2).
-
-    ``σ_BD = [(1 − |σ_D|²) σ_B − (1 − |σ_B|²) σ_D + 2 σ_B × σ_D] / (1 + |σ_D|²|σ_B|² + 2 σ_D·σ_B)``
-    (Schaub & Junkins eq. 3.154), returned as the short set. Equals σ_B when σ_D = 0.
-    """
-    sb = np.asarray(sigma_BI, dtype=float)
-    sd = np.asarray(sigma_DI, dtype=float)
-    nb = np.einsum("...i,...i->...", sb, sb)[..., None]
-    nd = np.einsum("...i,...i->...", sd, sd)[..., None]
-    den = 1.0 + nd * nb + 2.0 * np.einsum("...i,...i->...", sd, sb)[..., None]
-    num = (1.0 - nd) * sb - (1.0 - nb) * sd + 2.0 * cross(sb, sd)
-    # The denominator vanishes only when B and D differ by exactly 360°, i.e. coincide on
-    # opposite shadow sets; switching D to its shadow then gives a regular expression.
-    bad = np.abs(den) < 1e-12
-    if np.any(bad):
-        return mrp_error(sb, np.where(bad, -sd / np.maximum(nd, 1e-300), sd))
-    return mrp_shadow(num / den)
+    """MRP ``σ_{B/D}`` of body B relative to target D, both given relative to I (paper eq. 2), the
+    short set, by :func:`mrp_error1`; equals σ_B (short set) when σ_D = 0. Broadcasts over rows."""
+    sb, sd = np.broadcast_arrays(np.asarray(sigma_BI, dtype=float), np.asarray(sigma_DI, dtype=float))
+    out = np.empty(sb.shape)
+    _mrp_error_rows(np.ascontiguousarray(sb.reshape(-1, 3)), np.ascontiguousarray(sd.reshape(-1, 3)),
+                    out.reshape(-1, 3))
+    return out

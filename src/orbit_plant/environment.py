@@ -38,6 +38,13 @@ EARTH_DIPOLE_TILT = np.radians(11.0)
 
 # -- compiled loops ------------------------------------------------------------------------------
 @jit
+def radial_unit1(t, mean_motion, phase0, o):
+    """``ô(t) = [cos(n t + phase0), sin(n t + phase0), 0]`` into o (3,), frame I."""
+    a = mean_motion * t + phase0
+    o[0], o[1], o[2] = math.cos(a), math.sin(a), 0.0
+
+
+@jit
 def gravity_gradient_torque1(o_B, J, mean_motion, out):
     """``τ_g = 3 n² ô_b × (J ô_b)`` into out (3,), body frame."""
     c = 3.0 * mean_motion * mean_motion
@@ -141,9 +148,10 @@ class Orbit:
         return 2.0 * np.pi / self.mean_motion
 
     def radial_unit(self, t: float) -> np.ndarray:
-        """ô(t) in frame I."""
-        a = self.mean_motion * t + self.phase0
-        return np.array([np.cos(a), np.sin(a), 0.0])
+        """ô(t) in frame I, :func:`radial_unit1`."""
+        o = np.empty(3)
+        radial_unit1(float(t), self.mean_motion, float(self.phase0), o)
+        return o
 
     @cached_property
     def dcm_eci_from_I(self) -> np.ndarray:
