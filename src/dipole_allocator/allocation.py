@@ -21,6 +21,7 @@ The objectives are in :mod:`~dipole_allocator.objectives`, their formulas and th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -63,16 +64,12 @@ class WarmStart:
     last: Allocation | None = None
     previous: tuple[np.ndarray, np.ndarray | None] | None = None
 
-    @property
+    @cached_property
     def flat_last(self) -> np.ndarray:
         """The last solution as ``x`` (6n)."""
-        flat = self.__dict__.get("_flat")
-        if flat is None:
-            flat = _flat(self.last)
-            object.__setattr__(self, "_flat", flat)
-        return flat
+        return _flat(self.last)
 
-    @property
+    @cached_property
     def usable(self) -> bool:
         """A previous solution to continue from (not the trivial zero of a zero command)."""
         last = self.last

@@ -59,9 +59,20 @@ def _core_values(values: dict, cls, what: str) -> dict:
     return values
 
 
-def steps(case: Scenario, system: System, orbits: float | None = None, em_model: int = 0) -> Iterator[Step]:
-    """The loop over ``orbits`` (default the scenario's), one :class:`Step` at a time."""
-    limit_blas_threads()   # as the FMUs do
+@dataclass(frozen=True)
+class Loop:
+    """What a closed loop of ``system`` on ``case`` is made of (the FMUs' parameters as core records)."""
+
+    plant: PlantParams
+    controller: ControllerParams
+    allocator: DipoleAllocator      # fresh: no warm start yet
+    unloader: dict | None           # {"chief": 1-based, "k_dc": 1/s} if the system unloads
+    conventional: bool              # the comparison law instead of the null-space law
+    X0: np.ndarray                  # initial state (5, n, 3)
+
+
+def loop_of(case: Scenario, system: System, em_model: int = 0) -> Loop:
+    """The :class:`Loop` of ``system`` on ``case`` with the plant's EM model ``em_model``."""
     models = system.instances
     if models["controller"] not in CONTROLLERS:
         raise ValueError(f"the reference loop has no in-process model of {models['controller']}")
@@ -74,12 +85,20 @@ def steps(case: Scenario, system: System, orbits: float | None = None, em_model:
                            sigma_d=np.zeros((n, 3)), orbit=orbit)
     alloc = DipoleAllocator(n, AllocatorSettings(**system.parameters.get("allocator", {}),
                                                  **case.parameters.get("allocator", {})))
-    unloader = case.parameters["unloader"] if "unloader" in models else None
-    conventional = models["controller"] == "ConventionalController"
     X = np.zeros((5, n, 3))
     X[0] = case.targets if case.r0 is None else case.r0
     if case.sigma0 is not None:
         X[2] = case.sigma0
+    return Loop(plant, ctl, alloc, case.parameters["unloader"] if "unloader" in models else None,
+                models["controller"] == "ConventionalController", X)
+
+
+def steps(case: Scenario, system: System, orbits: float | None = None, em_model: int = 0) -> Iterator[Step]:
+    """The loop over ``orbits`` (default the scenario's), one :class:`Step` at a time."""
+    limit_blas_threads()   # as the FMUs do
+    loop = loop_of(case, system, em_model)
+    plant, ctl, alloc, unloader, X = loop.plant, loop.controller, loop.allocator, loop.unloader, loop.X0
+    orbit, n = plant.orbit, plant.n
     h = case.step_size
     u = PlantInputs.zeros(n)
     L, P, f_em, tau_em, B_I = np.zeros(3), np.zeros(3), np.zeros((n, 3)), np.zeros((n, 3)), orbit.earth_field(0.0)
@@ -88,7 +107,7 @@ def steps(case: Scenario, system: System, orbits: float | None = None, em_model:
         r = X[0]
         if unloader:
             u.mu_dc[:] = unloading_dipole(X[4], X[2], B_I, int(unloader["chief"]) - 1, unloader["k_dc"])
-        if conventional:
+        if loop.conventional:
             out = conventional_control(t, *X, tau_em, ctl, ConventionalGains())
         else:
             out = control(t, *X, ctl, magnetic_torque(u.mu_dc, B_I) if unloader else None)

@@ -64,12 +64,13 @@ class Actuation(NamedTuple):
 
 def _actuation(u: PlantInputs, p: PlantParams, ideal) -> Actuation:
     """The record of u, and of ``ideal = (f_I, tau_I)`` if given."""
-    mu_sin, mu_cos, mu_dc, hdot = (np.ascontiguousarray(a, dtype=float) for a in (u.mu_sin, u.mu_cos, u.mu_dc,
-                                                                                  u.hdot_cmd))
+    def array(a):
+        return np.ascontiguousarray(a, dtype=float)
     if ideal is None:
-        return Actuation(mu_sin, mu_cos, mu_dc, hdot, False, np.zeros((p.n, 3)), np.zeros((p.n, 3)))
-    f_ideal, tau_ideal = (np.ascontiguousarray(a, dtype=float) for a in ideal)
-    return Actuation(mu_sin, mu_cos, mu_dc, hdot, True, f_ideal, tau_ideal)
+        zeros = np.zeros((p.n, 3))
+        return Actuation(array(u.mu_sin), array(u.mu_cos), array(u.mu_dc), array(u.hdot_cmd), False, zeros, zeros)
+    return Actuation(array(u.mu_sin), array(u.mu_cos), array(u.mu_dc), array(u.hdot_cmd), True, array(ideal[0]),
+                     array(ideal[1]))
 
 
 # -- compiled loops ------------------------------------------------------------------------------

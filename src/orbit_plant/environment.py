@@ -132,12 +132,12 @@ class Orbit:
     greenwich0: float = parameter(0.0, "rad", "Greenwich sidereal angle at t = 0")
     dipole_longitude: float = parameter(np.radians(-72.0), "rad", "east longitude of the geomagnetic north pole")
 
-    @property
+    @cached_property
     def radius(self) -> float:
         """Orbit radius R0 = R_E + altitude (m)."""
         return R_EARTH + self.altitude
 
-    @property
+    @cached_property
     def mean_motion(self) -> float:
         """n = sqrt(μ_g / R0³) (rad/s)."""
         return float(np.sqrt(MU_EARTH / self.radius ** 3))
