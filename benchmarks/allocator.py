@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -27,18 +26,17 @@ from dipole_allocator.allocation import SOLVED, DipoleAllocator  # noqa: E402
 from dipole_allocator.derivatives import set_force_torque  # noqa: E402
 from dipole_allocator.settings import AllocatorSettings  # noqa: E402
 from emff_system.reference_loop import steps  # noqa: E402
-from emff_system.scenarios import scenarios  # noqa: E402
+from emff_system.scenarios import formation_maintenance  # noqa: E402
 from emff_system.systems import SYSTEMS  # noqa: E402
 from orbit_plant.electromagnetics import PairGeometry  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402
 from orbit_plant.electromagnetics import MU0_OVER_4PI  # noqa: E402
-from orbit_plant.formation import default_positions  # noqa: E402
 
 
 def record(n: int, duration: float):
     """(r, f_cmd, tau_cmd) of every step of the closed maintenance loop (reference loop) for n
     satellites in :func:`~orbit_plant.formation.default_positions`, wheels on all."""
-    case = replace(scenarios()["maintenance"], targets=default_positions(n), formation={"rw_count": n})
+    case = formation_maintenance(n)
     return [(step.r.copy(), step.commands.f_cmd, step.commands.tau_cmd)
             for step in steps(case, SYSTEMS["EmffProposed"], orbits=duration / Orbit().period)]
 

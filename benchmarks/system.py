@@ -1,11 +1,16 @@
 #!/usr/bin/env python3
-"""Closed-loop system benchmark: one orbit of maintenance (averaged plant, 0.1 s step), side by side
-in one run: the Gauss-Seidel master on the SSP, the whole-system scenario FMU through FMPy, and the
-same computation in-process without FMI (emff_system.reference_loop). The three run in turn,
-``--repeats`` rounds; the summary takes each one's fastest round (the least disturbed by other work
-on a shared machine) and also prints every round. Then the instantaneous model through the master.
+"""Closed-loop system benchmark and the performance targets, side by side in one run.
 
-    python benchmarks/system.py [--orbits 1] [--repeats 3] [--instantaneous-orbits 1]
+One orbit of maintenance (averaged plant, 0.1 s step, n = 5) four ways, in turn, ``--repeats``
+rounds: the compiled limit loop (:mod:`emff_system.limit_loop`, the yardstick), the in-process loop
+(:mod:`emff_system.reference_loop`, the same core functions without FMI), the Gauss-Seidel master on
+``ssp/EmffProposed.ssp`` and the scenario FMU ``fmus/Maintenance.fmu`` through ``fmpy.simulate_fmu``.
+The summary takes each one's fastest round (the least disturbed by other work on a shared machine)
+and prints every round. Then the allocator's warm solves on the command stream of the first
+``--allocator-orbits`` orbit (median), and the instantaneous model (ω_f = 16π) through the master.
+Last, each target of the project against what this run measured.
+
+    python benchmarks/system.py [--orbits 1] [--repeats 3] [--allocator-orbits 0.1] [--instantaneous-orbits 1]
 """
 from __future__ import annotations
 
@@ -14,14 +19,24 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from fmpy import simulate_fmu  # noqa: E402
 
+from dipole_allocator.allocation import DipoleAllocator  # noqa: E402
+from emff_system import limit_loop, reference_loop  # noqa: E402
 from emff_system.master import Master  # noqa: E402
-from emff_system.reference_loop import run  # noqa: E402
+from emff_system.scenarios import scenarios  # noqa: E402
+from emff_system.systems import SYSTEMS  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402
+
+LIMIT, IN_PROCESS, MASTER, SCENARIO_FMU = ("compiled limit loop (emff_system.limit_loop)",
+                                           "in-process, no FMI (emff_system.reference_loop)",
+                                           "Gauss-Seidel master on ssp/EmffProposed.ssp",
+                                           "scenario FMU fmus/Maintenance.fmu via fmpy.simulate_fmu")
 
 
 def timed(label, work):
@@ -32,27 +47,43 @@ def timed(label, work):
     return wall
 
 
+def master(em_model, duration):
+    with Master(ROOT / "ssp" / "EmffProposed.ssp") as m:
+        m.run(stop_time=duration, record=["plant.L"], output_interval=100.0,
+              overrides={"plant": {"em_model": em_model, "ac_frequency": 16 * np.pi}})
+
+
+def warm_solves(orbits: float) -> np.ndarray:
+    """Seconds of each warm solve (all but the first, cold one) of the allocator on the command stream
+    of ``orbits`` of the in-process loop, replayed."""
+    stream = [(s.r.copy(), s.commands.f_cmd, s.commands.tau_cmd)
+              for s in reference_loop.steps(scenarios()["maintenance"], SYSTEMS["EmffProposed"], orbits=orbits)]
+    alloc, times = DipoleAllocator(5), []
+    for r, f, tau in stream:
+        start = time.perf_counter()
+        alloc.solve(r, f, tau)
+        times.append(time.perf_counter() - start)
+    return np.array(times[1:])
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--orbits", type=float, default=1.0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--allocator-orbits", type=float, default=0.1)
     parser.add_argument("--instantaneous-orbits", type=float, default=1.0)
     args = parser.parse_args()
-    stop = round(args.orbits * Orbit().period, 1)   # whole 0.1 s steps (the scenario FMU needs them)
+    period = Orbit().period
+    stop = round(args.orbits * period, 1)   # whole 0.1 s steps (the scenario FMU needs them)
     print(f"maintenance, {args.orbits:g} orbit ({stop:.0f} s), 0.1 s communication step, n = 5")
-
-    def master(em_model, duration):
-        with Master(ROOT / "ssp" / "EmffProposed.ssp") as m:
-            m.run(stop_time=duration, record=["plant.L"], output_interval=100.0,
-                  overrides={"plant": {"em_model": em_model, "ac_frequency": 16 * 3.141592653589793}})
+    limit_loop.run("maintenance", orbits=20 / period)   # loads (or compiles) the limit loop, not timed
 
     legs = {
-        "in-process, no FMI (reference loop)":
-            lambda: run("maintenance", orbits=args.orbits, record_every=1000),
-        "Gauss-Seidel master on ssp/EmffProposed.ssp": lambda: master(0, stop),
-        "scenario FMU fmus/Maintenance.fmu via fmpy.simulate_fmu":
-            lambda: simulate_fmu(str(ROOT / "fmus" / "Maintenance.fmu"), stop_time=stop, step_size=1.0,
-                                 output_interval=100.0, output=["L[3]"]),
+        LIMIT: lambda: limit_loop.run("maintenance", orbits=args.orbits, record_every=1000),
+        IN_PROCESS: lambda: reference_loop.run("maintenance", orbits=args.orbits, record_every=1000),
+        MASTER: lambda: master(0, stop),
+        SCENARIO_FMU: lambda: simulate_fmu(str(ROOT / "fmus" / "Maintenance.fmu"), stop_time=stop, step_size=1.0,
+                                           output_interval=100.0, output=["L[3]"]),
     }
     walls = {label: [] for label in legs}
     for round_ in range(args.repeats):
@@ -60,17 +91,35 @@ def main():
         for label, work in legs.items():
             walls[label].append(timed(label, work))
     best = {label: min(values) for label, values in walls.items()}
-    mono, gs, fmu = best.values()
     print("fastest of each:")
     for label, wall in best.items():
-        print(f"  {label:<58}{wall:>8.1f} s")
-    print(f"ratios to in-process (fastest rounds): master {gs / mono:.2f}x, scenario FMU {fmu / mono:.2f}x")
-    per_round = [(g / m, f / m) for m, g, f in zip(*walls.values())]
-    print("ratios per round: " + ", ".join(f"{g:.2f}x / {f:.2f}x" for g, f in per_round))
+        print(f"  {label:<58}{wall:>8.1f} s  ({wall / args.orbits:.1f} s per orbit, {wall / best[LIMIT]:.2f}x the limit)")
+    per_round = [(i / lim, m / i, f / i) for lim, i, m, f in zip(*walls.values())]
+    print("ratios per round (in-process/limit, master/in-process, scenario FMU/in-process): "
+          + ", ".join(f"{a:.2f} {b:.2f} {c:.2f}" for a, b, c in per_round))
+
+    solves = warm_solves(args.allocator_orbits)
+    print(f"allocator, {solves.size} warm solves ({args.allocator_orbits:g} orbit of commands): median "
+          f"{1e6 * np.median(solves):.1f} us, 99th percentile {1e6 * np.percentile(solves, 99):.1f} us")
+    inst = None
     if args.instantaneous_orbits > 0:
-        short = args.instantaneous_orbits * Orbit().period
+        short = args.instantaneous_orbits * period
         inst = timed(f"master, instantaneous model 16pi, {args.instantaneous_orbits:g} orbit", lambda: master(1, short))
-        print(f"instantaneous model, projected one orbit: {inst / args.instantaneous_orbits:.0f} s")
+        inst /= args.instantaneous_orbits
+
+    orbit = {label: wall / args.orbits for label, wall in best.items()}
+    targets = [
+        ("in-process <= 1.5x the limit loop", orbit[IN_PROCESS] / orbit[LIMIT], 1.5, "x"),
+        ("master <= 15 s per orbit", orbit[MASTER], 15.0, " s"),
+        ("master <= 2x in-process", orbit[MASTER] / orbit[IN_PROCESS], 2.0, "x"),
+        ("scenario FMU <= 10 s per orbit", orbit[SCENARIO_FMU], 10.0, " s"),
+        ("allocator warm solve median <= 50 us", 1e6 * np.median(solves), 50.0, " us"),
+    ]
+    if inst is not None:
+        targets.append(("instantaneous model (16pi), one orbit through the master <= 30 s", inst, 30.0, " s"))
+    print("targets (fastest rounds):")
+    for what, value, bound, unit in targets:
+        print(f"  {what:<66}{value:>8.2f}{unit:<4}{'met' if value <= bound else 'MISSED'}")
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ from orbit_plant.dynamics import check_state
 from orbit_plant.parameters import IntegratorSettings
 
 from .reference_loop import loop_of, step_count
-from .scenarios import scenarios
+from .scenarios import Scenario, scenarios
 from .systems import SYSTEMS
 
 DONE, ALLOCATE, SEPARATION, NOT_FINITE = 0, 1, 2, 3   # why _advance returned
@@ -145,11 +145,11 @@ def _warm_start(memory, n: int) -> WarmStart:
     return WarmStart(last, previous)
 
 
-def run(scenario: str, system: str = "EmffProposed", orbits: float | None = None, em_model: int = 0,
+def run(scenario: str | Scenario, system: str = "EmffProposed", orbits: float | None = None, em_model: int = 0,
         record_every: int = 10) -> dict[str, np.ndarray]:
     """:func:`emff_system.reference_loop.run` through :func:`_advance`: the same arrays."""
     limit_blas_threads()
-    case = scenarios()[scenario]
+    case = scenarios()[scenario] if isinstance(scenario, str) else scenario
     loop = loop_of(case, SYSTEMS[system], em_model)
     plant, alloc, orbit = loop.plant, loop.allocator, loop.plant.orbit
     n, h = plant.n, case.step_size

@@ -119,12 +119,12 @@ def steps(case: Scenario, system: System, orbits: float | None = None, em_model:
         yield Step(t, r, out, a, X, L)
 
 
-def run(scenario: str, system: str = "EmffProposed", orbits: float | None = None, em_model: int = 0,
+def run(scenario: str | Scenario, system: str = "EmffProposed", orbits: float | None = None, em_model: int = 0,
         record_every: int = 10) -> dict[str, np.ndarray]:
     """Arrays of every ``record_every``-th step and the last: ``t`` (s, the step's end), ``r``,
     ``sigma``, ``h`` (samples, n, 3), ``L`` (samples, 3), ``mu`` (samples, n) the peak dipole
     per satellite (A·m²), ``status`` the allocator's."""
-    case = scenarios()[scenario]
+    case = scenarios()[scenario] if isinstance(scenario, str) else scenario
     count = step_count(case, orbits)
     rec = {"t": [], "r": [], "sigma": [], "h": [], "L": [], "mu": [], "status": []}
     for k, step in enumerate(steps(case, SYSTEMS[system], orbits, em_model)):

@@ -18,7 +18,7 @@ Choices the paper leaves open:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -26,7 +26,7 @@ import numpy as np
 from fmi_adapter.variables import element_names
 from orbit_plant.environment import Orbit
 from emff_controller.unloading import PAPER_K_DC
-from orbit_plant.formation import PAPER_AC_FREQUENCY, paper_targets
+from orbit_plant.formation import PAPER_AC_FREQUENCY, default_positions, paper_targets
 
 from . import metrics
 
@@ -198,3 +198,10 @@ def scenarios() -> dict[str, Scenario]:
                              "unloader": UNLOADER}, acceptance=unloading_acceptance),
     )
     return {case.name: case for case in cases}
+
+
+def formation_maintenance(n: int) -> Scenario:
+    """The maintenance case for a formation of n satellites: targets and start
+    :func:`~orbit_plant.formation.default_positions` (the paper's for n = 5), wheels on all (the
+    benchmarks' cost against n)."""
+    return replace(scenarios()["maintenance"], targets=default_positions(n), formation={"rw_count": n})

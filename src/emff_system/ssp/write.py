@@ -120,11 +120,13 @@ def system_structure(system: System, descriptions: dict, stop_time: float, step_
     return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
 
 
-def write_ssp(system: System, fmu_dir: Path, dest: Path) -> Path:
-    """Write ``dest/<system.name>.ssp`` from the FMUs in ``fmu_dir``."""
+def write_ssp(system: System, fmu_dir: Path, dest: Path, cases: dict[str, Scenario] | None = None) -> Path:
+    """Write ``dest/<system.name>.ssp`` from the FMUs in ``fmu_dir`` with a parameter set per case of
+    ``cases`` (default the paper's :func:`~emff_system.scenarios.scenarios`; it must hold
+    DEFAULT_SCENARIO)."""
     descriptions = {element: read_model_description(str(fmu_dir / f"{model}.fmu"))
                     for element, model in system.instances.items()}
-    cases = scenarios()
+    cases = scenarios() if cases is None else cases
     default = cases[DEFAULT_SCENARIO]
     path = dest / f"{system.name}.ssp"
     dest.mkdir(parents=True, exist_ok=True)
