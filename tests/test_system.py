@@ -91,6 +91,31 @@ def test_every_system_runs_its_default_scenario_through_the_master(ssp_dir, syst
     assert rec.array().shape == (2, 31) and np.isfinite(rec.array()).all()
 
 
+@pytest.mark.parametrize("jacobi", [False, True])
+def test_master_transfers_once_per_component_and_step(ssp_dir, jacobi):
+    """Per step one fmi2GetReal per source (all its connected outputs, each once) and one
+    fmi2SetReal per target (all its connected inputs); the plant's unconnected mu_dc is never set."""
+    with Master(ssp_dir / "EmffProposed.ssp", jacobi=jacobi) as master:
+        plan = [(inst.name, [outputs.source.name for outputs in pulls], inputs) for inst, pulls, inputs in master.plan]
+        assert [name for name, _, _ in plan] == ["controller", "allocator", "plant"]
+        pulls = {name: sources for name, sources, _ in plan}
+        assert pulls == ({"controller": [], "allocator": [], "plant": []} if jacobi else
+                         {"controller": ["plant"], "allocator": ["controller"], "plant": ["allocator"]})
+        plant = master.components["plant"]
+        names = {v.valueReference: v.name for v in plant.md.modelVariables}
+        assert sorted({names[vr].partition("[")[0] for vr in master.inputs["plant"].vrs}) == ["hdot_cmd", "mu_cos",
+                                                                                             "mu_sin"]
+        for outputs in master.outputs.values():
+            assert len(set(outputs.vrs)) == len(outputs.vrs)
+
+
+def test_runs_of_copies_consecutive_positions_at_once():
+    from emff_system.master import _runs_of
+
+    assert _runs_of([4, 5, 6, 0, 1, 9], to=1000, from_=2000, size=8) == [
+        (1000, 2032, 24), (1024, 2000, 16), (1040, 2072, 8)]
+
+
 def test_gauss_seidel_and_jacobi_agree_closely(ssp_dir):
     """Over 30 s the one-step delay per link of Jacobi stepping moves the formation by < 0.1 mm; over
     300 s it destabilises the paper's attitude loop at 0.1 s (docs/validation.md, "Gauss-Seidel
@@ -103,8 +128,54 @@ def test_gauss_seidel_and_jacobi_agree_closely(ssp_dir):
     np.testing.assert_allclose(out[True][1:16], out[False][1:16], rtol=0, atol=1e-4)
 
 
-def test_master_reports_component_errors_with_name_and_time(ssp_dir):
-    with Master(ssp_dir / "EmffProposed.ssp") as master:
+@pytest.mark.parametrize("system, scenario, jacobi", [("EmffProposed", "maintenance", False),
+                                                     ("EmffProposed", "maintenance", True),
+                                                     ("EmffUnloading", "unloading", False),
+                                                     ("EmffConventional", "maintenance", False)])
+def test_in_process_components_equal_the_fmus(ssp_dir, system, scenario, jacobi):
+    """The components' Python slaves run in-process (as the scenario FMUs run them) compute the
+    same loop as their FMUs, bitwise, with the same serialised FMU states, each restorable into the other."""
+    runs = {}
+    for in_process in (False, True):
+        with Master(ssp_dir / f"{system}.ssp", scenario=scenario, jacobi=jacobi, in_process=in_process) as master:
+            rec = master.run(stop_time=3.0, record=["plant.r", "plant.h", "allocator.mu_sin", "allocator.status"],
+                             output_interval=1.0)
+            runs[in_process] = rec.array(), master.get_state()
+    np.testing.assert_array_equal(runs[True][0], runs[False][0])
+    assert runs[True][1] == runs[False][1]
+    with Master(ssp_dir / f"{system}.ssp", scenario=scenario, jacobi=jacobi, in_process=True) as master:
+        master.initialise()
+        master.set_state(runs[False][1])   # an FMU's state into the in-process slaves
+        master.step(0.1)
+        after = master.probe(["plant.r"]).read()
+    with Master(ssp_dir / f"{system}.ssp", scenario=scenario, jacobi=jacobi) as master:
+        master.initialise()
+        master.set_state(runs[True][1])
+        master.step(0.1)
+        np.testing.assert_array_equal(master.probe(["plant.r"]).read(), after)
+
+
+def test_in_process_components_refuse_and_fail_as_the_fmus(ssp_dir):
+    """The in-process slaves return the statuses and messages of the FMUs' shim: a doStep that
+    does not advance is refused, the instance is then in the error state, its FMU state still readable."""
+    messages = {}
+    for in_process in (False, True):
+        with Master(ssp_dir / "EmffProposed.ssp", log_level=5, in_process=in_process) as master:
+            master.initialise()
+            master.step(0.1)
+            for h in (1e-300, 0.1):
+                with pytest.raises(MasterError) as failed:
+                    master.step(h)
+                messages.setdefault(in_process, []).append(str(failed.value))
+            assert set(master.get_state()["components"]) == {"controller", "allocator", "plant"}
+    assert messages[True] == messages[False]
+    assert "failed in doStep at t = 0.1 s with status ERROR: fmi2DoStep: currentCommunicationPoint" in messages[True][0]
+    assert "failed in setReal at t = 0.1 s with status ERROR: fmi2SetReal: refused" in messages[True][1]
+
+
+@pytest.mark.parametrize("in_process", [False, True])
+def test_master_reports_component_errors_with_name_and_time(ssp_dir, in_process):
+    with Master(ssp_dir / "EmffProposed.ssp", in_process=in_process) as master:
         with pytest.raises(MasterError, match=r"component plant \(OrbitPlant\) failed in exitInitializationMode "
                                               r"at t = 0 s with status ERROR: .*mass\[3\] = -1.0 kg"):
             master.run(stop_time=1.0, overrides={"plant": {"mass[3]": -1.0}, "controller": {"mass[3]": -1.0}})

@@ -16,7 +16,9 @@
   step sees the real initial state and not zeros;
 * steps Gauss-Seidel in the SSP's order (each component reads the outputs its sources have just
   produced) or, optionally, Jacobi (every input from the outputs at the start of the step, a
-  one-step delay per link);
+  one-step delay per link); per step one ``fmi2GetReal`` per source of its connected outputs
+  (when a later component needs them) and one ``fmi2SetReal`` per target of all its connected
+  inputs, the unconnected ones never read nor set;
 * records named variables at every output interval (:mod:`emff_system.recording`), and reports
   an FMU error with the component's name, the call, the time and the FMU's own log message.
 
@@ -34,7 +36,9 @@ import shutil
 import sys
 import tempfile
 import zipfile
+from ctypes import memmove
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
@@ -43,7 +47,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2Real, fmi2True, fmi2ValueReference
 
 from .errors import MasterError, one_line
-from .instance import Instance, unit
+from .instance import Instance, PythonSlave, unit
 from .progress import Progress
 from .recording import Probe, Recording
 from .ssp.read import UNREADABLE, Binding, check_order, extract, read_ssp
@@ -93,53 +97,119 @@ def _runs(names: list[str], chosen: list[str]) -> list[str]:
 
 
 class Outputs:
-    """The connected Real outputs of one source component, read with one ``fmi2GetReal``.
+    """The connected Real outputs of one source component (each variable once, however many
+    inputs it feeds), read with one ``fmi2GetReal`` into :attr:`buffer`. Calls go to the FMU's
+    functions directly, their arguments bound once (FMPy's wrappers cost more than the
+    transfer), and return the FMI status."""
 
-    Every link from this source owns a contiguous slice of the buffer (a variable feeding two
-    targets is read twice). Calls go to the FMU's functions directly (FMPy's wrappers cost more
-    than the transfer) and return the FMI status.
-    """
-
-    def __init__(self, source: Instance, groups: list[list[int]]):
+    def __init__(self, source: Instance, vrs: list[int]):
         self.source = source
-        vrs = [vr for group in groups for vr in group]
+        self.position = {vr: i for i, vr in enumerate(vrs)}   # value reference -> index in the buffer
         self.vrs = (fmi2ValueReference * len(vrs))(*vrs)
         self.buffer = (fmi2Real * len(vrs))()
-        self._get = source.slave._functions["fmi2GetReal"]
-        offsets = np.cumsum([0] + [len(group) for group in groups])
-        self.views = [(fmi2Real * len(group)).from_buffer(self.buffer, int(start) * ctypes.sizeof(fmi2Real))
-                      for group, start in zip(groups, offsets)]
+        self.pull: Callable[[], int] = _unbound
 
-    def pull(self) -> int:
-        return self._get(self.source.slave.component, self.vrs, len(self.vrs), self.buffer)
+    def bind(self) -> None:
+        """Bind the call to the instantiated component (after ``fmi2Instantiate``)."""
+        slave = self.source.slave
+        if isinstance(slave, PythonSlave):
+            self.pull = partial(slave.get_into, list(self.vrs), self.buffer)
+        else:
+            self.pull = partial(slave._functions["fmi2GetReal"], slave.component, self.vrs, len(self.vrs), self.buffer)
 
 
 @dataclass
-class Link:
-    """All Real connections from one source component to one target component; ``values`` is the
-    link's slice of the source's :class:`Outputs` buffer."""
+class Feed:
+    """All Real connections from one source component to one target component: ``positions``
+    index the source's :class:`Outputs` buffer, ``values`` is the feed's part of the target's
+    :class:`Inputs` buffer (``target_vrs`` the inputs it sets)."""
 
-    source: Instance
-    target: Instance
     outputs: Outputs
+    positions: list[int]
     target_vrs: ctypes.Array
-    values: ctypes.Array
+    values: ctypes.Array | None = None
+    copies: list[tuple[int, int, int]] | None = None   # memmove (to, from, bytes) of source runs into values
 
-    def __post_init__(self):
-        self._set = self.target.slave._functions["fmi2SetReal"]
+    @property
+    def source(self) -> Instance:
+        return self.outputs.source
 
-    def push(self) -> int:
-        return self._set(self.target.slave.component, self.target_vrs, len(self.target_vrs), self.values)
+    def fetch(self) -> None:
+        """Copy the source's current outputs into :attr:`values` (none to copy if it is a view)."""
+        for to, from_, size in self.copies:
+            ctypes.memmove(to, from_, size)
+
+
+class Inputs:
+    """The connected Real inputs of one target component, set with one ``fmi2SetReal`` after
+    each feed's values were copied from its source's :class:`Outputs` buffer. A target fed by
+    one source whose values are one run of that buffer is set straight from it (no copy)."""
+
+    def __init__(self, target: Instance, feeds: list[Feed]):
+        self.target, self.feeds = target, feeds
+        vrs = [vr for feed in feeds for vr in feed.target_vrs]
+        self.vrs = (fmi2ValueReference * len(vrs))(*vrs)
+        size = ctypes.sizeof(fmi2Real)
+        first = feeds[0].positions[0]
+        if len(feeds) == 1 and feeds[0].positions == list(range(first, first + len(vrs))):
+            self.buffer = (fmi2Real * len(vrs)).from_buffer(feeds[0].outputs.buffer, first * size)
+            feeds[0].values, feeds[0].copies = self.buffer, []
+        else:
+            self.buffer = (fmi2Real * len(vrs))()
+            offset = 0
+            for feed in feeds:
+                feed.values = (fmi2Real * len(feed.positions)).from_buffer(self.buffer, offset * size)
+                feed.copies = _runs_of(feed.positions, ctypes.addressof(feed.values),
+                                       ctypes.addressof(feed.outputs.buffer), size)
+                offset += len(feed.positions)
+        self.copies = [copy for feed in self.feeds for copy in feed.copies]
+        self.push: Callable[[], int] = _unbound
+
+    def bind(self) -> None:
+        """Bind the call to the instantiated component (after ``fmi2Instantiate``)."""
+        self.push = _setter(self.target.slave, self.vrs, self.buffer)
+
+    def push_feed(self, feed: Feed) -> int:
+        """Set one feed's inputs alone (at initialisation, where sources are set one by one)."""
+        feed.fetch()
+        return _setter(self.target.slave, feed.target_vrs, feed.values)()
+
+
+def _setter(slave, vrs: ctypes.Array, values: ctypes.Array) -> Callable[[], int]:
+    """The call setting ``vrs`` to ``values`` (``fmi2SetReal``), returning the FMI status."""
+    if isinstance(slave, PythonSlave):
+        return partial(slave.set_from, list(vrs), np.frombuffer(values, dtype=float))
+    return partial(slave._functions["fmi2SetReal"], slave.component, vrs, len(vrs), values)
+
+
+def _runs_of(positions: list[int], to: int, from_: int, size: int) -> list[tuple[int, int, int]]:
+    """memmove arguments copying buffer elements ``positions`` (from address ``from_``) to
+    consecutive elements at address ``to``, one per run of consecutive positions; ``size`` bytes
+    per element."""
+    runs: list[list[int]] = []
+    for i, position in enumerate(positions):
+        if runs and position == runs[-1][1] + runs[-1][2]:
+            runs[-1][2] += 1
+        else:
+            runs.append([i, position, 1])
+    return [(to + i * size, from_ + position * size, count * size) for i, position, count in runs]
+
+
+def _unbound() -> int:
+    raise MasterError("the system is not instantiated: initialise it first")
 
 
 class Master:
     """Runs one SSP system; see the module docstring."""
 
     def __init__(self, ssp: str | Path, scenario: str | None = None, jacobi: bool = False,
-                 log_level: int = 1, order: list[str] | None = None, logger_proxy: bool = True):
+                 log_level: int = 1, order: list[str] | None = None, logger_proxy: bool = True,
+                 in_process: bool = False):
         """``logger_proxy=False`` leaves FMPy's process-global logger proxy alone (for a master
         inside an FMU whose host uses it); the components must then pass formatted messages, as
-        the project's FMUs do. The master's own info lines (:attr:`notes`) also go
+        the project's FMUs do. ``in_process=True`` runs the components' Python slaves directly
+        (:class:`~emff_system.instance.PythonSlave`: the project's FMUs, whose packages this
+        Python can import) instead of through their binaries, with the same results. The master's own info lines (:attr:`notes`) also go
         to stderr when ``log_level`` ≤ 1. A constructor that fails
         removes what it extracted."""
         self.ssp = Path(ssp)
@@ -150,12 +220,12 @@ class Master:
         self.tmp = Path(tempfile.mkdtemp(prefix="emff_master_"))
         _FOLDERS.add(self.tmp)
         try:
-            self._load(scenario, jacobi, log_level, order, logger_proxy)
+            self._load(scenario, jacobi, log_level, order, logger_proxy, in_process)
         except BaseException:
             self.close()
             raise
 
-    def _load(self, scenario, jacobi, log_level, order, logger_proxy) -> None:
+    def _load(self, scenario, jacobi, log_level, order, logger_proxy, in_process) -> None:
         system = read_ssp(self.ssp, scenario, self.tmp)
         self.scenario, self.stop_time, self.step_size = system.scenario, system.stop_time, system.step_size
         self.shared_parameters = system.shared_parameters
@@ -164,7 +234,7 @@ class Master:
         bindings: dict[str, dict[str, Binding]] = {}
         for number, component in enumerate(system.components):
             self.components[component.name] = self._instance(component, self.tmp / "fmus" / str(number),
-                                                             log_level, logger_proxy)
+                                                             log_level, logger_proxy, in_process)
             bindings[component.name] = {b.name: b for b in component.bindings}   # the last binding counts
         self.order = list(order or system.order)
         if order:
@@ -175,10 +245,11 @@ class Master:
         connections = self._present(system.connections, bindings)
         self._check_bindings(bindings)
         self._check_connections(connections)
-        self.links = self._links(connections)
+        self.inputs = self._links(connections)   # by target component
+        self.plan = self._schedule()
         self.time = 0.0
 
-    def _instance(self, component, unzip: Path, log_level: int, logger_proxy: bool) -> Instance:
+    def _instance(self, component, unzip: Path, log_level: int, logger_proxy: bool, in_process: bool) -> Instance:
         """The component's FMU, extracted into ``unzip`` and loaded (not instantiated)."""
         where = f"{self.ssp}: component {component.name}: {component.source}"
         try:
@@ -189,7 +260,7 @@ class Master:
         if not (unzip / "modelDescription.xml").is_file():
             raise MasterError(f"{where} is not an FMU (no modelDescription.xml)")
         try:
-            return Instance(component.name, unzip, log_level, logger_proxy)
+            return Instance(component.name, unzip, log_level, logger_proxy, in_process)
         except MasterError as exc:
             raise MasterError(f"{where}: {exc}") from None
         except Exception as exc:   # FMPy raises plain Exceptions (schema, binaries, platform)
@@ -344,23 +415,42 @@ class Master:
                          f"start value{'s' * many}")
         self._say(lines)
 
-    def _links(self, connections) -> dict[str, list[Link]]:
+    def _links(self, connections) -> dict[str, Inputs]:
+        """The :class:`Outputs` of every source (into :attr:`outputs`) and the :class:`Inputs` of
+        every target, by component name."""
         grouped: dict[tuple[str, str], list[tuple[int, int]]] = {}
         for c in connections:
             src, dst = self.components[c.source], self.components[c.target]
             a, b = src.variables[c.output], dst.variables[c.input]
             grouped.setdefault((c.source, c.target), []).append((a.valueReference, b.valueReference))
-        links: dict[str, list[Link]] = {name: [] for name in self.components}
         for src in self.components:
-            pairs = [(dst, grouped[(source, dst)]) for source, dst in grouped if source == src]
-            if not pairs:
-                continue
-            outputs = Outputs(self.components[src], [[p[0] for p in group] for _, group in pairs])
-            self.outputs[src] = outputs
-            for (dst, group), values in zip(pairs, outputs.views):
-                tvr = (fmi2ValueReference * len(group))(*[p[1] for p in group])
-                links[dst].append(Link(self.components[src], self.components[dst], outputs, tvr, values))
-        return links
+            vrs = [pair[0] for (source, _), pairs in grouped.items() if source == src for pair in pairs]
+            if vrs:
+                self.outputs[src] = Outputs(self.components[src], list(dict.fromkeys(vrs)))
+        inputs = {}
+        for dst in self.components:
+            feeds = [Feed(self.outputs[src], [self.outputs[src].position[p[0]] for p in pairs],
+                          (fmi2ValueReference * len(pairs))(*[p[1] for p in pairs]))
+                     for (src, target), pairs in grouped.items() if target == dst]
+            if feeds:
+                inputs[dst] = Inputs(self.components[dst], feeds)
+        return inputs
+
+    def _schedule(self) -> list[tuple[Instance, list[Outputs], Inputs | None]]:
+        """Per component in stepping order: the sources to read before it steps (Gauss-Seidel: each
+        source once after it stepped, when a later component needs it; Jacobi: none, all are read
+        at the start of the step) and its inputs. The same at every step."""
+        stale, plan = set(self.outputs), []
+        for name in self.order:
+            inputs = self.inputs.get(name)
+            pulls = []
+            for feed in inputs.feeds if inputs is not None and not self.jacobi else ():
+                if feed.source.name in stale:
+                    pulls.append(feed.outputs)
+                    stale.discard(feed.source.name)
+            plan.append((self.components[name], pulls, inputs))
+            stale.add(name)
+        return plan
 
     # -- run ---------------------------------------------------------------------------------
     def initialise(self, start_time: float = 0.0, overrides: dict[str, dict] | None = None) -> None:
@@ -389,12 +479,15 @@ class Master:
             inst.call("set parameters", self.time, inst.set_values,
                       {**self.parameters[name], **overrides.get(name, {})})
         self._check_shared_parameters()
+        for part in [*self.outputs.values(), *self.inputs.values()]:
+            part.bind()
         done = set()
         for name in [self.order[-1]] + self.order[:-1]:
-            for link in self.links[name]:
-                if link.source.name in done:
-                    link.source.check("getReal", link.outputs.pull(), self.time)
-                    link.target.check("setReal", link.push(), self.time)
+            inputs = self.inputs.get(name)
+            for feed in inputs.feeds if inputs is not None else ():
+                if feed.source.name in done:
+                    feed.source.check("getReal", feed.outputs.pull(), self.time)
+                    inputs.target.check("setReal", inputs.push_feed(feed), self.time)
             inst = self.components[name]
             inst.call("exitInitializationMode", self.time, inst.slave.exitInitializationMode)
             done.add(name)
@@ -422,26 +515,28 @@ class Master:
 
     def step(self, h: float) -> None:
         """One communication step: Gauss-Seidel (each source's outputs read once after it stepped,
-        when a later component needs them) or Jacobi (all read at the start)."""
+        when a later component needs them) or Jacobi (all read at the start); one ``fmi2SetReal``
+        per component for all its connected inputs (:meth:`_schedule`)."""
         t = self.time
-        stale = set() if self.jacobi else set(self.outputs)
         if self.jacobi:
             for outputs in self.outputs.values():
-                outputs.source.check("getReal", outputs.pull(), t)
-        for name in self.order:
-            inst = self.components[name]
-            for link in self.links[name]:
-                if link.source.name in stale:
-                    link.source.check("getReal", link.outputs.pull(), t)
-                    stale.discard(link.source.name)
-                status = link.push()
+                status = outputs.pull()
+                if status > 1:
+                    outputs.source.check("getReal", status, t)
+        for inst, pulls, inputs in self.plan:
+            for outputs in pulls:
+                status = outputs.pull()
+                if status > 1:
+                    outputs.source.check("getReal", status, t)
+            if inputs is not None:
+                for to, from_, size in inputs.copies:
+                    memmove(to, from_, size)
+                status = inputs.push()
                 if status > 1:
                     inst.check("setReal", status, t)
             status = inst.do_step(inst.slave.component, t, h, fmi2True)
             if status > 1:
                 inst.check("doStep", status, t)
-            if not self.jacobi:
-                stale.add(name)
         self.k += 1
         self.time = self.start_time + self.k * h
 

@@ -1,5 +1,8 @@
 """Whole-system FMU of one scenario: the project's Gauss-Seidel master (:mod:`emff_system.master`)
-running the component FMUs of an SSP shipped in ``resources/``.
+running the component FMUs of an SSP shipped in ``resources/``, in-process: the master calls the
+components' Python slaves (the adapters and cores the component FMUs are made of) directly
+instead of through their binaries (:class:`~emff_system.instance.PythonSlave`), with the same
+results, statuses, messages and FMU states as through FMI.
 
 ``build.py`` builds one per scenario (``fmus/Maintenance.fmu``, …), so that
 ``fmpy simulate fmus/Maintenance.fmu`` runs the closed loop. The component FMUs step Gauss-Seidel
@@ -101,7 +104,8 @@ class EmffSystemFmu(EmffSlave):
         if self.master is not None:
             return
         self.master = Master(Path(self.resources) / self.ssp_file, scenario=self.scenario, log_level=5,
-                             logger_proxy=False)   # the host's FMPy may use the proxy for this FMU
+                             logger_proxy=False,   # the host's FMPy may use the proxy for this FMU
+                             in_process=True)      # the components' slaves, of this FMU's package
         self._outputs = self.master.probe([f"{component}.{base}" for component, base in self.values]
                                           + ["allocator.residual", "allocator.status", "allocator.failures"])
 

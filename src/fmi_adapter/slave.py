@@ -99,6 +99,9 @@ class EmffSlave(Fmi2Slave):
         plan = self.table.plan(vrs)
         if plan is None:
             return super().get_real(vrs)
+        if len(plan) == 1:
+            view, start, stop = plan[0]
+            return view[start:stop].tolist()
         out = []
         for view, start, stop in plan:
             out += view[start:stop].tolist()
@@ -197,8 +200,11 @@ class EmffSlave(Fmi2Slave):
         if not self.initialised:
             raise ModelInputError("doStep before a successful exitInitializationMode")
         t = self.clock.begin(current_time, step_size)
-        self.table.check_inputs()
-        self._checked(lambda: self._step(t, step_size))
+
+        def step():
+            self.table.check_inputs()   # inside the check: numpy silent about a non-finite input
+            self._step(t, step_size)
+        self._checked(step)
         self.clock.end()
 
     def _initialise(self):

@@ -10,6 +10,7 @@ arrays in place, remembers each variable's unit, and completes the model descrip
 from __future__ import annotations
 
 import itertools
+import math
 from typing import Callable
 from xml.etree.ElementTree import Element, SubElement
 
@@ -76,7 +77,9 @@ class VariableTable:
     def check_inputs(self) -> None:
         """Raise :class:`~orbit_plant.errors.ModelInputError` naming the first non-finite input
         element (``name[j,k]``, satellite j)."""
-        if not self.inputs or np.isfinite(np.concatenate(self._input_views)).all():
+        views = self._input_views
+        # x·0 is 0 for every finite x and NaN for ±inf and NaN: one dot product checks them all
+        if not views or math.isfinite(np.concatenate(views, out=self._input_buffer) @ self._input_zeros):
             return
         for name, array in self.inputs:
             check_finite(name, array)
@@ -129,6 +132,8 @@ class VariableTable:
         if kind == "input":
             self.inputs.append((name, array))
             self._input_views.append(array.reshape(-1))
+            size = sum(view.size for view in self._input_views)
+            self._input_buffer, self._input_zeros = np.empty(size), np.zeros(size)
 
     def real(self, name: str, kind: str, unit: str, description: str) -> None:
         """Register the float attribute ``name`` of the slave."""
