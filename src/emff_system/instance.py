@@ -113,16 +113,25 @@ class PythonSlave:
                                       f"allowed"), None
         try:
             result = work()
-        except Exception as exc:   # pythonfmu: fmi2Fatal, with the exception's text
-            self.fatal = True
-            self.log(4, f"{what}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}".encode())
-            return 4, None
+        except Exception as exc:
+            return self._fatal(what, exc), None
+        return self._settle(what, result), result
+
+    def _fatal(self, what: str, exc: Exception) -> int:
+        """pythonfmu's answer to an exception: fmi2Fatal, with the exception's text."""
+        self.fatal = True
+        self.log(4, f"{what}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}".encode())
+        return 4
+
+    def _settle(self, what: str, result) -> int:
+        """The status of a call that returned ``result``: fmi2Error if it logged an error or
+        returned False (entering the error state), else fmi2OK."""
         errors = self._drain()
         if errors or result is False:
             if self.failed is None:
                 self.failed = errors[0] if errors else f"{what} returned status 2"
-            return 3, result
-        return 0, result
+            return 3
+        return 0
 
     def _refuse(self, what: str, why: str) -> int:
         text = f"{what}: {why}"
@@ -215,7 +224,16 @@ class PythonSlave:
         if self.failed is not None or self.fatal or not (math.isfinite(t) and math.isfinite(h) and h > 0.0
                                                            and math.isfinite(t + h) and t + h != t):
             return self.status("fmi2DoStep", lambda: self._refused_step(t, h), refused_in_error=True)[0]
-        return self.status("fmi2DoStep", lambda: self.slave.do_step(t, h))[0]
+        return self._fast("fmi2DoStep", self.slave.do_step, t, h)
+
+    def _fast(self, what: str, method, *args) -> int:
+        """:meth:`status` of ``method(*args)`` for the calls of the step loop (no refusal to check:
+        their callers did), the FMI status."""
+        try:
+            result = method(*args)
+        except Exception as exc:
+            return self._fatal(what, exc)
+        return self._settle(what, result) if result is False or self.slave.log_queue else 0
 
     def _refused_step(self, t: float, h: float):
         why = (f"currentCommunicationPoint = {t:g} s must be finite" if not math.isfinite(t) else
@@ -225,16 +243,17 @@ class PythonSlave:
         self._refuse("fmi2DoStep", why)
         return False
 
-    def get_into(self, vrs: list[int], buffer) -> int:
-        """``fmi2GetReal`` of ``vrs`` into ``buffer`` (a ctypes array); the FMI status."""
-        status, values = self.status("fmi2GetReal", lambda: self.slave.get_real(vrs))
-        if status <= 1:
-            buffer[:] = values
-        return status
+    def get_into(self, vrs: list[int], out: np.ndarray) -> int:
+        """``fmi2GetReal`` of ``vrs`` into the float array ``out``; the FMI status."""
+        if self.fatal:
+            return self.status("fmi2GetReal", lambda: None)[0]
+        return self._fast("fmi2GetReal", self.slave.get_real_into, vrs, out)
 
     def set_from(self, vrs: list[int], values: np.ndarray) -> int:
         """``fmi2SetReal`` of ``vrs`` to ``values``; the FMI status."""
-        return self.status("fmi2SetReal", lambda: self.slave.set_real(vrs, values), refused_in_error=True)[0]
+        if self.fatal or self.failed is not None:
+            return self.status("fmi2SetReal", lambda: None, refused_in_error=True)[0]
+        return self._fast("fmi2SetReal", self.slave.set_real, vrs, values)
 
 
 class Instance:

@@ -113,7 +113,7 @@ class Outputs:
         """Bind the call to the instantiated component (after ``fmi2Instantiate``)."""
         slave = self.source.slave
         if isinstance(slave, PythonSlave):
-            self.pull = partial(slave.get_into, list(self.vrs), self.buffer)
+            self.pull = partial(slave.get_into, list(self.vrs), np.frombuffer(self.buffer, dtype=float))
         else:
             self.pull = partial(slave._functions["fmi2GetReal"], slave.component, self.vrs, len(self.vrs), self.buffer)
 

@@ -107,6 +107,21 @@ class EmffSlave(Fmi2Slave):
             out += view[start:stop].tolist()
         return out
 
+    def get_real_into(self, vrs, out: np.ndarray) -> None:
+        """:meth:`get_real` into the float array ``out`` (one element per value reference), for
+        a master calling the slave in-process (no list built)."""
+        if self._initial is STALE:
+            self._initial_outputs("getReal", vrs)
+        plan = self.table.plan(vrs)
+        if plan is None:
+            out[:] = super().get_real(vrs)
+            return
+        position = 0
+        for view, start, stop in plan:
+            end = position + stop - start
+            out[position:end] = view[start:stop]
+            position = end
+
     def get_integer(self, vrs):
         if self._initial is STALE:
             self._initial_outputs("getInteger", vrs)
