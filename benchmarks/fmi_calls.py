@@ -10,14 +10,18 @@
    ``fmi2SetDebugLogging`` (answered by the shim alone) is the floor of a ctypes call through the shim.
 2. The closed loop over the same steps from a fresh start, in turn: the in-process reference loop
    and the Gauss-Seidel master on the SSP (and, with ``--scenario-fmu``, the scenario FMU through
-   FMPy, host steps of 1 s): µs per 0.1 s step, and the master's overhead.
+   FMPy, host steps of 1 s): µs per 0.1 s step and the overhead over in-process; the master's
+   time inside and outside the components' ``_step`` (the core's work and publishing); and the
+   FMI machinery alone, the same legs with every component's ``_step`` emptied (a lower bound:
+   with the core's work between its calls it runs on colder caches).
 
 Every part runs in a process of its own: numba fingerprints a namedtuple argument by its class's
 name, so the kernels of a second copy of the sources in one process (the in-process loop's
 ``orbit_plant`` next to an FMU's ``emff_<hash>.orbit_plant``) miss their compiled overload at
 every call and take numba's Python dispatch path (~0.3 ms per plant step).
 
-    python benchmarks/fmi_calls.py [--fmus fmus] [--ssp ssp/EmffProposed.ssp] [--steps 600]
+    python benchmarks/fmi_calls.py [--fmus fmus] [--ssp ssp/EmffProposed.ssp] [--steps 600] [--scenario-fmu]
+                                   [--src other/checkout/src]   # that checkout's sources (before/after)
 """
 from __future__ import annotations
 
@@ -30,12 +34,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2True, fmi2ValueReference
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "src"))
-
-from fmpy import extract, read_model_description  # noqa: E402
-from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2True, fmi2ValueReference  # noqa: E402
 
 
 def per_call(work, calls: int, repeats: int) -> float:
