@@ -99,10 +99,28 @@ class EmffSlave(Fmi2Slave):
         plan = self.table.plan(vrs)
         if plan is None:
             return super().get_real(vrs)
+        if len(plan) == 1:
+            view, start, stop = plan[0]
+            return view[start:stop].tolist()
         out = []
         for view, start, stop in plan:
             out += view[start:stop].tolist()
         return out
+
+    def get_real_into(self, vrs, out: np.ndarray) -> None:
+        """:meth:`get_real` into the float array ``out`` (one element per value reference), for
+        a master calling the slave in-process (no list built)."""
+        if self._initial is STALE:
+            self._initial_outputs("getReal", vrs)
+        plan = self.table.plan(vrs)
+        if plan is None:
+            out[:] = super().get_real(vrs)
+            return
+        position = 0
+        for view, start, stop in plan:
+            end = position + stop - start
+            out[position:end] = view[start:stop]
+            position = end
 
     def get_integer(self, vrs):
         if self._initial is STALE:
@@ -197,8 +215,11 @@ class EmffSlave(Fmi2Slave):
         if not self.initialised:
             raise ModelInputError("doStep before a successful exitInitializationMode")
         t = self.clock.begin(current_time, step_size)
-        self.table.check_inputs()
-        self._checked(lambda: self._step(t, step_size))
+
+        def step():
+            self.table.check_inputs()   # inside the check: numpy silent about a non-finite input
+            self._step(t, step_size)
+        self._checked(step)
         self.clock.end()
 
     def _initialise(self):
