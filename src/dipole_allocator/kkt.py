@@ -177,13 +177,16 @@ def _iterate(objective, regularisation, r, f_cmd, tau_cmd, length, force, mu_s, 
     Hq = np.empty((n3, n3))
     tau_hat = np.zeros(n3)
     Jt_hat = np.zeros((n3, nx))
+    J_hat, H = np.empty((nc, nx)), np.empty((nx, nx))
     rho = 0.0   # the ℓ1 merit's weight, kept over the solve
     for iteration in range(1, max_iterations + 1):
         s_out[:] = (x[:n3] * mu_s).reshape(n, 3)
         c_out[:] = (x[n3:] * mu_s).reshape(n, 3)
         constraints(objective, r, s_out, c_out, f_cmd, tau_cmd, res, J, f, t, Jf_all, Jt_all)
         res_hat = res * rows
-        J_hat = J * rows.reshape(nc, 1) * mu_s
+        for i in range(nc):
+            for q in range(nx):
+                J_hat[i, q] = J[i, q] * rows[i] * mu_s
         if min_torque:
             tau_hat[:] = t.reshape(n3) / torque_scale
             Jt_hat[:] = Jt_all * (mu_s / torque_scale)
@@ -209,7 +212,10 @@ def _iterate(objective, regularisation, r, f_cmd, tau_cmd, length, force, mu_s, 
         set_hessian_loop(r, alpha, beta, Hq)
         Hq *= 0.5
         Hq *= mu_s ** 2
-        H = eye * regularisation + Jt_hat.T @ Jt_hat if min_torque else eye * 1.0
+        if min_torque:
+            H[:] = eye * regularisation + Jt_hat.T @ Jt_hat
+        else:
+            H[:] = eye
         H[:n3, :n3] += Hq
         H[n3:, n3:] += Hq
         if converged:
@@ -232,10 +238,15 @@ def _iterate(objective, regularisation, r, f_cmd, tau_cmd, length, force, mu_s, 
                 return LINALG, iteration, 0.0
             floor = TRACKING_MARGIN * regularisation if tracking else INERTIA_MARGIN
             if lowest < floor:
-                H = H + (floor - lowest) * eye
-        K[:nx, :nx] = H + LEVENBERG_DAMPING * eye
-        K[:nx, nx:] = J_hat.T
-        K[nx:, :nx] = J_hat
+                for i in range(nx):
+                    H[i, i] += floor - lowest
+        for i in range(nx):
+            for q in range(nx):
+                K[i, q] = H[i, q]
+            K[i, i] += LEVENBERG_DAMPING
+            for q in range(nc):
+                K[i, nx + q] = J_hat[q, i]
+                K[nx + q, i] = J_hat[q, i]
         rhs[:nx] = -grad
         rhs[nx:] = -res_hat
         try:

@@ -9,17 +9,6 @@ from orbit_plant.compiled import jit
 
 
 @jit
-def _reflect(v, tau, start, x):
-    """x ← (E − τ v vᵀ) x for a reflector v that is zero before ``start``."""
-    d = 0.0
-    for i in range(start, x.shape[0]):
-        d += v[i] * x[i]
-    d *= tau
-    for i in range(start, x.shape[0]):
-        x[i] -= d * v[i]
-
-
-@jit
 def null_space_rows(J):
     """Zᵀ (m × columns): an orthonormal basis of null(J), m = columns − rows, for a full-row-rank J.
 
@@ -44,8 +33,13 @@ def null_space_rows(J):
         B[k, k] = 1.0   # row k now holds the reflector's vector v (v_k = 1)
         for i in range(k + 1, columns):
             B[k, i] *= scale
-        for j in range(k + 1, rows):   # row j ← H_k row j
-            _reflect(B[k], tau[k], k, B[j])
+        for j in range(k + 1, rows):   # row j ← H_k row j (inline: a helper costs 30 %)
+            d = 0.0
+            for i in range(k, columns):
+                d += B[k, i] * B[j, i]
+            d *= tau[k]
+            for i in range(k, columns):
+                B[j, i] -= d * B[k, i]
     m = columns - rows
     Zt = np.zeros((m, columns))
     for j in range(m):
@@ -53,8 +47,13 @@ def null_space_rows(J):
     for k in range(rows - 1, -1, -1):
         if tau[k] == 0.0:
             continue
-        for j in range(m):
-            _reflect(B[k], tau[k], k, Zt[j])
+        for j in range(m):   # row j of Zt ← H_k row j
+            d = 0.0
+            for i in range(k, columns):
+                d += B[k, i] * Zt[j, i]
+            d *= tau[k]
+            for i in range(k, columns):
+                Zt[j, i] -= d * B[k, i]
     return Zt
 
 

@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from orbit_plant.attitude import cross1, dcm_from_mrp1, mrp_error1
-from orbit_plant.compiled import jit
+from orbit_plant.compiled import jit, record
 from orbit_plant.declared import N, declared_as, group, parameter
 from orbit_plant.dynamics import _angular_momentum
 from orbit_plant.environment import Orbit, gravity_gradient_torque1, radial_unit1, tidal_acceleration1
@@ -67,6 +67,7 @@ def validate_gains(gains) -> None:
             raise ModelInputError(f"{name} = {value!r} must be finite and non-negative")
 
 
+@record
 class ControllerConstants(NamedTuple):
     """:class:`ControllerParams` as the compiled laws take them (one numba record)."""
 

@@ -134,6 +134,16 @@ def jit(func):
     return _njit(func)
 
 
+def record(cls):
+    """A NamedTuple class whose instances the compiled loops take as one record, renamed
+    ``<name>@<module>``: numba's dispatcher tells record types apart by class name, not module, so two
+    copies of the sources in one process (the project's ``orbit_plant`` and an FMU's
+    ``emff_<hash>.orbit_plant``) would otherwise send every call of the second copy's loops through
+    numba's slow typing path (~0.3 ms per call)."""
+    cls.__name__ = f"{cls.__name__}@{cls.__module__}"
+    return cls
+
+
 def _register_cache_locator() -> None:
     """Let numba find the compiled modules' code by content (module docstring), not by path.
 

@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .attitude import dcm_from_mrp1, mrp_rate1
-from .compiled import jit
+from .compiled import jit, record
 from .electromagnetics import AVERAGED, closest_pair, dipole_sets, pair_force_torque
 from .environment import gravity_gradient_torque1, magnetic_torque1, tidal_acceleration1
 from .errors import SeparationError, check_finite
@@ -50,6 +50,7 @@ class PlantInputs:
         return cls(*(np.zeros((n, 3)) for _ in range(4)))
 
 
+@record
 class Actuation(NamedTuple):
     """A step's inputs as the compiled loops take them (one numba record), held over the step."""
 

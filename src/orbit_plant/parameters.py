@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .attitude import mrp_shadow
+from .compiled import record
 from .declared import N, group, parameter
 from .electromagnetics import AVERAGED, INSTANTANEOUS, check_separation
 from .environment import Orbit
@@ -57,6 +58,7 @@ def validate_orbit(o: Orbit) -> None:
                               f"(an Earth orbit)")
 
 
+@record
 class PlantConstants(NamedTuple):
     """:class:`PlantParams` as the compiled equations of motion take them (one numba record)."""
 
