@@ -37,6 +37,7 @@ LIMIT, IN_PROCESS, MASTER, SCENARIO_FMU = ("compiled limit loop (emff_system.lim
                                            "in-process, no FMI (emff_system.reference_loop)",
                                            "Gauss-Seidel master on ssp/EmffProposed.ssp",
                                            "scenario FMU fmus/Maintenance.fmu via fmpy.simulate_fmu")
+AC_FREQUENCY = 16 * np.pi   # rad/s, of the instantaneous model's runs (one AC period 0.125 s)
 
 
 def timed(label, work):
@@ -47,10 +48,10 @@ def timed(label, work):
     return wall
 
 
-def master(em_model, duration):
+def master(em_model, duration, step_size=None):
     with Master(ROOT / "ssp" / "EmffProposed.ssp") as m:
-        m.run(stop_time=duration, record=["plant.L"], output_interval=100.0,
-              overrides={"plant": {"em_model": em_model, "ac_frequency": 16 * np.pi}})
+        m.run(stop_time=duration, step_size=step_size, record=["plant.L"], output_interval=100.0,
+              overrides={"plant": {"em_model": em_model, "ac_frequency": AC_FREQUENCY}})
 
 
 def warm_solves(orbits: float) -> np.ndarray:
@@ -103,9 +104,12 @@ def main():
           f"{1e6 * np.median(solves):.1f} us, 99th percentile {1e6 * np.percentile(solves, 99):.1f} us")
     inst = None
     if args.instantaneous_orbits > 0:
-        short = args.instantaneous_orbits * period
-        inst = timed(f"master, instantaneous model 16pi, {args.instantaneous_orbits:g} orbit", lambda: master(1, short))
-        inst /= args.instantaneous_orbits
+        short = round(args.instantaneous_orbits * period, 1)
+        inst = timed(f"master, instantaneous model 16pi, 0.1 s steps, {args.instantaneous_orbits:g} orbit",
+                     lambda: master(1, short)) / args.instantaneous_orbits
+        synchronous = timed(f"  the same, one AC period (0.125 s) per step",
+                            lambda: master(1, short, 2 * np.pi / AC_FREQUENCY)) / args.instantaneous_orbits
+        print(f"instantaneous model, per orbit: {inst:.1f} s at 0.1 s steps, {synchronous:.1f} s at one AC period")
 
     orbit = {label: wall / args.orbits for label, wall in best.items()}
     targets = [
@@ -116,10 +120,11 @@ def main():
         ("allocator warm solve median <= 50 us", 1e6 * np.median(solves), 50.0, " us"),
     ]
     if inst is not None:
-        targets.append(("instantaneous model (16pi), one orbit through the master <= 30 s", inst, 30.0, " s"))
+        targets.append(("instantaneous model (16pi, 0.1 s steps), one orbit through the master <= 30 s", inst, 30.0,
+                        " s"))
     print("targets (fastest rounds):")
     for what, value, bound, unit in targets:
-        print(f"  {what:<66}{value:>8.2f}{unit:<4}{'met' if value <= bound else 'MISSED'}")
+        print(f"  {what:<76}{value:>8.2f}{unit:<4}{'met' if value <= bound else 'MISSED'}")
 
 
 if __name__ == "__main__":
