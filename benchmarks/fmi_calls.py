@@ -15,10 +15,10 @@
    FMI machinery alone, the same legs with every component's ``_step`` emptied (a lower bound:
    with the core's work between its calls it runs on colder caches).
 
-Every part runs in a process of its own: numba fingerprints a namedtuple argument by its class's
-name, so the kernels of a second copy of the sources in one process (the in-process loop's
-``orbit_plant`` next to an FMU's ``emff_<hash>.orbit_plant``) miss their compiled overload at
-every call and take numba's Python dispatch path (~0.3 ms per plant step).
+Every part runs in a process of its own, so that no leg runs on another's caches or compiled code.
+(Numba fingerprints a namedtuple argument by its class's name; before the records were named per
+copy of the sources, :func:`orbit_plant.compiled.record`, the kernels of a second copy in one
+process took numba's Python dispatch path at every call, ~0.3 ms per plant step.)
 
     python benchmarks/fmi_calls.py [--fmus fmus] [--ssp ssp/EmffProposed.ssp] [--steps 600] [--scenario-fmu]
                                    [--src other/checkout/src]   # that checkout's sources (before/after)

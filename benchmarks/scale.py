@@ -11,7 +11,7 @@
 
 Writes the figures to ``--json`` and plots them (``--plot``, default docs/scale.png).
 
-    python benchmarks/scale.py [--satellites 3 5 10 20] [--seconds 300] [--master-orbit 20]
+    python benchmarks/scale.py [--satellites 3 5 8 10] [--seconds 200] [--master-orbit N]
 """
 from __future__ import annotations
 
@@ -43,7 +43,8 @@ def wall(work) -> float:
 
 
 def breakdown(n: int, seconds: float) -> dict[str, float]:
-    """Mean µs per step of the in-process loop's parts (the loop of reference_loop.steps, timed)."""
+    """Mean µs per step of the in-process loop's parts (the loop of reference_loop.steps, timed):
+    the allocator, the controller, the plant's step and outputs, and the rest between steps."""
     from emff_controller.kinematics import control
     from orbit_plant.dynamics import PlantInputs, propagate, published_outputs
 
@@ -51,10 +52,13 @@ def breakdown(n: int, seconds: float) -> dict[str, float]:
     plant, ctl, alloc, X = loop.plant, loop.controller, loop.allocator, loop.X0
     u, h = PlantInputs.zeros(n), 0.1
     L, P, f_em, tau_em = np.zeros(3), np.zeros(3), np.zeros((n, 3)), np.zeros((n, 3))
-    parts = {"allocator": 0.0, "controller": 0.0, "plant": 0.0}
+    parts = {"allocator": 0.0, "controller": 0.0, "plant": 0.0, "rest": 0.0}
     count = int(round(seconds / h))
+    t_end = time.perf_counter()
     for k in range(count):
         t0 = time.perf_counter()
+        if k > 1:
+            parts["rest"] += t0 - t_end   # the loop's own Python between two steps
         out = control(k * h, *X, ctl)
         t1 = time.perf_counter()
         a = alloc.solve(X[0], out.f_cmd, out.tau_cmd)
@@ -62,12 +66,12 @@ def breakdown(n: int, seconds: float) -> dict[str, float]:
         u.mu_sin[:], u.mu_cos[:], u.hdot_cmd[:] = a.mu_sin, a.mu_cos, out.hdot_cmd
         X = propagate(k * h, X, u, plant, h)
         published_outputs(X, u, plant, L, P, f_em, tau_em)
-        t3 = time.perf_counter()
+        t3 = t_end = time.perf_counter()
         if k:   # the first solve is the cold start
             parts["controller"] += t1 - t0
             parts["allocator"] += t2 - t1
             parts["plant"] += t3 - t2
-    return {key: 1e6 * value / (count - 1) for key, value in parts.items()}
+    return {key: 1e6 * value / (count - 2 if key == "rest" else count - 1) for key, value in parts.items()}
 
 
 def master_ssp(n: int, folder: Path) -> Path:
@@ -106,21 +110,23 @@ def plot(results: dict, path: Path) -> None:
     x = np.geomspace(ns[0], ns[-1], 50)
     anchor = results[str(ns[-1])]["limit"]
     left.loglog(x, anchor * (x / ns[-1]) ** 3, "k:", label="∝ n³ (dense KKT, (6n)³)")
+    left.set_xticks(ns, [str(n) for n in ns])
+    left.minorticks_off()
     left.set_xlabel("satellites n")
     left.set_ylabel("wall time per orbit (s)")
     left.set_title("Cost of one orbit of maintenance (0.1 s steps)")
     left.grid(True, which="both", alpha=0.3)
     left.legend(fontsize=8)
     bottom = np.zeros(len(ns))
-    for key, colour in (("allocator", "tab:red"), ("controller", "tab:blue"), ("plant", "tab:green"),
-                        ("rest", "tab:gray")):
+    for key, label, colour in (("allocator", "allocator solve", "tab:red"), ("controller", "controller", "tab:blue"),
+                               ("plant", "plant step and outputs", "tab:green"),
+                               ("rest", "loop between steps", "tab:gray")):
         values = np.array([results[str(n)]["parts"][key] for n in ns])
-        right.bar([str(n) for n in ns], values, bottom=bottom, color=colour, label=key)
+        right.bar([str(n) for n in ns], values, bottom=bottom, color=colour, label=label)
         bottom += values
-    right.set_yscale("log")
     right.set_xlabel("satellites n")
     right.set_ylabel("µs per 0.1 s step (in-process)")
-    right.set_title("Where the in-process step goes")
+    right.set_title("Where the in-process step goes (its first 60 s)")
     right.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -129,13 +135,17 @@ def plot(results: dict, path: Path) -> None:
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--satellites", type=int, nargs="+", default=[3, 5, 10, 20])
-    parser.add_argument("--seconds", type=float, default=300.0, help="simulated time per run (s)")
+    parser.add_argument("--satellites", type=int, nargs="+", default=[3, 5, 8, 10])
+    parser.add_argument("--seconds", type=float, default=200.0, help="simulated time per run (s)")
     parser.add_argument("--master-orbit", type=int, default=None, metavar="N",
                         help="also run one whole orbit of n = N through the master")
     parser.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "scale.json")
     parser.add_argument("--plot", type=Path, default=ROOT / "docs" / "scale.png")
+    parser.add_argument("--replot", action="store_true", help="only plot the figures of --json again")
     args = parser.parse_args()
+    if args.replot:
+        plot(json.loads(args.json.read_text()), args.plot)
+        return
     orbits = args.seconds / PERIOD
     results = {}
     print(f"maintenance, {args.seconds:g} s per run, 0.1 s steps; wall time per orbit ({PERIOD:.0f} s)")
@@ -150,7 +160,6 @@ def main():
             ssp = master_ssp(n, Path(tmp) / f"n{n}")
             master = through_master(ssp, args.seconds) / orbits
             parts = breakdown(n, min(args.seconds, 60.0))
-            parts["rest"] = max(in_process / (PERIOD / 0.1) * 1e6 - sum(parts.values()), 0.0)
             results[str(n)] = {"limit": limit, "in_process": in_process, "master": master, "parts": parts}
             print(f"{n:>4}{limit:>10.1f}{in_process:>11.1f}{master:>10.1f}{in_process / limit:>10.2f}"
                   f"{master / in_process:>11.2f}{parts['allocator']:>10.0f}{parts['controller']:>8.0f}"

@@ -1,4 +1,4 @@
-"""The paper's results reproduced through the SSPs and the Gauss-Seidel master (slow: ~11 min).
+"""The paper's results reproduced through the SSPs and the Gauss-Seidel master (slow: ~6 min).
 
 Acceptance numbers (averaged model, paper gains; the scenarios' checks in emff_system.scenarios):
 maintenance over 2 orbits, proposed max_t,j |h_j − L/5| ≤ 1 % of max_t |L|, position error ≤ 1 mm and
