@@ -349,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
     began = time.perf_counter()
     staged = stage(namespace())
     say("running the compiled kernels once, in two processes, so that no simulation compiles them "
-        "(a few s; about 45 s when numba compiles them, once per version of the sources)")
+        "(a few s; about 2.5 min when numba compiles them, once per version of the sources)")
     warm_up(staged)
     say(f"kernels ready ({time.perf_counter() - began:.0f} s)")
 

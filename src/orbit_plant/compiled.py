@@ -196,7 +196,7 @@ def _announce_compiles() -> None:
                 short = re.sub(r"^emff_[0-9a-f]{12}\.", "", module)   # without the build's package name
                 _say_once("compile", f"emff: compiling the numba kernels ({short} first) into "
                                      f"{cache_directory() or 'no cache'}: once per version of the sources, "
-                                     f"10-20 s...")
+                                     f"1-2 min...")
 
         def on_end(self, event):
             pass
