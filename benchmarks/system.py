@@ -107,7 +107,7 @@ def main():
         short = round(args.instantaneous_orbits * period, 1)
         inst = timed(f"master, instantaneous model 16pi, 0.1 s steps, {args.instantaneous_orbits:g} orbit",
                      lambda: master(1, short)) / args.instantaneous_orbits
-        synchronous = timed(f"  the same, one AC period (0.125 s) per step",
+        synchronous = timed("  the same, one AC period (0.125 s) per step",
                             lambda: master(1, short, 2 * np.pi / AC_FREQUENCY)) / args.instantaneous_orbits
         print(f"instantaneous model, per orbit: {inst:.1f} s at 0.1 s steps, {synchronous:.1f} s at one AC period")
 
