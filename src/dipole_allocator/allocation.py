@@ -13,7 +13,7 @@ Satellite 1 then follows from Σ f = 0 and Σ (r × f + τ) = 0, so a command mu
 bilinear (:mod:`~dipole_allocator.derivatives`). The sine and cosine sets decouple and each is
 invariant under a common rotation of the (μs, μc) phase, so the minimum-norm solutions form a
 one-parameter family; a small Levenberg term keeps the Newton-KKT matrix regular
-(:mod:`~dipole_allocator.newton`) and makes warm-started solutions follow the family continuously.
+(:mod:`~dipole_allocator.kkt`) and makes warm-started solutions follow the family continuously.
 The objectives are in :mod:`~dipole_allocator.objectives`, their formulas and the Newton iteration in
 :mod:`~dipole_allocator.kkt` (compiled); a warm solve runs compiled from end to end
 (:func:`~dipole_allocator.kkt.warm_solve`), anything else in Python on the same functions.
@@ -25,6 +25,7 @@ from functools import cached_property
 
 import numpy as np
 
+from orbit_plant.attitude import cross
 from orbit_plant.electromagnetics import PairGeometry
 
 from .derivatives import set_force_torque
@@ -66,7 +67,7 @@ class WarmStart:
 
     @cached_property
     def flat_last(self) -> np.ndarray:
-        """The last solution as ``x`` (6n)."""
+        """The last solution as ``x = [μs; μc]`` (6n, A·m², frame I)."""
         return _flat(self.last)
 
     @cached_property
@@ -151,7 +152,7 @@ class DipoleAllocator:
             if solution is not None:
                 return solution
         g = PairGeometry(r)
-        reason = self._check_command(g, r, f_cmd, tau_cmd)
+        reason = self._check_command(r, f_cmd, tau_cmd)
         if reason is not None:
             return self._hold(g, f_cmd, tau_cmd, 0, reason)
         if self.objective.command_scale(g, f_cmd, tau_cmd) == 0.0:
@@ -193,7 +194,7 @@ class DipoleAllocator:
         s, c, nu = np.empty((n, 3)), np.empty((n, 3)), np.empty(nu_last.size)
         solved, iterations, residual = warm_solve(
             self.objective.code, self.objective.regularisation, self.settings.tolerance, self.settings.mu_max,
-            r, f_cmd, tau_cmd, warm.flat_last, nu_last, True, x_previous is not None,
+            r, f_cmd, tau_cmd, warm.flat_last, nu_last, x_previous is not None,
             warm.flat_last if x_previous is None else x_previous, nu_last if nu_previous is None else nu_previous,
             nu_previous is not None, s, c, nu)
         if not solved:
@@ -202,7 +203,7 @@ class DipoleAllocator:
         self.warm = warm.after(solution, True)
         return solution
 
-    def _check_command(self, g, r, f_cmd, tau_cmd) -> str | None:
+    def _check_command(self, r, f_cmd, tau_cmd) -> str | None:
         """Why the command cannot be allocated (non-finite, beyond :data:`~dipole_allocator.kkt.MAX_POSITION`
         or :data:`~dipole_allocator.kkt.MAX_COMMAND`, or not conserving momentum), or None
         (:func:`~dipole_allocator.kkt.command_check`)."""
@@ -212,7 +213,7 @@ class DipoleAllocator:
         if verdict == LINEAR:
             return f"command violates linear momentum conservation: sum of f_cmd = {f_cmd.sum(0)} N"
         if verdict == ANGULAR:
-            lsum = np.cross(r, f_cmd).sum(0) + tau_cmd.sum(0)
+            lsum = cross(r, f_cmd).sum(0) + tau_cmd.sum(0)
             return f"command violates angular momentum conservation: sum of r x f_cmd + tau_cmd = {lsum} N.m"
         name, value, limit, unit = {BAD_R: ("r", r, MAX_POSITION, "m"), BAD_F: ("f_cmd", f_cmd, MAX_COMMAND, "N")}.get(
             verdict, ("tau_cmd", tau_cmd, MAX_COMMAND, "N.m"))

@@ -143,15 +143,3 @@ def averaged_derivatives_loop(r, s, c, f, t, Jf_all, Jt_all):
             Jt_all[i, n3 + q] = 0.5 * Jt2[1, i, q]
         fo[i] = 0.25 * (fs + fc)
         to[i] = 0.25 * (ts + tc)
-
-
-def averaged_derivatives(g: PairGeometry, s: np.ndarray, c: np.ndarray):
-    """Averaged force f (n, 3) and torque t (n, 3) of the sine and cosine sets ``s``, ``c`` on all n
-    satellites, and their Jacobians with respect to ``x = [s; c]``, each (3n × 6n)
-    (:func:`averaged_derivatives_loop`)."""
-    n = s.shape[0]
-    f, t = np.empty((n, 3)), np.empty((n, 3))
-    Jf_all, Jt_all = np.empty((3 * n, 6 * n)), np.empty((3 * n, 6 * n))
-    averaged_derivatives_loop(g.r_N, np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(c, dtype=float),
-                              f, t, Jf_all, Jt_all)
-    return f, t, Jf_all, Jt_all

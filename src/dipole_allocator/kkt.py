@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from orbit_plant.attitude import cross1
 from orbit_plant.compiled import jit
 from orbit_plant.electromagnetics import MU0_OVER_4PI, mean_separation
 
@@ -127,11 +128,10 @@ def command_check(objective, r, f_cmd, tau_cmd):
         return LINEAR, 0, 0
     if objective == MIN_NORM:
         lsum = tau_cmd.sum(axis=0)
-        moment = np.zeros(3)
+        moment, arm = np.zeros(3), np.empty(3)
         for j in range(n):
-            moment[0] += r[j, 1] * f_cmd[j, 2] - r[j, 2] * f_cmd[j, 1]
-            moment[1] += r[j, 2] * f_cmd[j, 0] - r[j, 0] * f_cmd[j, 2]
-            moment[2] += r[j, 0] * f_cmd[j, 1] - r[j, 1] * f_cmd[j, 0]
+            cross1(r[j], f_cmd[j], arm)
+            moment += arm
         if np.abs(moment + lsum).max() > CONSERVATION_TOLERANCE * command_scale(objective, mean_separation(r),
                                                                                 f_cmd, tau_cmd):
             return ANGULAR, 0, 0
@@ -303,11 +303,11 @@ def newton(objective, regularisation, r, f_cmd, tau_cmd, length, force, mu_s, ro
 
 
 @jit
-def warm_solve(objective, regularisation, tolerance, mu_max, r, f_cmd, tau_cmd, x_last, nu_last, has_nu_last,
-               has_previous, x_previous, nu_previous, has_nu_previous, s_out, c_out, nu_out):
+def warm_solve(objective, regularisation, tolerance, mu_max, r, f_cmd, tau_cmd, x_last, nu_last, has_previous,
+               x_previous, nu_previous, has_nu_previous, s_out, c_out, nu_out):
     """The allocator's warm path: from the last solution ``x_last`` (6n, A·m²) and its multipliers,
-    extrapolated linearly from the previous point if ``has_previous`` (the multipliers too if both
-    are known; none known: least squares), Newton (tracking); objective 1 then, if that failed, a globalised Newton from the
+    extrapolated linearly from the previous point if ``has_previous`` (the multipliers too if
+    ``has_nu_previous``), Newton (tracking); objective 1 then, if that failed, a globalised Newton from the
     same start. Returns (solved, iterations, residual): solved if the command passes
     :func:`command_check`, is not zero, and the end point is a minimum within ``tolerance`` with
     every coil's peak dipole ≤ ``mu_max`` (then in s_out, c_out, nu_out). Otherwise the allocator
@@ -320,13 +320,13 @@ def warm_solve(objective, regularisation, tolerance, mu_max, r, f_cmd, tau_cmd, 
         return False, 0, 0.0
     rows = row_scales(objective, force, length, r.shape[0])
     x0 = 2.0 * x_last - x_previous if has_previous else x_last
-    nu0 = 2.0 * nu_last - nu_previous if has_previous and has_nu_previous and has_nu_last else nu_last
+    nu0 = 2.0 * nu_last - nu_previous if has_previous and has_nu_previous else nu_last
     status, iterations, residual = newton(objective, regularisation, r, f_cmd, tau_cmd, length, force, mu_s, rows,
-                                          tolerance, mu_max, x0, nu0, has_nu_last, NEWTON_ITERATIONS, True, True,
+                                          tolerance, mu_max, x0, nu0, True, NEWTON_ITERATIONS, True, True,
                                           s_out, c_out, nu_out)
     if status != MINIMUM and objective == MIN_TORQUE and status != LINALG:
         status, more, residual = newton(objective, regularisation, r, f_cmd, tau_cmd, length, force, mu_s, rows,
-                                        tolerance, mu_max, x0, nu0, has_nu_last, HOMOTOPY_ITERATIONS, True, False,
+                                        tolerance, mu_max, x0, nu0, True, HOMOTOPY_ITERATIONS, True, False,
                                         s_out, c_out, nu_out)
         iterations += more
     if status != MINIMUM:

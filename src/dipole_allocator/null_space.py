@@ -58,12 +58,6 @@ def null_space_rows(J):
 
 
 @jit
-def null_space(J):
-    """Orthonormal basis Z (columns × m) of null(J) for a full-row-rank J (rows < columns)."""
-    return np.ascontiguousarray(null_space_rows(J).T)
-
-
-@jit
 def reduced_hessian(H, J):
     """(ZᵀHZ, Z)."""
     Zt = null_space_rows(J)

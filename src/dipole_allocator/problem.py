@@ -8,18 +8,19 @@ import numpy as np
 
 from orbit_plant.electromagnetics import PairGeometry
 
-from .kkt import constraint_count, constraints, relative_residual
+from .kkt import constraint_count, constraints
 from .scaling import Scaling
 from .settings import AllocatorSettings
 
 if TYPE_CHECKING:
-    from .objectives import Objective
+    from .objectives import MinNorm
 
 
 @dataclass(frozen=True)
 class Attempt:
     """A solver's end point: dipoles (n, 3) A·m², frame I; ``ok`` if it is an accepted local minimum,
-    then with the KKT multipliers of the physical constraints and the residual (:meth:`Problem.metric`)."""
+    then with the KKT multipliers of the physical constraints and the relative residual
+    (:func:`~dipole_allocator.kkt.relative_residual`)."""
 
     mu_sin: np.ndarray
     mu_cos: np.ndarray
@@ -36,17 +37,17 @@ class Problem:
     g: PairGeometry
     f_cmd: np.ndarray
     tau_cmd: np.ndarray
-    objective: Objective
+    objective: MinNorm
     settings: AllocatorSettings
     scaling: Scaling
 
     @classmethod
-    def of(cls, g: PairGeometry, f_cmd: np.ndarray, tau_cmd: np.ndarray, objective: Objective,
+    def of(cls, g: PairGeometry, f_cmd: np.ndarray, tau_cmd: np.ndarray, objective: MinNorm,
            settings: AllocatorSettings) -> Problem:
         f_cmd, tau_cmd = (np.ascontiguousarray(a, dtype=float) for a in (f_cmd, tau_cmd))
         return cls(g, f_cmd, tau_cmd, objective, settings, Scaling.of(g, objective, f_cmd, tau_cmd))
 
-    def with_objective(self, objective: Objective) -> Problem:
+    def with_objective(self, objective: MinNorm) -> Problem:
         """The same command under another objective with the same constraints (same scales)."""
         return replace(self, objective=objective)
 
@@ -71,7 +72,3 @@ class Problem:
         constraints(code, self.g.r_N, np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(c, dtype=float),
                     self.f_cmd, self.tau_cmd, res, J, f, t, Jf_all, Jt_all)
         return res, J, f, t, Jt_all
-
-    def metric(self, f: np.ndarray, t: np.ndarray) -> float:
-        """Relative residual of averaged force ``f`` and torque ``t`` (:func:`~dipole_allocator.kkt.relative_residual`)."""
-        return float(relative_residual(self.objective.code, self.scaling.length, f, t, self.f_cmd, self.tau_cmd))

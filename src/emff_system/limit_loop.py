@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from dipole_allocator.allocation import SOLVED, Allocation, WarmStart
-from dipole_allocator.kkt import warm_solve
+from dipole_allocator.kkt import constraint_count, warm_solve
 from emff_controller.conventional import ConventionalGains, conventional_law
 from emff_controller.kinematics import null_space_law
 from emff_controller.unloading import unloading_dipole_into
@@ -81,7 +81,7 @@ def _advance(k, count, given, h, substep_count, X, plant, u, field, geomagnetic,
             if not flags[0]:
                 return ALLOCATE, step, 0, 0, 0.0
             solved, _, _ = warm_solve(objective, regularisation, tolerance, mu_max, X[0], f_cmd, tau_cmd, x_last,
-                                      nu_last, True, flags[1] != 0, x_previous, nu_previous, flags[2] != 0, s, c, nu)
+                                      nu_last, flags[1] != 0, x_previous, nu_previous, flags[2] != 0, s, c, nu)
             if not solved:
                 return ALLOCATE, step, 0, 0, 0.0
             x_previous[:] = x_last
@@ -137,7 +137,7 @@ def _memory(warm: WarmStart, n: int, rows: int):
 
 
 def _warm_start(memory, n: int) -> WarmStart:
-    """:class:`WarmStart` of the compiled loop's memory (after it solved at least one step)."""
+    """:class:`WarmStart` of the compiled loop's memory (usable: the last solution and the previous point)."""
     x_last, nu_last, x_previous, nu_previous, flags = memory
     last = Allocation(x_last[:3 * n].reshape(n, 3).copy(), x_last[3 * n:].reshape(n, 3).copy(), 0.0, 0, SOLVED,
                       multipliers=nu_last.copy())
@@ -166,7 +166,7 @@ def run(scenario: str | Scenario, system: str = "EmffProposed", orbits: float | 
     chief, k_dc = (int(loop.unloader["chief"]) - 1, float(loop.unloader["k_dc"])) if loop.unloader else (-1, 0.0)
     settings = alloc.settings
     allocator = (alloc.objective.code, alloc.objective.regularisation, settings.tolerance, settings.mu_max)
-    rows = 6 * n - 6 if alloc.objective.code == 0 else 3 * n - 3
+    rows = constraint_count(alloc.objective.code, n)
     commands = tuple(np.zeros((n, 3)) for _ in range(4))
     X = loop.X0.copy()
     L, P, f_em, tau_em, B_I = np.zeros(3), np.zeros(3), np.zeros((n, 3)), np.zeros((n, 3)), orbit.earth_field(0.0)

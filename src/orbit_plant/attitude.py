@@ -6,7 +6,8 @@ Conventions follow Schaub & Junkins, *Analytical Mechanics of Space Systems*, ch
 components to B components (``x_B = C^{B/I} x_I``); ``omega_BI_B`` is the angular velocity of B
 relative to I in B components (rad/s). The compiled loops (``*1`` for one satellite, used by the
 equations of motion and the controller laws) hold the one implementation of the cross product, the DCM,
-the MRP rate, the shadow switch and the MRP error.
+the MRP rate and the MRP error (the RK4 step switches to the shadow set inline, noting which
+satellites switched).
 """
 from __future__ import annotations
 
