@@ -25,12 +25,12 @@ limit_blas_threads()  # the core tests' solvers too (the FMUs set it when instan
 TIERS = {
     "core": ("test_core_allocation", "test_core_attitude", "test_core_controller", "test_core_dynamics",
              "test_core_electromagnetics", "test_core_environment", "test_core_kernels", "test_core_purity",
-             "test_core_swap_ins", "test_metrics", "test_plots", "test_limit_loop"),
+             "test_core_swap_ins", "test_metrics", "test_plots", "test_limit_loop", "test_campaign_spec"),
     "adapter": ("test_plant_adapter", "test_control_adapters", "test_robust_values"),
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
             "test_fmu_docs", "test_relocation", "test_robust_fmus", "test_fmi_misuse", "test_fuzz"),
     "system": ("test_system", "test_libcosim", "test_paper_results", "test_contract", "test_cli",
-               "test_native_controller", "test_template", "test_results_kept", "test_master_checks"),
+               "test_native_controller", "test_template", "test_results_kept", "test_master_checks", "test_campaign"),
 }
 TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}
 

@@ -150,9 +150,11 @@ def test_exit_without_free_instance_is_clean(host, fmus, name):
 
 
 def test_instantiate_free_cycles_keep_memory_flat(host, plant):
-    """300 instantiate/free cycles after 100 of warm-up keep less than 1 kB each (pythonfmu alone
-    kept about 30 kB; the shim reuses its instances). benchmarks/instantiate_cycles.py: 10 000."""
-    r = run(host, plant, ["rss", "cycles 100", "rss", "cycles 300", "rss", "instantiate", "setup 0", "enter", "exit",
+    """300 instantiate/free cycles after 400 of warm-up keep less than 1 kB each (pythonfmu alone
+    kept about 30 kB; the shim reuses its instances). The warm-up takes a one-off step (measured
+    with PyYAML installed, which numba then imports: +784 kB between cycles 100 and 400, then 0.0 kB
+    per cycle over 1200 more). benchmarks/instantiate_cycles.py: 10 000."""
+    r = run(host, plant, ["rss", "cycles 400", "rss", "cycles 300", "rss", "instantiate", "setup 0", "enter", "exit",
                           "step 0 1", "free"], timeout=300)
     assert r.clean, r.stderr
     rss = [int(line.split()[1]) for line in r.output if line.startswith("rss")]

@@ -11,6 +11,7 @@ Examples:
     python -m emff_system run ssp/EmffConventional.ssp --stop-time 600 --em-model 1
     python -m emff_system run --stop-time 20 --set allocator.mu_max=1e3 -o try1
     python -m emff_system paper --orbits-scale 1.0
+    python -m emff_system campaign --scenario reconfiguration --samples 64 --position-spread 0.01
     python -m emff_system doctor fmus/OrbitPlant.fmu
     python -m emff_system complete MyController.fmu
     python -m emff_system swap ssp/EmffProposed.ssp controller=MyController.fmu -o Mine.ssp
@@ -26,11 +27,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from orbit_plant.environment import Orbit
 
 from . import metrics, plots
+from .arguments import positive, step_argument
+from .campaign.command import EXIT_STATUS_CAMPAIGN, add_parser as add_campaign_parser
 from .complete import complete_fmu
 from .errors import MasterError
 from .master import Master, remove_folders
@@ -43,7 +44,6 @@ from .swap import replaced, swap_ssp
 from .systems import systems_running
 
 ROOT = Path(__file__).resolve().parents[2]
-RECORD = list(metrics.SERIES.values()) + ["allocator.residual", "allocator.status", "allocator.failures"]
 SUMMARY = "summary.json"
 LATEST = "latest"
 
@@ -146,7 +146,7 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
         if stop is not None:
             stop.abort = lambda reason: _abandon(master, results, facts, reason)
         try:
-            recording = master.run(stop_time=stop_time, step_size=step_size, record=RECORD + list(record),
+            recording = master.run(stop_time=stop_time, step_size=step_size, record=metrics.RECORD + list(record),
                                    output_interval=output_interval, progress=Progress() if progress else None,
                                    overrides=values, csv=results / f"{stem}.csv",
                                    stop=stop.reason if stop is not None else None)
@@ -242,13 +242,10 @@ def _overrides(master: Master, settings) -> dict[str, dict]:
     convert = {"Real": float, "Integer": int, "Boolean": _boolean}
     values: dict[str, dict] = {}
     for component, name, text in settings:
-        inst = _component(master, component)
-        var = inst.variables.get(name)
-        if var is None or var.causality != "parameter":
-            parameters = dict.fromkeys(n.partition("[")[0] for n, v in inst.variables.items()
-                                       if v.causality == "parameter")
-            raise UsageError(f"--set {component}.{name}: {component} ({inst.md.modelName}) has no parameter "
-                             f"{name!r}; its parameters: {', '.join(parameters)}")
+        try:
+            var = _component(master, component).parameter_variable(name, f"--set {component}.{name}")
+        except MasterError as exc:
+            raise UsageError(str(exc)) from None
         try:
             values.setdefault(component, {})[name] = convert[var.type](text)
         except (KeyError, ValueError):
@@ -469,28 +466,6 @@ EM_MODEL_HELP = "electromagnetic model of the plant: 0 averaged over the AC cycl
 OUTPUT_INTERVAL_HELP = "simulated time between recorded samples in the CSV, in s (default: %(default)g)"
 
 
-def positive(text: str) -> float:
-    """A finite positive number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (np.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"{text} must be finite and positive")
-    return value
-
-
-def step_argument(text: str):
-    """A step in s, or "ac"."""
-    if text == "ac":
-        return text
-    try:
-        float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is neither a step in s nor 'ac'") from None
-    return positive(text)
-
-
 def setting_argument(text: str) -> tuple[str, str, str]:
     """``COMPONENT.PARAMETER=VALUE``."""
     match = re.fullmatch(r"(\w+)\.([\w\[\],]+)=(.+)", text)
@@ -534,7 +509,7 @@ def build_parser() -> argparse.ArgumentParser:
     formatter = argparse.RawDescriptionHelpFormatter
     parser = argparse.ArgumentParser(prog="python -m emff_system", description=__doc__, epilog=EXIT_STATUS,
                                      formatter_class=formatter)
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{run,paper,doctor,complete,swap}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{run,paper,campaign,doctor,complete,swap}")
     names = list(scenarios())
 
     run = sub.add_parser("run", help="run one SSP system and scenario; write its results into a new folder",
@@ -583,6 +558,8 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--output-interval", type=positive, default=10.0, metavar="S", help=OUTPUT_INTERVAL_HELP)
     _add_output_options(paper, "the command")
     paper.set_defaults(handler=cmd_paper)
+
+    add_campaign_parser(sub, ROOT, EXIT_STATUS_CAMPAIGN, formatter)
 
     doctor = sub.add_parser("doctor", help="say whether an FMU can run on this machine: each Python it would "
                                            "try, in order, and what to install if none fits (docs/runtime.md)",

@@ -351,6 +351,16 @@ class Instance:
                               f"{', '.join(bases)}")
         return found
 
+    def parameter_variable(self, name: str, where: str):
+        """The parameter ``name``; MasterError naming ``where`` and listing the component's
+        parameters otherwise."""
+        var = self.variables.get(name)
+        if var is None or var.causality != "parameter":
+            bases = dict.fromkeys(n.partition("[")[0] for n, v in self.variables.items() if v.causality == "parameter")
+            raise MasterError(f"{where}: {self.name} ({self.md.modelName}) has no parameter {name!r}; its parameters: "
+                              f"{', '.join(bases)}")
+        return var
+
     def parameter(self, name: str, value, where: str):
         """``value`` (bool, int or float) for the parameter ``name``, converted to its type;
         MasterError naming ``where`` the value comes from otherwise."""

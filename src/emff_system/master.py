@@ -463,6 +463,7 @@ class Master:
         overrides = {name: {variable: self.components[name].parameter(variable, value, "parameter override")
                             for variable, value in values.items()} for name, values in (overrides or {}).items()}
         for name, inst in self.components.items():
+            inst.messages.clear()   # the log of this run only (last_error)
             if inst.instantiated:  # a second run: back to the instantiated state
                 inst.call("reset", self.time, inst.slave.reset)
                 continue

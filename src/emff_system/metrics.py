@@ -13,6 +13,7 @@ from orbit_plant.attitude import dcm_from_mrp
 
 SERIES = {"r": "plant.r", "sigma": "plant.sigma", "h": "plant.h", "L": "plant.L",
           "mu_sin": "allocator.mu_sin", "mu_cos": "allocator.mu_cos"}
+RECORD = list(SERIES.values()) + ["allocator.residual", "allocator.status", "allocator.failures"]   # what runs record
 
 
 def from_recording(recording, n: int = 5) -> dict[str, np.ndarray]:
