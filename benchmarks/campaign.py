@@ -40,10 +40,11 @@ TARGET_OVERHEAD = 0.02  # per-sample overhead at most this fraction of a 0.1-orb
 
 def measure(spec: Spec, workers: int) -> dict:
     data = Path(spec.ssp).read_bytes()
-    job, nominal = prepare(spec, data)
+    key = spec.key(data)
+    job, nominal = prepare(spec, key["ssp_sha256"])
     with tempfile.TemporaryDirectory(prefix="emff_bench_campaign_") as folder:
         store = Store(Path(folder))
-        store.open(spec.key(data))
+        store.open(key)
         began = time.perf_counter()
         outcome = engine.run(spec, job, nominal, store, data, workers)
         total = time.perf_counter() - began

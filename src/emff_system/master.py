@@ -204,12 +204,14 @@ class Master:
 
     def __init__(self, ssp: str | Path, scenario: str | None = None, jacobi: bool = False,
                  log_level: int = 1, order: list[str] | None = None, logger_proxy: bool = True,
-                 in_process: bool = False):
+                 in_process: bool = False, unshared: tuple[str, ...] = ()):
         """``logger_proxy=False`` leaves FMPy's process-global logger proxy alone (for a master
         inside an FMU whose host uses it); the components must then pass formatted messages, as
         the project's FMUs do. ``in_process=True`` runs the components' Python slaves directly
         (:class:`~emff_system.instance.PythonSlave`: the project's FMUs, whose packages this
-        Python can import) instead of through their binaries, with the same results. The master's own info lines (:attr:`notes`) also go
+        Python can import) instead of through their binaries, with the same results. ``unshared``
+        names shared parameters the components may hold different values of (a campaign's plant
+        truth against the controller's model). The master's own info lines (:attr:`notes`) also go
         to stderr when ``log_level`` ≤ 1. A constructor that fails
         removes what it extracted."""
         self.ssp = Path(ssp)
@@ -221,6 +223,7 @@ class Master:
         _FOLDERS.add(self.tmp)
         try:
             self._load(scenario, jacobi, log_level, order, logger_proxy, in_process)
+            self.shared_parameters = tuple(p for p in self.shared_parameters if p not in unshared)
         except BaseException:
             self.close()
             raise

@@ -28,7 +28,7 @@ from ..report import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, EXI
 from ..scenarios import DEFAULT_SCENARIO, scenarios
 from .progress import CampaignProgress
 from .spec import SPREAD_UNITS, SPREADS, CampaignError, Nominal, Spec, SpecError, check_against, from_toml, make
-from .worker import Job, digest_of
+from .worker import Job
 
 EXIT_STATUS_CAMPAIGN = f"""exit status:
   {EXIT_OK:>3}  every sample finished (failed and diverged samples are results: see their rows)
@@ -187,10 +187,10 @@ def _check_parameters(master: Master, spec: Spec) -> None:
             raise CampaignError(str(exc)) from None
 
 
-def prepare(spec: Spec, data: bytes) -> tuple[Job, Nominal]:
-    """Check the spec against the SSP's FMUs (``data``, the bytes of ``spec.ssp``): the parameters it
-    names exist and take its values, the dispersions fit the satellites; the job and what the draws
-    are about."""
+def prepare(spec: Spec, digest: str) -> tuple[Job, Nominal]:
+    """Check the spec against the SSP's FMUs: the parameters it names exist and take its values, the
+    dispersions fit the satellites; the job (``digest``: the SSP's SHA-256, as in the spec's key) and
+    what the draws are about."""
     case = scenarios()[spec.scenario]
     ssp = Path(spec.ssp)
     with Master(ssp, scenario=spec.scenario, log_level=2) as master:
@@ -221,7 +221,7 @@ def prepare(spec: Spec, data: bytes) -> tuple[Job, Nominal]:
     step = (None if spec.step_size == "ac" or (spec.step_size is None and spec.em_model) else
             spec.step_size if spec.step_size is not None else case.step_for(0))
     relaxed = tuple(name for name in ("mass", "inertia") if getattr(spec, name))
-    job = Job(ssp_name=ssp.name, digest=digest_of(data), scenario=spec.scenario, stop_time=float(stop_time),
+    job = Job(ssp_name=ssp.name, digest=digest[:16], scenario=spec.scenario, stop_time=float(stop_time),
               step_size=step, ac_frequency=ac_frequency, em_model=spec.em_model, output_interval=spec.output_interval,
               targets=targets, mass=nominal.mass, rw_count=rw_count, relaxed=relaxed,
               converged_position=spec.converged_position, converged_attitude=spec.converged_attitude,
@@ -251,8 +251,8 @@ def cmd_campaign(args, root: Path) -> int:
             raise CampaignError(f"{spec.ssp}: no such SSP file (python build.py writes ssp/)")
         _check_scheduler(args.scheduler)
         data = Path(spec.ssp).read_bytes()
-        job, nominal = prepare(spec, data)
         key = spec.key(data)
+        job, nominal = prepare(spec, key["ssp_sha256"])
         out = args.out or default_out(key, spec.scenario)
         store = Store(out)
         store.open(key, args.force, data)

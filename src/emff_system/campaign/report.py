@@ -19,6 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pyarrow as pa  # noqa: E402
 
+from ..report import UNITS as RUN_UNITS  # noqa: E402
 from .spec import Spec  # noqa: E402
 
 PERCENTILES = (5, 50, 95, 100)
@@ -34,10 +35,8 @@ SHOWN = {"satellite1_offset": ("satellite 1's reachable target off r_d", "mm", 1
          "allocator_failures": ("allocator failures", "steps", 1.0),
          "wall_time": ("wall time per sample", "s", 1.0),
          "setup_time": ("set-up time per sample", "s", 1.0)}
-UNITS = {"satellite1_offset": "m", "position_error_final": "m", "position_error_max": "m", "sigma_final": "1",
-         "sigma_max": "1", "wheel_spread_final": "1 (of max |L|)", "wheel_spread_max": "1 (of max |L|)",
-         "mu_peak": "A m2", "allocator_failures": "steps", "wall_time": "s", "setup_time": "s", "elapsed_s": "s",
-         "startup_s": "s", "position_error_final_median": "m", "convergence_rate": "1"}
+UNITS = {**RUN_UNITS, "satellite1_offset": "m", "setup_time": "s", "elapsed_s": "s", "startup_s": "s",
+         "position_error_final_median": "m", "convergence_rate": "1"}
 """summary.json's keys and their SI units."""
 CDFS = ("position_error_final", "sigma_final", "wheel_spread_max", "mu_peak")
 Z95 = 1.959963984540054

@@ -11,7 +11,6 @@ reach with the plant's true masses (:func:`~emff_system.campaign.spec.reachable`
 from __future__ import annotations
 
 import atexit
-import hashlib
 import math
 import os
 import shutil
@@ -71,10 +70,6 @@ class Job:
         return 2.0 * math.pi / float(values.get("plant", {}).get("ac_frequency", self.ac_frequency))
 
 
-def digest_of(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()[:16]
-
-
 def master_for(job: Job, ssp: bytes) -> Master:
     """This thread's system for ``job`` (loaded on first use, from the SSP's bytes)."""
     limit_blas_threads()
@@ -91,8 +86,7 @@ def master_for(job: Job, ssp: bytes) -> Master:
         staged.write_bytes(ssp)
         os.replace(staged, path)   # whole: another thread never reads a part
         atexit.register(shutil.rmtree, folder, True)
-    master = Master(path, scenario=job.scenario, log_level=SILENT)
-    master.shared_parameters = tuple(p for p in master.shared_parameters if p not in job.relaxed)
+    master = Master(path, scenario=job.scenario, log_level=SILENT, unshared=job.relaxed)
     _local.loaded = (key, master)
     return master
 
