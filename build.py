@@ -289,8 +289,8 @@ def exercise_kernels(folder: str, prefix: str) -> None:
     for the project's own, ``emff_<hash>.`` for a build's FMUs) as the FMUs and the command line do,
     so that numba compiles them into the kernel cache (:mod:`orbit_plant.compiled`): two steps (a
     cold and a warm allocation) of the in-process loop (:mod:`emff_system.reference_loop`) of every
-    scenario FMU's system and scenario, and the allocator's separation check. (The instantaneous EM
-    model runs the same loops with other values.) ``folder`` (holding the packages) goes first on
+    scenario FMU's system and scenario, the near-field model's, and the allocator's separation check.
+    (The instantaneous EM model runs the same loops with other values.) ``folder`` (holding the packages) goes first on
     sys.path."""
     sys.path.insert(0, folder)
     loop = importlib.import_module(f"{prefix}emff_system.reference_loop")
@@ -299,6 +299,8 @@ def exercise_kernels(folder: str, prefix: str) -> None:
         for scenario in system.scenario_fmus.values():
             for _ in itertools.islice(loop.steps(cases[scenario], system), 2):
                 pass
+    for _ in itertools.islice(loop.steps(cases["reconfiguration"], loop.SYSTEMS["EmffProposed"], em_model=2), 2):
+        pass   # the near-field model's own loops
     importlib.import_module(f"{prefix}orbit_plant.electromagnetics").check_separation(cases["maintenance"].targets, 1e-6)
 
 

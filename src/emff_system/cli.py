@@ -218,7 +218,7 @@ def stem_of(ssp: Path, case, em_model: int, jacobi: bool, step_size: float, step
     step = ("" if step_size == case.step_for(em_model) else "_ac" if step_size == case.ac_period
             else f"_h{step_size:g}")
     mean = "_mean" if step_mean else ""
-    return (f"{ssp.stem}_{case.name}" + ("_instantaneous" if em_model else "") + ("_jacobi" if jacobi else "")
+    return (f"{ssp.stem}_{case.name}" + ("", "_instantaneous", "_nearfield")[em_model] + ("_jacobi" if jacobi else "")
             + step + mean)
 
 
@@ -462,7 +462,8 @@ STEP_MEAN_HELP = ("feed the controller the plant's state averaged over each step
                   "(the plant's step_mean_outputs)")
 STEP_HELP = ("communication step in s, or 'ac' for one AC period 2*pi/omega_f (default: 0.1 s in the averaged "
              "model, one AC period in the instantaneous model)")
-EM_MODEL_HELP = "electromagnetic model of the plant: 0 averaged over the AC cycle (default), 1 instantaneous"
+EM_MODEL_HELP = ("electromagnetic model of the plant: 0 averaged over the AC cycle (default), 1 instantaneous, "
+                 "2 instantaneous near-field (finite coils of radius plant.coil_radius, set with --set)")
 OUTPUT_INTERVAL_HELP = "simulated time between recorded samples in the CSV, in s (default: %(default)g)"
 
 
@@ -524,7 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--stop-time", type=positive, metavar="S", help="simulated length in s (overrides --orbits)")
     run.add_argument("--step-size", type=step_argument, metavar="S|ac", help=STEP_HELP)
     run.add_argument("--output-interval", type=positive, default=10.0, metavar="S", help=OUTPUT_INTERVAL_HELP)
-    run.add_argument("--em-model", type=int, choices=(0, 1), default=0, help=EM_MODEL_HELP)
+    run.add_argument("--em-model", type=int, choices=(0, 1, 2), default=0, help=EM_MODEL_HELP)
     run.add_argument("--step-mean", action="store_true", help=STEP_MEAN_HELP)
     run.add_argument("--jacobi", action="store_true",
                      help="Jacobi stepping (every input from the outputs at the start of the step) instead of "
@@ -552,7 +553,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--orbits-scale", type=positive, default=1.0, metavar="F",
                        help="simulate this fraction of each scenario's orbits (default: 1; below 1 the acceptance "
                             "is not checked)")
-    paper.add_argument("--em-model", type=int, choices=(0, 1), default=0, help=EM_MODEL_HELP)
+    paper.add_argument("--em-model", type=int, choices=(0, 1, 2), default=0, help=EM_MODEL_HELP)
     paper.add_argument("--step-size", type=step_argument, metavar="S|ac", help=STEP_HELP)
     paper.add_argument("--step-mean", action="store_true", help=STEP_MEAN_HELP)
     paper.add_argument("--output-interval", type=positive, default=10.0, metavar="S", help=OUTPUT_INTERVAL_HELP)

@@ -28,6 +28,7 @@ from orbit_plant.compiled import jit
 from orbit_plant.dynamics import TOO_CLOSE, Actuation, _plant_outputs, check_state, rk4, substeps
 from orbit_plant.environment import (EARTH_DIPOLE, EARTH_DIPOLE_TILT, OMEGA_EARTH, _magnetic_torque_rows,
                                      earth_field_at)
+from orbit_plant.electromagnetics import NEAR_FIELD
 from orbit_plant.errors import SeparationError
 from orbit_plant.parameters import IntegratorSettings
 
@@ -147,6 +148,9 @@ def _warm_start(memory, n: int) -> WarmStart:
 def run(scenario: str | Scenario, system: str = "EmffProposed", orbits: float | None = None, em_model: int = 0,
         record_every: int = 10) -> dict[str, np.ndarray]:
     """:func:`emff_system.reference_loop.run` through :func:`_advance`: the same arrays."""
+    if em_model == NEAR_FIELD:
+        raise ValueError("the limit loop runs the averaged and instantaneous models (em_model 0, 1), not the "
+                         "near-field model")
     limit_blas_threads()
     case = scenarios()[scenario] if isinstance(scenario, str) else scenario
     loop = loop_of(case, SYSTEMS[system], em_model)
@@ -157,7 +161,7 @@ def run(scenario: str | Scenario, system: str = "EmffProposed", orbits: float | 
     records = (np.zeros((samples, n, 3)), np.zeros((samples, n, 3)), np.zeros((samples, n, 3)), np.zeros((samples, 3)),
                np.zeros((samples, n)), np.zeros(samples, dtype=np.int64))
     u = Actuation(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), False, np.zeros((n, 3)),
-                  np.zeros((n, 3)))
+                  np.zeros((n, 3)), np.zeros((0, 3, 3)), np.zeros((0, 0, 2, 3, 3, 3)))
     field = (orbit.dcm_eci_from_I, orbit.radius, orbit.mean_motion, float(orbit.phase0), float(orbit.greenwich0),
              float(orbit.dipole_longitude), EARTH_DIPOLE, EARTH_DIPOLE_TILT, OMEGA_EARTH)
     gains = ConventionalGains()

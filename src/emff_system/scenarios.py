@@ -108,7 +108,7 @@ class Scenario:
         and the allocation assume) and the controller samples the oscillating state at the same AC
         phase every step. (At 0.1 s and ω_f = 16π the ω_f oscillation of μ×B_e aliases into the
         commands: τ_cmd jumps between 0.05 and 0.37 N·m from step to step in the reconfiguration,
-        against 0.023 N·m in the averaged model.)"""
+        against 0.023 N·m in the averaged model.) The near-field model (2) steps as the instantaneous one."""
         return self.ac_period if em_model else self.step_size
 
 

@@ -85,8 +85,9 @@ class EmffSystemFmu(EmffSlave):
     def _check_parameters(self):
         if not (np.isfinite(self.inner_step_size) and self.inner_step_size > 0.0):
             raise ModelInputError(f"inner_step_size = {self.inner_step_size!r} s must be finite and positive")
-        if self.em_model not in (0, 1):
-            raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged) or 1 (instantaneous)")
+        if self.em_model not in (0, 1, 2):
+            raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged), 1 (instantaneous) or 2 "
+                                  f"(near-field)")
 
     def _initialise(self):
         self._check_parameters()
@@ -115,7 +116,7 @@ class EmffSystemFmu(EmffSlave):
         Returns whether it warned."""
         drift = ac_phase_drift(step, self.omega_f) if self.em_model else None
         if drift:
-            self.log(f"em_model = 1: {what} {drift}", Fmi2Status.warning)
+            self.log(f"em_model = {self.em_model}: {what} {drift}", Fmi2Status.warning)
         return drift is not None
 
     def inner_steps(self, h: float) -> tuple[int, float]:

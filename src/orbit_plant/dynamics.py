@@ -27,13 +27,14 @@ import numpy as np
 
 from .attitude import dcm_from_mrp1, mrp_rate1
 from .compiled import jit, record
-from .electromagnetics import AVERAGED, closest_pair, dipole_sets, pair_force_torque
+from .coils import add_corrections, corrections, overlapping_pair
+from .electromagnetics import AVERAGED, NEAR_FIELD, closest_pair, dipole_sets, pair_force_torque
 from .environment import gravity_gradient_torque1, magnetic_torque1, tidal_acceleration1
 from .errors import SeparationError, check_finite
 from .parameters import IntegratorSettings, PlantParams, longest_substep
 
 R, V, SIGMA, OMEGA, H = range(5)
-OK, TOO_CLOSE = 0, 1   # status of rk4
+OK, TOO_CLOSE, COILS_OVERLAP = 0, 1, 2   # status of rk4
 
 
 @dataclass
@@ -61,17 +62,25 @@ class Actuation(NamedTuple):
     ideal: bool            # apply f_ideal, tau_ideal instead of the dipole model
     f_ideal: np.ndarray    # (n, 3) N, frame I
     tau_ideal: np.ndarray  # (n, 3) N·m, frame I
+    coil_dcm: np.ndarray   # (n, 3, 3) C^{B/I} of the near-field corrections (NEAR_FIELD), else empty
+    coil_correction: np.ndarray   # (n, n, 2, 3, 3, 3) coils.coil_corrections (NEAR_FIELD), else empty
 
 
-def _actuation(u: PlantInputs, p: PlantParams, ideal) -> Actuation:
-    """The record of u, and of ``ideal = (f_I, tau_I)`` if given."""
+def _actuation(u: PlantInputs, p: PlantParams, ideal, X: np.ndarray) -> Actuation:
+    """The record of u, and of ``ideal = (f_I, tau_I)`` if given; in the near-field model with the
+    coil corrections tabulated at the state X."""
     def array(a):
         return np.ascontiguousarray(a, dtype=float)
+    if p.em_model == NEAR_FIELD and ideal is None:
+        C, D = corrections(X[0], X[2], p.coil_radius)
+    else:
+        C, D = np.zeros((0, 3, 3)), np.zeros((0, 0, 2, 3, 3, 3))
     if ideal is None:
         zeros = np.zeros((p.n, 3))
-        return Actuation(array(u.mu_sin), array(u.mu_cos), array(u.mu_dc), array(u.hdot_cmd), False, zeros, zeros)
+        return Actuation(array(u.mu_sin), array(u.mu_cos), array(u.mu_dc), array(u.hdot_cmd), False, zeros, zeros,
+                         C, D)
     return Actuation(array(u.mu_sin), array(u.mu_cos), array(u.mu_dc), array(u.hdot_cmd), True, array(ideal[0]),
-                     array(ideal[1]))
+                     array(ideal[1]), C, D)
 
 
 # -- compiled loops ------------------------------------------------------------------------------
@@ -95,6 +104,8 @@ def rates(t, X, c, u, B_I, dX):
     else:
         mu_now = dipole_sets(t, c.em_mode, c.omega_f, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
         pair_force_torque(X[0], sets, sets, weights, f, tau)
+        if c.em_mode == NEAR_FIELD:
+            add_corrections(X[0], u.coil_dcm, mu_now, 1.0, u.coil_correction, f, tau)
     mass, inertia, mean_motion = c.mass, c.inertia, c.mean_motion
     a = mean_motion * t + c.phase0
     o = np.empty(3)
@@ -188,6 +199,10 @@ def rk4(t0, X, c, u, B_stages, h, X_mean):
         dist, j, k = closest_pair(X[0])
         if dist < c.min_distance:
             return TOO_CLOSE, j, k, dist
+        if c.em_mode == NEAR_FIELD:
+            dist, j, k = overlapping_pair(X[0], c.coil_radius)
+            if dist >= 0.0:
+                return COILS_OVERLAP, j, k, dist
     for e in range(x.shape[0]):
         xm[e] /= N
     for j in range(X.shape[1]):
@@ -231,6 +246,10 @@ def _plant_outputs(X, c, u, L, P, f, tau):
     weights = np.empty(3)
     dipole_sets(0.0, AVERAGED, 0.0, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
     pair_force_torque(X[0], sets, sets, weights, f, tau)
+    if c.em_mode == NEAR_FIELD:
+        for s in range(3):
+            if weights[s] != 0.0:
+                add_corrections(X[0], u.coil_dcm, sets[s], weights[s], u.coil_correction, f, tau)
 
 
 # -- numpy front end -----------------------------------------------------------------------------
@@ -244,7 +263,7 @@ def derivative(t: float, X: np.ndarray, u: PlantInputs, p: PlantParams, ideal=No
     X = np.ascontiguousarray(X, dtype=float)
     B_I = p.orbit.earth_field(t) if p.geomagnetic_field else np.zeros(3)
     dX = np.empty_like(X)
-    rates(float(t), X, p.constants, _actuation(u, p, ideal), B_I, dX)
+    rates(float(t), X, p.constants, _actuation(u, p, ideal, X), B_I, dX)
     return dX
 
 
@@ -276,9 +295,11 @@ def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration
         B_stages = np.zeros((N, 3, 3))
     X = np.array(X, dtype=float)
     X_mean = np.empty_like(X) if mean is None else mean
-    status, j, k, d = rk4(float(t0), X, p.constants, _actuation(u, p, ideal), B_stages, h, X_mean)
+    status, j, k, d = rk4(float(t0), X, p.constants, _actuation(u, p, ideal, X), B_stages, h, X_mean)
     if status == TOO_CLOSE:
         raise SeparationError(int(j), int(k), float(d), p.min_distance)
+    if status == COILS_OVERLAP:
+        raise SeparationError(int(j), int(k), float(d), p.min_distance, (p.coil_radius[j], p.coil_radius[k]))
     check_state(X)
     return X
 
@@ -304,7 +325,8 @@ def published_outputs(X: np.ndarray, u: PlantInputs, p: PlantParams, L: np.ndarr
                       f_em: np.ndarray, tau_em: np.ndarray) -> None:
     """In place: L (:func:`angular_momentum`), P (:func:`linear_momentum`) and the cycle-averaged
     EM force and torque (n, 3) of the inputs u at the state X, frame I (one compiled call)."""
-    _plant_outputs(np.ascontiguousarray(X, dtype=float), p.constants, _actuation(u, p, None), L, P, f_em, tau_em)
+    X = np.ascontiguousarray(X, dtype=float)
+    _plant_outputs(X, p.constants, _actuation(u, p, None, X), L, P, f_em, tau_em)
 
 
 def linear_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:

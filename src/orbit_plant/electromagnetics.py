@@ -14,8 +14,9 @@ F is the force and T the torque on b. Γ is fully symmetric, so F(a, b, r) = F(b
 odd in r, Newton's third law holds pairwise: Σ_j f_j = 0. The torques do not cancel pairwise;
 only Σ_j (r_j × f_j + τ_j) = 0.
 
-EM models of the plant: averaged (first-order averaging over the AC cycle, paper eqs. 13–15) or
-instantaneous (``μ(t) = μs sin ω_f t + μc cos ω_f t + μdc``).
+EM models of the plant: averaged (first-order averaging over the AC cycle, paper eqs. 13–15),
+instantaneous (``μ(t) = μs sin ω_f t + μc cos ω_f t + μdc``), or near-field (instantaneous, finite
+coils: :mod:`orbit_plant.coils`).
 
 All vectors are in frame I, SI units (A·m², m, N, N·m, T). The sums over pairs run in compiled
 loops (arrays C-contiguous float64); the functions without a compiled body take numpy arrays.
@@ -31,7 +32,7 @@ from .errors import SeparationError
 
 MU0_OVER_4PI = 1e-7  # T·m/A
 
-AVERAGED, INSTANTANEOUS = 0, 1   # the plant's EM models (PlantParams.em_model)
+AVERAGED, INSTANTANEOUS, NEAR_FIELD = 0, 1, 2   # the plant's EM models (PlantParams.em_model)
 
 
 # -- compiled loops ------------------------------------------------------------------------------
@@ -137,10 +138,10 @@ def mean_separation(r):
 def dipole_sets(t, em_mode, omega_f, mu_sin, mu_cos, mu_dc, sets, weights):
     """Dipole sets and weights of the EM model at time t; returns the dipoles acting on B_e.
 
-    Averaged: sets (μs, μc, μdc) with weights (½, ½, 1); instantaneous: the single set
+    Averaged: sets (μs, μc, μdc) with weights (½, ½, 1); instantaneous and near-field: the single set
     ``μ(t) = μs sin ω_f t + μc cos ω_f t + μdc``. All-zero sets get weight 0 (skipped, exactly).
     """
-    if em_mode == INSTANTANEOUS:
+    if em_mode != AVERAGED:
         st, ct = math.sin(omega_f * t), math.cos(omega_f * t)
         for j in range(mu_sin.shape[0]):
             for i in range(3):

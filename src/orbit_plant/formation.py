@@ -13,6 +13,7 @@ PAPER_INERTIA = np.diag([107.0, 107.0, 134.0])       # kg·m², body frame
 PAPER_AC_FREQUENCY = {"maintenance": 8.0 * np.pi,     # ω_f of each case, rad/s
                       "reconfiguration": 16.0 * np.pi,
                       "unloading": 16.0 * np.pi}
+DEFAULT_COIL_RADIUS = 1.0                            # m, the near-field model's coils (the paper's are far-field dipoles)
 
 
 def paper_targets(case: str = "maintenance") -> np.ndarray:

@@ -15,10 +15,11 @@ import numpy as np
 from .attitude import mrp_shadow
 from .compiled import record
 from .declared import N, group, parameter
-from .electromagnetics import AVERAGED, INSTANTANEOUS, check_separation
+from .coils import overlapping_pair
+from .electromagnetics import AVERAGED, INSTANTANEOUS, NEAR_FIELD, check_separation
 from .environment import Orbit
-from .errors import ModelInputError, check_finite
-from .formation import PAPER_AC_FREQUENCY, PAPER_INERTIA, PAPER_MASS, default_positions
+from .errors import ModelInputError, SeparationError, check_finite
+from .formation import DEFAULT_COIL_RADIUS, PAPER_AC_FREQUENCY, PAPER_INERTIA, PAPER_MASS, default_positions
 
 
 def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> None:
@@ -44,6 +45,14 @@ def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> 
             raise ModelInputError(f"inertia[{j + 1},*,*] of satellite {j + 1} is not positive definite")
 
 
+def check_coils_apart(r_I: np.ndarray, coil_radius: np.ndarray) -> None:
+    """Raise :class:`SeparationError` for the first pair of positions ``r_I`` (n, 3), m, at most
+    a_j + a_k apart (coil radii ``coil_radius`` (n,), m)."""
+    d, j, k = overlapping_pair(np.ascontiguousarray(r_I, dtype=float), np.ascontiguousarray(coil_radius, dtype=float))
+    if d >= 0.0:
+        raise SeparationError(int(j), int(k), float(d), 0.0, (float(coil_radius[j]), float(coil_radius[k])))
+
+
 MAX_ALTITUDE = 1e9   # m: beyond it the Earth's gravity no longer dominates (sphere of influence 0.9e9 m)
 MAX_SUBSTEPS = 10 ** 6   # RK4 substeps in one communication step (about 5 s of work, 72 MB of field samples)
 
@@ -66,7 +75,8 @@ class PlantConstants(NamedTuple):
     inertia: np.ndarray       # (n, 3, 3) kg·m², body frames
     inertia_inv: np.ndarray   # (n, 3, 3) 1/(kg·m²), body frames
     wheels: np.ndarray        # (n,) 1.0 for satellites with wheels, else 0.0
-    em_mode: int              # AVERAGED or INSTANTANEOUS
+    em_mode: int              # AVERAGED, INSTANTANEOUS or NEAR_FIELD
+    coil_radius: np.ndarray   # (n,) m, the near-field model's coils
     omega_f: float            # AC frequency ω_f, rad/s
     gravity_gradient: bool    # tidal force and gravity-gradient torque
     mean_motion: float        # n, rad/s
@@ -89,10 +99,18 @@ class PlantParams:
     orbit: Orbit = group(Orbit, "circular reference orbit and its orientation")
     ac_frequency: float = parameter(PAPER_AC_FREQUENCY["maintenance"], "rad/s",
                                     "AC angular frequency omega_f of the coil dipoles")
-    em_model: int = parameter(AVERAGED, None, "electromagnetic model: 0 averaged over the AC period, 1 instantaneous")
+    em_model: int = parameter(AVERAGED, None, "electromagnetic model: 0 averaged over the AC period, 1 instantaneous, "
+                              "2 instantaneous near-field (finite coils)")
+    coil_radius: np.ndarray = parameter(None, unit="m", description="radius of the three orthogonal circular coils of "
+                                        "satellite {j}, centred at its centre of mass along the axes of B_{j} "
+                                        "(em_model 2)", shape=(N,), default_for=lambda n: np.full(n, DEFAULT_COIL_RADIUS))
     gravity_gradient: bool = parameter(True, None, "include the gravity-gradient (tidal) force and torque")
     geomagnetic_field: bool = parameter(False, None, "include the torque mu_j x B_e of the Earth's field")
     min_distance: float = parameter(1.0, "m", "smallest separation allowed by the far-field dipole model")
+
+    def __post_init__(self):
+        if self.coil_radius is None:   # omitted: the default for every satellite
+            object.__setattr__(self, "coil_radius", np.full(self.n, DEFAULT_COIL_RADIUS))
 
     @property
     def n(self) -> int:
@@ -105,6 +123,7 @@ class PlantParams:
         return PlantConstants(
             mass=np.ascontiguousarray(self.mass, dtype=float), inertia=inertia, inertia_inv=np.linalg.inv(inertia),
             wheels=(np.arange(self.n) < self.rw_count).astype(float), em_mode=int(self.em_model),
+            coil_radius=np.ascontiguousarray(self.coil_radius, dtype=float),
             omega_f=float(self.ac_frequency), gravity_gradient=bool(self.gravity_gradient),
             mean_motion=float(self.orbit.mean_motion), phase0=float(self.orbit.phase0),
             geomagnetic=bool(self.geomagnetic_field), min_distance=float(self.min_distance))
@@ -113,8 +132,15 @@ class PlantParams:
         """Raise :class:`ModelInputError` naming the first unusable parameter (FMU variable names)."""
         validate_formation(self.mass, self.inertia, self.rw_count)
         validate_orbit(self.orbit)
-        if self.em_model not in (AVERAGED, INSTANTANEOUS):
-            raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged) or 1 (instantaneous)")
+        if self.em_model not in (AVERAGED, INSTANTANEOUS, NEAR_FIELD):
+            raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged), 1 (instantaneous) or "
+                                  f"2 (near-field)")
+        if self.coil_radius.shape != (self.n,):
+            raise ModelInputError(f"coil_radius has shape {self.coil_radius.shape}, expected ({self.n},)")
+        for j, a in enumerate(self.coil_radius):
+            if not (np.isfinite(a) and a > 0.0):
+                raise ModelInputError(f"coil_radius[{j + 1}] = {float(a)!r} m of satellite {j + 1} must be finite "
+                                      f"and positive")
         if not np.isfinite(self.ac_frequency) or self.ac_frequency <= 0.0:
             raise ModelInputError(f"ac_frequency = {self.ac_frequency!r} rad/s must be finite and positive")
         if not np.isfinite(self.min_distance) or self.min_distance <= 0.0:
@@ -126,7 +152,8 @@ class IntegratorSettings:
     """How the plant integrates between communication points (RK4 substeps) and what it publishes."""
 
     max_step: float = parameter(0.1, "s", "largest RK4 substep")
-    steps_per_ac_period: int = parameter(16, None, "RK4 substeps per AC period 2*pi/omega_f (instantaneous model)")
+    steps_per_ac_period: int = parameter(16, None, "RK4 substeps per AC period 2*pi/omega_f (instantaneous and "
+                                                   "near-field models)")
     step_mean_outputs: bool = parameter(False, None, "publish r, v, sigma, omega, h as their means over the last "
                                                      "communication step instead of their end values (L, P, f_em, "
                                                      "tau_em stay end values)")
@@ -148,12 +175,13 @@ class IntegratorSettings:
                 f"communicationStepSize = {duration!r} s needs more than {MAX_SUBSTEPS:.0e} RK4 substeps of at most "
                 f"{longest:.6g} s (max_step = {self.max_step!r} s" + (
                     f", ac_frequency = {p.ac_frequency!r} rad/s, steps_per_ac_period = {self.steps_per_ac_period}"
-                    if p.em_model == INSTANTANEOUS else "") + "): take shorter communication steps")
+                    if p.em_model != AVERAGED else "") + "): take shorter communication steps")
 
 
 def longest_substep(p: PlantParams, max_step: float, steps_per_ac_period: int) -> float:
-    """Longest RK4 substep (s): ``max_step``, in the instantaneous model also 2π/ω_f/``steps_per_ac_period``."""
-    if p.em_model == INSTANTANEOUS:
+    """Longest RK4 substep (s): ``max_step``, in the instantaneous and near-field models also
+    2π/ω_f/``steps_per_ac_period``."""
+    if p.em_model != AVERAGED:
         return min(max_step, 2.0 * np.pi / p.ac_frequency / steps_per_ac_period)
     return max_step
 
@@ -190,6 +218,8 @@ class InitialState:
                 raise ModelInputError(f"h0[{j + 1},*] must be 0: satellite {j + 1} carries no wheels "
                                       f"(rw_count = {p.rw_count})")
         check_separation(self.r0, p.min_distance)
+        if p.em_model == NEAR_FIELD:
+            check_coils_apart(self.r0, p.coil_radius)
 
     def state(self) -> np.ndarray:
         """The state X (5, n, 3), MRPs switched to the shadow set where |σ| > 1."""

@@ -95,7 +95,8 @@ def add_parser(sub, root: Path, epilog: str, formatter) -> None:
     p.add_argument("--step-size", type=step_argument, metavar="S|ac",
                    help="communication step in s, or 'ac' for one AC period of each sample's omega_f (default: the "
                         "scenario's; 'ac' with --em-model 1)")
-    p.add_argument("--em-model", type=int, choices=(0, 1), help="0 averaged (default), 1 instantaneous")
+    p.add_argument("--em-model", type=int, choices=(0, 1, 2), help="0 averaged (default), 1 instantaneous, "
+                   "2 near-field")
     p.add_argument("--output-interval", type=positive, metavar="S",
                    help="simulated time between the samples the figures are taken from (default: 10 s)")
     for name in SPREADS:

@@ -143,8 +143,8 @@ def check(spec: Spec) -> None:
         value = getattr(spec, name)
         if value is not None and not (math.isfinite(value) and value > 0):
             raise SpecError(f"{name} = {value}: need a finite positive number")
-    if spec.em_model not in (0, 1):
-        raise SpecError(f"em_model = {spec.em_model}: 0 (averaged) or 1 (instantaneous)")
+    if spec.em_model not in (0, 1, 2):
+        raise SpecError(f"em_model = {spec.em_model}: 0 (averaged), 1 (instantaneous) or 2 (near-field)")
     for name in SPREADS + ("output_interval", "converged_position", "converged_attitude", "diverged_position"):
         value = getattr(spec, name)
         if not (math.isfinite(value) and value >= 0):
