@@ -140,7 +140,7 @@ def test_grid_points_share_each_replicates_draws():
     ({"vary": {"a.b": [1, 2]}, "set": {"a.b": 1}}, "more than one"),
     ({"ac_frequency": [0, 1]}, "omega_f must be positive"),
     ({"samples": 2.5}, "need an integer"),
-    ({"em_model": 2}, "em_model = 2"),
+    ({"em_model": 3}, "em_model = 3"),
     ({"seed": -1}, "seed = -1"),
     ({"step_size": 0}, "step_size = 0"),
     ({"diverged_position": 0}, "diverged_position = 0"),

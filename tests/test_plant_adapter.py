@@ -128,7 +128,7 @@ def test_step_mean_outputs_publish_the_core_step_mean_and_keep_end_momentum(rng)
     ("max_step", 0.0, "max_step = 0.0 s must be finite and positive"),
     ("steps_per_ac_period", 2, "steps_per_ac_period = 2 must be at least 4"),
     ("ac_frequency", -1.0, "ac_frequency = -1.0 rad/s must be finite and positive"),
-    ("em_model", 2, "em_model = 2 must be 0 (averaged) or 1 (instantaneous)"),
+    ("em_model", 3, "em_model = 3 must be 0 (averaged), 1 (instantaneous) or 2 (near-field)"),
     ("phase0", float("inf"), "phase0 = inf is not finite"),
 ])
 def test_bad_declared_parameter_is_a_model_error_naming_it(name, value, message):
@@ -146,6 +146,7 @@ def test_plant_parameters_build_the_core_records_at_their_declared_defaults():
     for name in ("rw_count", "orbit", "ac_frequency", "em_model", "gravity_gradient", "geomagnetic_field",
                  "min_distance"):
         assert getattr(slave.params, name) == getattr(expected, name), name
+    np.testing.assert_array_equal(slave.params.coil_radius, expected.coil_radius)
     assert slave.params.ac_frequency == PAPER_AC_FREQUENCY["maintenance"]
     assert slave.integrator == IntegratorSettings()
     np.testing.assert_array_equal(slave.X[0], default_positions(5))
