@@ -434,3 +434,20 @@ def test_cli_instantaneous_runs_step_whole_ac_periods(ssp_dir, tmp_path, capsys)
     with pytest.raises(SystemExit) as exit_info:
         cli_main(["run", str(ssp), "--step-size", "fast"])
     assert exit_info.value.code == 2 and "neither a step in s nor 'ac'" in capsys.readouterr().err
+
+
+def test_cli_near_field_model_runs_the_coils_of_the_set_radius(ssp_dir, tmp_path):
+    """``--em-model 2``: the near-field plant, one AC period per step like model 1, its own result
+    name; 2 m coils move the formation differently from the far-field dipoles, 1 mm coils hardly."""
+    ssp = ssp_dir / "EmffProposed.ssp"
+
+    def run(em_model, radius=None):
+        overrides = [("plant", f"coil_radius[{j}]", str(radius)) for j in range(1, 6)] if radius else []
+        return run_case(ssp, "reconfiguration", tmp_path / f"{em_model}_{radius}", stop_time=2.0, em_model=em_model,
+                        output_interval=0.125, plot=False, progress=False, overrides=overrides)
+
+    far, large, small = run(1), run(2, 2.0), run(2, 1e-3)
+    assert large["stem"] == "EmffProposed_reconfiguration_nearfield" and large["summary"]["step_size"] == 0.125
+    moved = np.abs(far["run"]["r"][-1] - far["run"]["r"][0]).max()
+    assert np.abs(large["run"]["r"][-1] - far["run"]["r"][-1]).max() > 1e-3 * moved
+    assert np.abs(small["run"]["r"][-1] - far["run"]["r"][-1]).max() < 1e-6 * moved

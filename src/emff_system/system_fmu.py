@@ -41,6 +41,7 @@ from fmi_adapter.fmu_state import state_fields, state_list, state_number
 from fmi_adapter.slave import EmffSlave
 from orbit_plant.declared import description_of
 from orbit_plant.errors import ModelInputError
+from orbit_plant.formation import DEFAULT_COIL_RADIUS
 from orbit_plant.parameters import IntegratorSettings, PlantParams
 
 OUTPUTS = (("plant", "r"), ("plant", "v"), ("plant", "sigma"), ("plant", "omega"), ("plant", "h"),
@@ -64,10 +65,13 @@ class EmffSystemFmu(EmffSlave):
             self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=float(self.config["stop_time"]),
                                                         step_size=1.0)
         self.em_model = 0
+        self.coil_radius = DEFAULT_COIL_RADIUS
         self.step_mean_outputs = False
         t.real("inner_step_size", "parameter", "s", "step of the inner Gauss-Seidel master (communication step "
                                                     "of the component FMUs)")
         t.integer("em_model", "parameter", "plant: " + description_of(PlantParams, "em_model"))
+        t.real("coil_radius", "parameter", "m", "plant: radius of every satellite's three orthogonal circular coils, "
+                                                "centred at its centre of mass along its body axes (em_model 2)")
         t.boolean("step_mean_outputs", "parameter", "plant: " + description_of(IntegratorSettings, "step_mean_outputs"))
         self.values = {}
         for component, base in OUTPUTS + (UNLOADER_OUTPUTS if self.config.get("unloader") else ()):
@@ -88,12 +92,15 @@ class EmffSystemFmu(EmffSlave):
         if self.em_model not in (0, 1, 2):
             raise ModelInputError(f"em_model = {self.em_model} must be 0 (averaged), 1 (instantaneous) or 2 "
                                   f"(near-field)")
+        if not (np.isfinite(self.coil_radius) and self.coil_radius > 0.0):
+            raise ModelInputError(f"coil_radius = {self.coil_radius!r} m must be finite and positive")
 
     def _initialise(self):
         self._check_parameters()
         with _as_model_error():
             self._load()
-            self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model,
+            radii = {f"coil_radius[{j + 1}]": self.coil_radius for j in range(self.n)}
+            self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model, **radii,
                                                                          "step_mean_outputs": self.step_mean_outputs}})
             self.omega_f = self.master.probe(["plant.ac_frequency"]).read()[0] if self.em_model else None
             self._warned_short_step = False

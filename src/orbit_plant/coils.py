@@ -9,6 +9,11 @@ magnetostatic interaction (Biot–Savart on current elements ``J = N I dl``, fra
     dF_p = (μ0/4π) Σ_q J_p × (J_q × R_pq) / |R_pq|³,   R_pq = x_p − x_q
     f_j = Σ_{p ∈ j} dF_p,    τ_j = Σ_{p ∈ j} (x_p − r_j) × dF_p      (about the centre of mass)
 
+integrated with the M-point midpoint (trapezoidal) rule on both loops, which converges
+geometrically for periodic analytic integrands: the error of a pair is about C q^M with q of
+:func:`convergence_ratio` (C measured; docs/model.md). Each pair gets the M of
+:func:`points_per_loop` for a relative error below :data:`QUADRATURE_TOLERANCE`.
+
 The interaction is bilinear in the coils' moments: per pair, :func:`coil_corrections` tabulates
 the force and torque on j for each unit coil moment of j and of k (body axes a, b; 1 A·m²) minus
 the far-field dipole model's, ``D[j, k, 0|1, a, b]``; :func:`add_corrections` adds
@@ -16,11 +21,6 @@ the far-field dipole model's, ``D[j, k, 0|1, a, b]``; :func:`add_corrections` ad
 communication step, at the state the step starts from, and evaluates the far-field part and the
 coils' moments (μ_B = C^{B/I} μ_I(t) with that step's attitude) at every instant (see
 :mod:`orbit_plant.dynamics`).
-
-integrated with the M-point midpoint (trapezoidal) rule on both loops, which converges
-geometrically for periodic analytic integrands: the error of a pair is about C q^M with
-q = (a_j + a_k) / (2 d_jk) (measured; docs/validation.md). Each pair gets the M of
-:func:`points_per_loop` for a relative error below :data:`QUADRATURE_TOLERANCE`.
 
 Conservation: the force on k is −f_j and the torque on k is −τ_j − (r_j − r_k) × f_j, so
 Σ f = 0 and Σ (r_j × f_j + τ_j) = 0 hold to rounding; integrated from k's own elements instead
@@ -41,7 +41,7 @@ from .electromagnetics import MU0_OVER_4PI, pair_force_torque
 QUADRATURE_TOLERANCE = 1e-12   # relative error of a pair's force sought from the quadrature
 QUADRATURE_CONSTANT = 3e4      # C of the error model C q^M (largest measured over random geometries)
 MIN_POINTS = 8                 # fewest quadrature points per loop
-MAX_POINTS = 128               # most (reached for q ≥ 0.81: closer pairs get a larger error)
+MAX_POINTS = 128               # most (reached for q ≥ 0.74: closer pairs get a larger error)
 
 
 @jit
@@ -57,9 +57,9 @@ def convergence_ratio(a_j, a_k, d):
 def points_per_loop(a_j, a_k, d):
     """Quadrature points M per loop for the pair of coil radii a_j, a_k (m) at distance d > a_j + a_k
     (m): the least M ≥ MIN_POINTS with C q^M ≤ tolerance, with q = :func:`convergence_ratio`."""
-    q = convergence_ratio(a_j, a_k, d)
-    if q >= 1.0:
+    if d <= a_j + a_k:
         return MAX_POINTS
+    q = convergence_ratio(a_j, a_k, d)
     m = math.ceil(math.log(QUADRATURE_TOLERANCE / QUADRATURE_CONSTANT) / math.log(q))
     return min(MAX_POINTS, max(MIN_POINTS, int(m)))
 

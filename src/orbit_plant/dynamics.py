@@ -10,7 +10,9 @@ State ``X`` is one array of shape (5, n, 3): ``X[0] = r_j`` (m, frame I), ``X[1]
     σ̇_j = Z(σ_j) ω_j
     J_j ω̇_j = τ_j − ḣ_j − ω_j × (J_j ω_j + h_j) + τ_g,j + τ_m,j,    ḣ_j = u_h,j
 
-with τ_j = C^{B_j/I} τ_j,I the EM torque in the body frame. Inputs (held over a step): ``mu_sin``,
+with τ_j = C^{B_j/I} τ_j,I the EM torque in the body frame. In the near-field model the coils'
+correction to the dipole law (:mod:`orbit_plant.coils`) is tabulated at the state each step starts
+from and held over the step (``Actuation.coil_correction``). Inputs (held over a step): ``mu_sin``,
 ``mu_cos``, ``mu_dc`` (n, 3) A·m² frame I; ``hdot_cmd`` (n, 3) N·m body frames.
 
 The compiled loops :func:`rates` and :func:`rk4` (one communication step) take the parameters as
@@ -165,7 +167,8 @@ def rk4(t0, X, c, u, B_stages, h, X_mean):
     frame I). MRPs switch to the shadow set after each substep. ``X_mean`` receives the state's
     mean over the substeps (trapezoidal rule on their ends; σ_j its end value if it switched sets).
     Returns (OK, 0, 0, 0.0), or (TOO_CLOSE, j, k, distance) after the first substep that brings a
-    pair below ``c.min_distance``.
+    pair below ``c.min_distance``, or (COILS_OVERLAP, j, k, distance) below a_j + a_k in the
+    near-field model.
     """
     k1, k2, k3, k4, Y = (np.empty_like(X), np.empty_like(X), np.empty_like(X), np.empty_like(X),
                          np.empty_like(X))
