@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from dipole_allocator.allocation import DipoleAllocator as CoreAllocator
+from dipole_allocator.phase import cancel_drift
 from dipole_allocator.settings import AllocatorSettings
 from emff_fmus.dipole_allocator_fmu import DipoleAllocator
 from emff_controller.conventional import PAPER_CONVENTIONAL_GAINS, ConventionalGains, conventional_control
@@ -97,6 +98,39 @@ def test_allocator_slave_equals_core_and_reports_status():
     assert slave.do_step(0.0, 0.1) and slave.status == 0
 
 
+def test_allocator_ac_phase_rotates_the_outputs_only():
+    """ac_phase = 1: the outputs are the solution as solved rotated by cancel_drift at the step's
+    own time (t0 + k·h) and the field input; residual, iterations, status and the warm start are
+    those of ac_phase = 0; without a field, or with the plant's field switched off
+    (geomagnetic_field false), the outputs are bitwise the same."""
+    r, f, tau = allocator_inputs()
+    b_earth = np.array([1.2e-5, -2.3e-5, 3.1e-5])
+    phases = (0, 1, 1, 1)
+    slaves = [start(DipoleAllocator(instance_name=f"a{i}", resources=None)) for i in range(len(phases))]
+    for slave, phase in zip(slaves, phases):
+        slave.ac_phase, slave.ac_frequency, slave.geomagnetic_field = phase, 16 * np.pi, True
+    slaves[1].B_earth[...] = slaves[3].B_earth[...] = b_earth   # slaves[2] has no field connected
+    slaves[3].geomagnetic_field = False
+    for slave in slaves:
+        slave.exit_initialization_mode()
+    h = 0.1   # not a whole number of AC periods: the phase at the step start moves
+    for k in range(4):
+        for slave in slaves:
+            slave.r[...], slave.f_cmd[...], slave.tau_cmd[...] = r, f * (1 + 0.01 * k), tau * (1 + 0.01 * k)
+            assert slave.do_step(k * h, h)
+        solved, rotated, fieldless, switched_off = slaves
+        assert (solved.residual, solved.iterations, solved.status) == (rotated.residual, rotated.iterations,
+                                                                      rotated.status)
+        assert solved.allocator.state() == rotated.allocator.state()
+        s, c = cancel_drift(solved.mu_sin.copy(), solved.mu_cos.copy(), b_earth, 16 * np.pi, k * h)
+        np.testing.assert_array_equal(rotated.mu_sin, s)
+        np.testing.assert_array_equal(rotated.mu_cos, c)
+        assert np.abs(rotated.mu_sin - solved.mu_sin).max() > 1.0   # A·m²: it did rotate
+        for same in (fieldless, switched_off):
+            np.testing.assert_array_equal(same.mu_sin, solved.mu_sin)
+            np.testing.assert_array_equal(same.mu_cos, solved.mu_cos)
+
+
 def test_allocator_failure_is_held_and_logged_as_warning():
     slave = start(DipoleAllocator(instance_name="a", resources=None))
     slave.exit_initialization_mode()
@@ -138,6 +172,8 @@ BAD_PARAMETERS = [
     (MomentumUnloader, "chief", 6, "chief = 6 must lie in 1..5"),
     (MomentumUnloader, "k_dc", -0.1, "k_dc = -0.1 1/s must be finite and non-negative"),
     (DipoleAllocator, "tolerance", 2.0, "tolerance = 2.0 must lie in (0, 1)"),
+    (DipoleAllocator, "ac_phase", 2, "ac_phase = 2 must be 0 (as solved) or 1 (cancel the geomagnetic mean-rate drift)"),
+    (DipoleAllocator, "ac_frequency", -1.0, "ac_frequency = -1.0 rad/s must be finite and positive"),
 ]
 
 

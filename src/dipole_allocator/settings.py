@@ -5,10 +5,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orbit_plant.declared import parameter
+from orbit_plant.declared import declared_as, parameter
 from orbit_plant.errors import ModelInputError
+from orbit_plant.parameters import PlantParams
 
 MIN_NORM, MIN_TORQUE = 0, 1
+AS_SOLVED, CANCEL_DRIFT = 0, 1   # ac_phase: the solver's phase, or the one minimising the geomagnetic drift
 MAX_RESTARTS = 100   # upper bound of ``restarts``: a failing step costs at most this many cold starts
 
 
@@ -25,6 +27,11 @@ class AllocatorSettings:
                                         f"(0 to {MAX_RESTARTS})")
     seed: int = parameter(0, None, "seed of the restarts' random number generator")
     stop_on_failure: bool = parameter(False, None, "return fmi2Error instead of holding the last solution")
+    ac_phase: int = parameter(AS_SOLVED, None, "common AC phase of the output dipoles: 0 as solved; 1 rotated to "
+                                               "minimise the geomagnetic mean-rate drift sum_j |dH_j|^2 "
+                                               "(needs B_earth, ac_frequency and geomagnetic_field)")
+    ac_frequency: float = declared_as(PlantParams, "ac_frequency")
+    geomagnetic_field: bool = declared_as(PlantParams, "geomagnetic_field")   # without it: no drift to cancel
 
     def validate(self) -> None:
         """Raise :class:`~orbit_plant.errors.ModelInputError` for unusable settings."""
@@ -38,3 +45,8 @@ class AllocatorSettings:
             raise ModelInputError(f"restarts = {self.restarts} must lie in 0..{MAX_RESTARTS}")
         if self.seed < 0:
             raise ModelInputError(f"seed = {self.seed} must be non-negative")
+        if self.ac_phase not in (AS_SOLVED, CANCEL_DRIFT):
+            raise ModelInputError(f"ac_phase = {self.ac_phase} must be 0 (as solved) or 1 (cancel the geomagnetic "
+                                  f"mean-rate drift)")
+        if not (np.isfinite(self.ac_frequency) and self.ac_frequency > 0.0):
+            raise ModelInputError(f"ac_frequency = {self.ac_frequency!r} rad/s must be finite and positive")

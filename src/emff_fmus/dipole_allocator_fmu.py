@@ -2,6 +2,11 @@
 
 At each ``doStep(t, h)`` the commanded forces and torques sampled at t are turned into the sine
 and cosine dipole amplitudes (frame I) for [t, t + h], warm-started from the previous solution.
+With ``ac_phase = 1`` and ``geomagnetic_field`` on, the outputs are that solution with its common
+AC phase rotated to minimise the geomagnetic mean-rate drift over [t, t + h] in the field
+``B_earth`` sampled at t
+(:func:`dipole_allocator.phase.cancel_drift`; t is the FMU's own ``t0 + k·h``); the warm start
+keeps the solution as solved.
 A failed allocation holds the last good dipoles, sets ``status`` and logs a warning (or, with
 ``stop_on_failure``, returns fmi2Error).
 
@@ -15,7 +20,8 @@ import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from dipole_allocator.allocation import NO_SOLUTION, SOLVED, DipoleAllocator as Allocator
-from dipole_allocator.settings import AllocatorSettings
+from dipole_allocator.phase import cancel_drift
+from dipole_allocator.settings import CANCEL_DRIFT, AllocatorSettings
 from emff_fmus.formation import add_signals
 from fmi_adapter.fmu_state import state_array, state_fields, state_list, state_number
 from fmi_adapter.slave import EmffSlave
@@ -32,7 +38,8 @@ class DipoleAllocator(EmffSlave):
         n, t = self.n, self.table
         self.settings_parameters = t.parameters(AllocatorSettings, n)
         self.r, self.f_cmd, self.tau_cmd = (np.zeros((n, 3)) for _ in range(3))
-        add_signals(t, "input", {"r": self.r, "f_cmd": self.f_cmd, "tau_cmd": self.tau_cmd})
+        self.B_earth = np.zeros(3)
+        add_signals(t, "input", {"r": self.r, "f_cmd": self.f_cmd, "tau_cmd": self.tau_cmd, "B_earth": self.B_earth})
         self.mu_sin, self.mu_cos = np.zeros((n, 3)), np.zeros((n, 3))
         add_signals(t, "output", {"mu_sin": self.mu_sin, "mu_cos": self.mu_cos})
         self.residual, self.status, self.iterations = 1.0, NO_SOLUTION, 0
@@ -55,22 +62,26 @@ class DipoleAllocator(EmffSlave):
         self.failures = 0
         if np.any(self.r):  # inputs already connected: consistent initial outputs
             self.table.check_inputs()
-            self._allocate()
+            self._allocate(self.clock.time)
 
     def _step(self, t, h):
         if not np.any(self.r):  # a master that starts connections at 0 has not delivered positions yet
             self.log(f"t = {t:g} s: positions are all zero (not yet connected?); no allocation", Fmi2Status.warning)
             return
-        self._allocate()
+        self._allocate(t)
 
-    def _allocate(self):
+    def _allocate(self, t: float):
+        """Allocate the inputs for the step starting at ``t`` (s)."""
         check_separation(self.r, 1e-6)
         result = self.allocator.solve(self.r, self.f_cmd, self.tau_cmd)
-        self.mu_sin[...], self.mu_cos[...] = result.mu_sin, result.mu_cos
+        mu_sin, mu_cos = result.mu_sin, result.mu_cos
+        if self.settings.ac_phase == CANCEL_DRIFT and self.settings.geomagnetic_field:
+            mu_sin, mu_cos = cancel_drift(mu_sin, mu_cos, self.B_earth, self.settings.ac_frequency, t)
+        self.mu_sin[...], self.mu_cos[...] = mu_sin, mu_cos
         self.residual, self.status, self.iterations = result.residual, result.status, result.iterations
         if result.status != SOLVED:
             self.failures += 1
-            message = f"t = {self.clock.time:g} s: allocation failed, {result.message}; " + (
+            message = f"t = {t:g} s: allocation failed, {result.message}; " + (
                 "holding the last solution" if result.status != NO_SOLUTION else "dipoles set to zero")
             if self.settings.stop_on_failure:
                 raise ModelInputError(message)
