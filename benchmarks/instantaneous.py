@@ -31,7 +31,8 @@ def run(em_model: int, stop: float, ac_frequency: float):
         start = time.perf_counter()
         rec = master.run(stop_time=stop, record=list(SERIES.values()) + ["plant.omega", "allocator.failures"],
                          output_interval=0.1,
-                         overrides={"plant": {"em_model": em_model, "ac_frequency": ac_frequency}})
+                         overrides={"plant": {"em_model": em_model, "ac_frequency": ac_frequency},
+                                    "allocator": {"ac_frequency": ac_frequency}})   # a shared parameter
         wall = time.perf_counter() - start
     case = scenarios()["maintenance"]
     figures = summary(from_recording(rec), case.targets, case.rw_count)

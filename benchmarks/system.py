@@ -51,7 +51,8 @@ def timed(label, work):
 def master(em_model, duration, step_size=None):
     with Master(ROOT / "ssp" / "EmffProposed.ssp") as m:
         m.run(stop_time=duration, step_size=step_size, record=["plant.L"], output_interval=100.0,
-              overrides={"plant": {"em_model": em_model, "ac_frequency": AC_FREQUENCY}})
+              overrides={"plant": {"em_model": em_model, "ac_frequency": AC_FREQUENCY},
+                         "allocator": {"ac_frequency": AC_FREQUENCY}})   # a shared parameter
 
 
 def warm_solves(orbits: float) -> np.ndarray:

@@ -117,6 +117,19 @@ def test_paper_checks_nothing_for_short_runs(ssp_dir, tmp_path):
     assert [case["system"] for case in summary["cases"]] == ["EmffProposed"]
 
 
+def test_paper_sets_a_parameter_in_every_run_whose_system_has_the_component(ssp_dir, tmp_path):
+    done = emff("paper", "--scenario", "reconfiguration", "--orbits-scale", "0.0002", "--em-model", "1",
+                "--set", "allocator.ac_phase=1", "--ssp-dir", ssp_dir, "--quiet", "-o", tmp_path / "paper",
+                cwd=tmp_path)
+    assert done.returncode == EXIT_OK, done.stderr
+    bad = emff("paper", "--scenario", "reconfiguration", "--set", "unloader.k_dc=0.1", "--ssp-dir", ssp_dir,
+               "--quiet", "-o", tmp_path / "bad", cwd=tmp_path)
+    assert bad.returncode == 2 and "--set: no system of these cases has the component(s) unloader" in bad.stderr
+    wrong = emff("paper", "--scenario", "reconfiguration", "--orbits-scale", "0.0002", "--set", "allocator.ac_phase=7",
+                 "--ssp-dir", ssp_dir, "--quiet", "-o", tmp_path / "wrong", cwd=tmp_path)
+    assert wrong.returncode != EXIT_OK and "ac_phase = 7 must be 0 (as solved) or 1" in wrong.stderr
+
+
 def test_a_failed_acceptance_check_of_a_full_length_run_fails():
     case = scenarios()["reconfiguration"]
     summary = {"position_error_final": 2e-3, "sigma_final": 1e-5, "wheel_spread_final": 1e-3, "allocator_failures": 0}

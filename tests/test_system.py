@@ -13,6 +13,7 @@ from fmpy.validation import validate_fmu
 from emff_controller.kinematics import ControllerParams, control
 from emff_system import reference_loop
 from emff_system.cli import main as cli_main, run_case
+from emff_system.campaign.worker import _share
 from emff_system.errors import MasterError
 from emff_system.master import Master
 from emff_system.recording import Recording
@@ -50,6 +51,7 @@ def test_ssp_wires_every_input_of_the_paper_systems(ssp_dir, system):
     for base in ("mu_sin", "mu_cos", "hdot_cmd"):
         assert ("plant", f"{base}[4,2]") in ends
     assert ("allocator", "f_cmd[1,1]") in ends and ("allocator", "tau_cmd[5,3]") in ends
+    assert ("allocator", "B_earth[3]") in ends   # for its ac_phase option
     assert (("plant", "mu_dc[5,1]") in ends) == unloading
     assert (("controller", "mu_dc[5,1]") in ends) == unloading     # fed forward (μdc × B_e in L̇)
     assert (("controller", "B_earth[3]") in ends) == (system != "EmffConventional")
@@ -354,6 +356,14 @@ def test_master_rejects_a_controller_plant_mismatch_before_the_first_step(ssp_di
     with Master(ssp_dir / "EmffProposed.ssp") as master:
         with pytest.raises(MasterError, match="parameter rw_count differs"):
             master.initialise(overrides={"controller": {"rw_count": 3}})
+    with Master(ssp_dir / "EmffProposed.ssp") as master:   # one ω_f feeds the plant and the allocator
+        with pytest.raises(MasterError, match=r"parameter ac_frequency differs between components: allocator = "
+                                              r"25.13\d+, plant = 50.0"):
+            master.initialise(overrides={"plant": {"ac_frequency": 50.0}})
+        overrides = {"plant": {"ac_frequency": 50.0, "em_model": 1}}
+        _share(master, overrides)   # what a campaign's drawn ω_f does
+        assert overrides == {"plant": {"ac_frequency": 50.0, "em_model": 1}, "allocator": {"ac_frequency": 50.0}}
+        master.initialise(overrides=overrides)
 
 
 def test_master_takes_the_shared_parameters_from_the_ssp(ssp_dir, tmp_path):

@@ -41,7 +41,7 @@ from .report import (EXIT_ERROR, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_ST
                      UNITS, table, verdict)
 from .scenarios import DEFAULT_SCENARIO, ac_phase_drift, scenarios
 from .swap import replaced, swap_ssp
-from .systems import systems_running
+from .systems import SYSTEMS, systems_running
 
 ROOT = Path(__file__).resolve().parents[2]
 SUMMARY = "summary.json"
@@ -123,7 +123,7 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
     step_size = resolve_step(case, step_size, em_model)
     if stop_time is None:
         stop_time = (case.orbits if orbits is None else orbits) * Orbit().period
-    drift = ac_phase_drift(step_size, case.parameters["plant"]["ac_frequency"]) if em_model else None
+    drift = ac_phase_drift(step_size, case.formation["ac_frequency"]) if em_model else None
     if drift:
         print(f"warning: step {step_size:g} s {drift}", file=sys.stderr)
     if progress:
@@ -383,6 +383,10 @@ def cmd_paper(args) -> int:
     cases = [scenarios()[name] for name in (args.scenario or scenarios())]
     plan = [(case, system, _existing_ssp(args.ssp_dir / f"{system}.ssp"))
             for case in cases for system in systems_running(case.name)]
+    components = {system: SYSTEMS[system].instances for _, system, _ in plan}
+    missing = sorted({c for c, _, _ in args.set} - {c for instances in components.values() for c in instances})
+    if missing:
+        raise UsageError(f"--set: no system of these cases has the component(s) {', '.join(missing)}")
     stems = {}
     for case, system, ssp in plan:
         step = resolve_step(case, args.step_size, args.em_model)
@@ -396,7 +400,8 @@ def cmd_paper(args) -> int:
             for case, system, ssp in plan:
                 result = run_case(ssp, case.name, folder, orbits=case.orbits * args.orbits_scale,
                                   em_model=args.em_model, step_size=args.step_size, step_mean=args.step_mean,
-                                  output_interval=args.output_interval, progress=not args.quiet, stop=stop)
+                                  output_interval=args.output_interval, progress=not args.quiet, stop=stop,
+                                  overrides=[s for s in args.set if s[0] in components[system]])
                 summary = result["summary"]
                 if not summary["complete"]:
                     _write_summary(folder, {**_incomplete_paper(summary), "cases": [r["summary"] for r in
@@ -556,6 +561,9 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--step-size", type=step_argument, metavar="S|ac", help=STEP_HELP)
     paper.add_argument("--step-mean", action="store_true", help=STEP_MEAN_HELP)
     paper.add_argument("--output-interval", type=positive, default=10.0, metavar="S", help=OUTPUT_INTERVAL_HELP)
+    paper.add_argument("--set", type=setting_argument, action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
+                       help="set a parameter in every run whose system has the component, e.g. "
+                            "allocator.ac_phase=1 (repeatable)")
     _add_output_options(paper, "the command")
     paper.set_defaults(handler=cmd_paper)
 

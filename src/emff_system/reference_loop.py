@@ -15,7 +15,7 @@ from typing import Iterator
 import numpy as np
 
 from dipole_allocator.allocation import Allocation, DipoleAllocator
-from dipole_allocator.settings import AllocatorSettings
+from dipole_allocator.settings import AS_SOLVED, AllocatorSettings
 from emff_controller.conventional import ConventionalGains, conventional_control
 from emff_controller.kinematics import ControllerParams, ControlOutput, control
 from emff_controller.unloading import unloading_dipole
@@ -83,8 +83,13 @@ def loop_of(case: Scenario, system: System, em_model: int = 0) -> Loop:
                         em_model=em_model, **_core_values(plant_values, PlantParams, "plant"))
     ctl = ControllerParams(mass=plant.mass, inertia=plant.inertia, rw_count=m, r_d=case.targets,
                            sigma_d=np.zeros((n, 3)), orbit=orbit)
-    alloc = DipoleAllocator(n, AllocatorSettings(**system.parameters.get("allocator", {}),
-                                                 **case.parameters.get("allocator", {})))
+    settings = AllocatorSettings(ac_frequency=plant.ac_frequency, geomagnetic_field=plant.geomagnetic_field,
+                                 **system.parameters.get("allocator", {}),
+                                 **case.parameters.get("allocator", {}))
+    if settings.ac_phase != AS_SOLVED:
+        raise ValueError(f"the reference loop keeps the dipoles' AC phase as solved: ac_phase = {settings.ac_phase} "
+                         f"is not modelled")
+    alloc = DipoleAllocator(n, settings)
     X = np.zeros((5, n, 3))
     X[0] = case.targets if case.r0 is None else case.r0
     if case.sigma0 is not None:

@@ -100,7 +100,7 @@ class Scenario:
     @property
     def ac_period(self) -> float:
         """2π/ω_f (s)."""
-        return 2.0 * np.pi / self.parameters["plant"]["ac_frequency"]
+        return 2.0 * np.pi / self.formation["ac_frequency"]
 
     def step_for(self, em_model: int) -> float:
         """Communication step: ``step_size`` in the averaged model; in the instantaneous model one AC
@@ -183,19 +183,20 @@ def scenarios() -> dict[str, Scenario]:
     r0, sigma0 = reconfiguration_start(maintenance)
     cases = (
         Scenario(name="maintenance", title="Formation maintenance (paper Sec. V-A)", orbits=2.0,
-                 targets=maintenance, formation={"rw_count": 5},
-                 parameters={"plant": {"ac_frequency": PAPER_AC_FREQUENCY["maintenance"], "geomagnetic_field": False},
-                             "unloader": UNLOADER}, acceptance=maintenance_acceptance),
+                 targets=maintenance,
+                 formation={"rw_count": 5, "ac_frequency": PAPER_AC_FREQUENCY["maintenance"], "geomagnetic_field": False},
+                 parameters={"unloader": UNLOADER}, acceptance=maintenance_acceptance),
         Scenario(name="reconfiguration", title="Formation reconfiguration from a seeded random start, wheels on "
                                                "1-3 (paper Sec. V-B)", orbits=2.0,
-                 targets=maintenance, r0=r0, sigma0=sigma0, formation={"rw_count": 3},
-                 parameters={"plant": {"ac_frequency": PAPER_AC_FREQUENCY["reconfiguration"], "geomagnetic_field": True},
-                             "unloader": UNLOADER}, acceptance=reconfiguration_acceptance),
+                 targets=maintenance, r0=r0, sigma0=sigma0,
+                 formation={"rw_count": 3, "ac_frequency": PAPER_AC_FREQUENCY["reconfiguration"],
+                            "geomagnetic_field": True},
+                 parameters={"unloader": UNLOADER}, acceptance=reconfiguration_acceptance),
         Scenario(name="unloading", title="Momentum accumulation and the chief's unloading, z targets of 2 and 3 "
                                          "swapped (paper Sec. V-C)", orbits=3.0,
-                 targets=unloading, formation={"rw_count": 5},
-                 parameters={"plant": {"ac_frequency": PAPER_AC_FREQUENCY["unloading"], "geomagnetic_field": True},
-                             "unloader": UNLOADER}, acceptance=unloading_acceptance),
+                 targets=unloading,
+                 formation={"rw_count": 5, "ac_frequency": PAPER_AC_FREQUENCY["unloading"], "geomagnetic_field": True},
+                 parameters={"unloader": UNLOADER}, acceptance=unloading_acceptance),
     )
     return {case.name: case for case in cases}
 
@@ -204,4 +205,5 @@ def formation_maintenance(n: int) -> Scenario:
     """The maintenance case for a formation of n satellites: targets and start
     :func:`~orbit_plant.formation.default_positions` (the paper's for n = 5), wheels on all (the
     benchmarks' cost against n)."""
-    return replace(scenarios()["maintenance"], targets=default_positions(n), formation={"rw_count": n})
+    case = scenarios()["maintenance"]
+    return replace(case, targets=default_positions(n), formation={**case.formation, "rw_count": n})

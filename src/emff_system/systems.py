@@ -12,9 +12,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-# the formation's physical parameters: every instance that declares one must use the same value
+# the formation's physical parameters, the coils' AC frequency and whether the Earth's field acts: every
+# instance that declares one must use the same value
 FORMATION = ("mass", "inertia", "rw_count", "altitude", "inclination", "raan", "arg_latitude0", "phase0",
-             "greenwich0")
+             "greenwich0", "ac_frequency", "geomagnetic_field")
 STATE = ("r", "v", "sigma", "omega", "h")   # the plant's state outputs, the controllers' inputs
 
 
@@ -52,8 +53,9 @@ class System:
             raise ValueError(f"system {self.name}: parameters for no instance: {sorted(unknown)}")
 
 
-# controller → allocator → plant, the plant's state fed back to the controller
-_ACTUATION = (*wire("controller", "allocator", "f_cmd", "tau_cmd"), *wire("plant", "allocator", "r"),
+# controller → allocator → plant, the plant's state fed back to the controller (and the field to the allocator,
+# for its ac_phase option)
+_ACTUATION = (*wire("controller", "allocator", "f_cmd", "tau_cmd"), *wire("plant", "allocator", "r", "B_earth"),
               *wire("allocator", "plant", "mu_sin", "mu_cos"), *wire("controller", "plant", "hdot_cmd"))
 _PROPOSED = {"controller": "EmffController", "allocator": "DipoleAllocator", "plant": "OrbitPlant"}
 _PROPOSED_LOOP = wire("plant", "controller", *STATE, "B_earth") + _ACTUATION
