@@ -1,8 +1,11 @@
 """Core tier: circular orbit, gravity gradient and geomagnetic field (paper eqs. 1, 5, 6-2)."""
 import numpy as np
+import pytest
 
 from orbit_plant.environment import (EARTH_DIPOLE, EARTH_DIPOLE_TILT, OMEGA_EARTH, Orbit,
                                      gravity_gradient_torque, tidal_acceleration)
+from orbit_plant.errors import ModelInputError
+from orbit_plant.parameters import validate_orbit
 
 
 def test_mean_motion_and_period_at_700_km():
@@ -63,3 +66,51 @@ def test_geomagnetic_field_rotates_with_the_earth():
     b = Orbit(greenwich0=0.2 + OMEGA_EARTH * T).earth_field(0.0)
     np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-18)
     assert np.linalg.norm(a - Orbit(greenwich0=0.2).earth_field(0.0)) > 1e-9
+
+
+def test_dipole_moment_scales_the_field_linearly():
+    t = np.linspace(0.0, 6000.0, 11)
+    base = Orbit().earth_field(t)
+    np.testing.assert_allclose(Orbit(earth_dipole_moment=2.5 * EARTH_DIPOLE).earth_field(t), 2.5 * base, rtol=0,
+                               atol=1e-14 * np.abs(base).max())
+    assert not Orbit(earth_dipole_moment=0.0).earth_field(t).any()
+
+
+def test_untilted_dipole_is_axial():
+    """With tilt 0 the field in ECI is that of m_e = −|m_e| z, whatever the Earth's angle or the pole's longitude."""
+    orbit = Orbit(earth_dipole_tilt=0.0, inclination=1.1, raan=0.3, greenwich0=0.7, dipole_longitude=2.0)
+    t = np.linspace(0.0, 6000.0, 9)
+    R = orbit.radius * np.einsum("ij,tj->ti", orbit.dcm_eci_from_I, np.array([orbit.radial_unit(s) for s in t]))
+    m = np.array([0.0, 0.0, -EARTH_DIPOLE])
+    r = orbit.radius
+    expected = 1e-7 * (3 * R * (R @ m)[:, None] / r ** 5 - m / r ** 3)
+    np.testing.assert_allclose(orbit.earth_field(t) @ orbit.dcm_eci_from_I.T, expected, rtol=1e-12,
+                               atol=1e-12 * np.abs(expected).max())
+    np.testing.assert_array_equal(Orbit(earth_dipole_tilt=0.0, inclination=1.1, raan=0.3).earth_field(t),
+                                  Orbit(earth_dipole_tilt=0.0, inclination=1.1, raan=0.3, dipole_longitude=1.0,
+                                        greenwich0=-0.4).earth_field(t))
+
+
+def test_pole_longitude_turns_the_field_with_the_node():
+    """Turning the pole's longitude and the orbit's node by the same angle leaves B in frame I unchanged."""
+    t = np.linspace(0.0, 6000.0, 9)
+    a = Orbit(inclination=1.0).earth_field(t)
+    b = Orbit(inclination=1.0, raan=0.8, dipole_longitude=np.radians(-72.0) + 0.8).earth_field(t)
+    np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12 * np.abs(a).max())
+    assert np.abs(Orbit(inclination=1.0, dipole_longitude=0.8).earth_field(t) - a).max() > 1e-7
+
+
+@pytest.mark.parametrize("name, value", [
+    ("earth_dipole_moment", -1.0), ("earth_dipole_moment", np.inf), ("earth_dipole_tilt", np.nan),
+    ("earth_field_model", 2), ("earth_field_model", -1), ("igrf_epoch", 1899.9), ("igrf_epoch", 2030.5),
+    ("igrf_epoch", np.nan), ("dipole_longitude", np.inf),
+])
+def test_bad_field_parameters_are_named(name, value):
+    with pytest.raises(ModelInputError, match=f"^{name} = "):
+        validate_orbit(Orbit(**{name: value}))
+
+
+def test_field_parameters_at_their_limits_are_accepted():
+    for values in ({"earth_dipole_moment": 0.0}, {"igrf_epoch": 1900.0, "earth_field_model": 1},
+                   {"igrf_epoch": 2030.0, "earth_field_model": 1}):
+        validate_orbit(Orbit(**values))

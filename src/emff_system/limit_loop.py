@@ -26,8 +26,7 @@ from emff_controller.unloading import unloading_dipole_into
 from fmi_adapter.blas import limit_blas_threads
 from orbit_plant.compiled import jit
 from orbit_plant.dynamics import TOO_CLOSE, Actuation, _plant_outputs, check_state, rk4, substeps
-from orbit_plant.environment import (EARTH_DIPOLE, EARTH_DIPOLE_TILT, OMEGA_EARTH, _magnetic_torque_rows,
-                                     earth_field_at)
+from orbit_plant.environment import _magnetic_torque_rows, earth_field_into
 from orbit_plant.errors import SeparationError
 from orbit_plant.parameters import IntegratorSettings
 
@@ -40,11 +39,11 @@ DONE, ALLOCATE, SEPARATION, NOT_FINITE = 0, 1, 2, 3   # why _advance returned
 
 @jit
 def _field(t, field, out):
-    """B_e (3,) at time t into out (T, frame I): :meth:`orbit_plant.environment.Orbit.earth_field`."""
+    """B_e (3,) at time t into out (T, frame I): :meth:`orbit_plant.environment.Orbit.earth_field`
+    of the record ``field`` (:class:`~orbit_plant.environment.EarthField`)."""
     times = np.empty(1)
     times[0] = t
-    earth_field_at(times, field[0], field[1], field[2], field[3], field[4], field[5], field[6], field[7], field[8],
-                   out.reshape(1, 3))
+    earth_field_into(times, field, out.reshape(1, 3))
 
 
 @jit
@@ -158,8 +157,7 @@ def run(scenario: str | Scenario, system: str = "EmffProposed", orbits: float | 
                np.zeros((samples, n)), np.zeros(samples, dtype=np.int64))
     u = Actuation(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), False, np.zeros((n, 3)),
                   np.zeros((n, 3)))
-    field = (orbit.dcm_eci_from_I, orbit.radius, orbit.mean_motion, float(orbit.phase0), float(orbit.greenwich0),
-             float(orbit.dipole_longitude), EARTH_DIPOLE, EARTH_DIPOLE_TILT, OMEGA_EARTH)
+    field = orbit.field_constants
     gains = ConventionalGains()
     lambdas = (gains.lambda_p1, gains.lambda_p2, gains.lambda_a1, gains.lambda_a2)
     chief, k_dc = (int(loop.unloader["chief"]) - 1, float(loop.unloader["k_dc"])) if loop.unloader else (-1, 0.0)

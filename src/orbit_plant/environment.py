@@ -8,7 +8,12 @@ with the mean motion n (rad/s).
     tidal acceleration (paper eq. 1)      a_g,j = n² (3 ô ôᵀ − E) r_j                 m/s², frame I
     gravity-gradient torque               τ_g,j = 3 n² ô_B × (J_j ô_B)                N·m, body B_j
     geomagnetic torque                    τ_m,j = μ_j × B_e                           N·m, frame of μ, B_e
-    geomagnetic field (paper eq. 6-2)     B_e = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)  T
+    geomagnetic field, tilted dipole      B_e = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)  T (paper eq. 6-2)
+    geomagnetic field, IGRF               B_e = −∇V, V of :mod:`orbit_plant.igrf`       T
+
+The field is evaluated at the formation centre R = R0 · C^{ECI/I} ô(t) (ECI), either as the paper's
+tilted centred dipole (``earth_field_model = 0``: moment, tilt and pole longitude are parameters)
+or as the IGRF-14 with its coefficients held at ``igrf_epoch`` (``earth_field_model = 1``).
 
 Orbit orientation in ECI (the paper gives none; defaults in :class:`Orbit`): inclination ``i``,
 right ascension of the ascending node ``Ω`` and argument of latitude ``u_epoch`` of the formation
@@ -21,19 +26,39 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
 from .attitude import cross
-from .compiled import jit
+from .compiled import jit, record
 from .declared import parameter
 from .electromagnetics import MU0_OVER_4PI
+from .igrf import IGRF_DEGREE, igrf_coefficients, igrf_ecef1
 
 MU_EARTH = 3.986004418e14       # m³/s²
 R_EARTH = 6378.137e3            # m
 OMEGA_EARTH = 7.2921159e-5      # rad/s
 EARTH_DIPOLE = 8.1e22           # A·m² (paper eq. 6-2)
-EARTH_DIPOLE_TILT = np.radians(11.0)
+EARTH_DIPOLE_TILT = np.radians(11.0)   # rad (paper eq. 6-2)
+DIPOLE, IGRF = 0, 1             # earth_field_model: the paper's tilted dipole, the IGRF
+
+
+@record
+class EarthField(NamedTuple):
+    """:meth:`Orbit.earth_field`'s parameters as the compiled loops take them (one numba record)."""
+
+    model: int                # DIPOLE or IGRF
+    C_eci_I: np.ndarray       # (3, 3) C^{ECI/I}
+    radius: float             # orbit radius R0, m
+    mean_motion: float        # n, rad/s
+    phase0: float             # rad
+    greenwich0: float         # Greenwich angle at t = 0, rad
+    dipole_longitude: float   # east longitude of the geomagnetic north pole, rad (dipole)
+    moment: float             # |m_e|, A·m² (dipole)
+    tilt: float               # rad (dipole)
+    g: np.ndarray             # (14, 14) IGRF Gauss coefficients g_n^m, nT (zero for the dipole)
+    h: np.ndarray             # (14, 14) h_n^m, nT
 
 
 # -- compiled loops ------------------------------------------------------------------------------
@@ -74,11 +99,29 @@ def tidal_acceleration1(r, o, mean_motion, out):
 
 
 @jit
+def orbit_position1(t, C_eci_I, radius, mean_motion, phase0, R):
+    """The formation centre's position ``R = radius · C^{ECI/I} ô(t)`` (m) into R (3,), ECI."""
+    a = mean_motion * t + phase0
+    ca, sa = math.cos(a), math.sin(a)
+    for k in range(3):
+        R[k] = radius * (C_eci_I[k, 0] * ca + C_eci_I[k, 1] * sa)
+
+
+@jit
+def eci_to_I1(C_eci_I, B, out):
+    """``C^{I/ECI} B = Cᵀ B`` of B (3,) in ECI into out (3,), frame I."""
+    for k in range(3):
+        out[k] = C_eci_I[0, k] * B[0] + C_eci_I[1, k] * B[1] + C_eci_I[2, k] * B[2]
+
+
+@jit
 def earth_field_at(times, C_eci_I, radius, mean_motion, phase0, greenwich0, dipole_longitude,
                    earth_dipole, tilt, omega_earth, out):
     """Geomagnetic field of a tilted dipole rotating with the Earth at the centre of the
     formation, frame I, for each time: ``B_e = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)`` (paper
-    eq. 6-2), R = radius · C ô(t) in ECI, m_e pointing south; into out (T, 3)."""
+    eq. 6-2), R = radius · C ô(t) in ECI, m_e (A·m²) pointing south, ``tilt`` (rad) from the
+    rotation axis towards the east longitude ``dipole_longitude`` of the geomagnetic north pole;
+    into out (T, 3)."""
     st, ct = math.sin(tilt), math.cos(tilt)
     R = np.empty(3)
     m = np.empty(3)
@@ -86,17 +129,44 @@ def earth_field_at(times, C_eci_I, radius, mean_motion, phase0, greenwich0, dipo
     i3, i5 = 1.0 / radius ** 3, 1.0 / radius ** 5
     for i in range(times.shape[0]):
         t = times[i]
-        a = mean_motion * t + phase0
-        ca, sa = math.cos(a), math.sin(a)
-        for k in range(3):
-            R[k] = radius * (C_eci_I[k, 0] * ca + C_eci_I[k, 1] * sa)
+        orbit_position1(t, C_eci_I, radius, mean_motion, phase0, R)
         lon = greenwich0 + omega_earth * t + dipole_longitude
         m[0], m[1], m[2] = -earth_dipole * st * math.cos(lon), -earth_dipole * st * math.sin(lon), -earth_dipole * ct
         mR = m[0] * R[0] + m[1] * R[1] + m[2] * R[2]
         for k in range(3):
             B[k] = MU0_OVER_4PI * (3.0 * R[k] * mR * i5 - m[k] * i3)
-        for k in range(3):   # back to frame I: C^T B
-            out[i, k] = C_eci_I[0, k] * B[0] + C_eci_I[1, k] * B[1] + C_eci_I[2, k] * B[2]
+        eci_to_I1(C_eci_I, B, out[i])
+
+
+@jit
+def igrf_field_at(times, C_eci_I, radius, mean_motion, phase0, greenwich0, omega_earth, g, h, out):
+    """The IGRF (:mod:`orbit_plant.igrf`, Gauss coefficients g, h in nT) at the centre of the
+    formation, frame I, for each time: R = radius · C ô(t) in ECI, turned into ECEF by the Greenwich
+    angle ``greenwich0 + ω_E t``, the ECEF field turned back; into out (T, 3)."""
+    N = g.shape[0]
+    P, dP, Q = np.empty((N, N)), np.empty((N, N)), np.empty((N, N))
+    R, x, B, B_eci = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    for i in range(times.shape[0]):
+        t = times[i]
+        orbit_position1(t, C_eci_I, radius, mean_motion, phase0, R)
+        greenwich = greenwich0 + omega_earth * t
+        c, s = math.cos(greenwich), math.sin(greenwich)
+        x[0], x[1], x[2] = c * R[0] + s * R[1], c * R[1] - s * R[0], R[2]        # ECEF
+        igrf_ecef1(x, g, h, P, dP, Q, B)
+        B_eci[0], B_eci[1], B_eci[2] = c * B[0] - s * B[1], s * B[0] + c * B[1], B[2]
+        eci_to_I1(C_eci_I, B_eci, out[i])
+
+
+@jit
+def earth_field_into(times, field, out):
+    """The geomagnetic field (T, frame I) of the model ``field.model`` (an :class:`EarthField`) at
+    the centre of the formation at each of ``times`` (s), into out (T, 3)."""
+    if field.model == IGRF:
+        igrf_field_at(times, field.C_eci_I, field.radius, field.mean_motion, field.phase0, field.greenwich0,
+                      OMEGA_EARTH, field.g, field.h, out)
+    else:
+        earth_field_at(times, field.C_eci_I, field.radius, field.mean_motion, field.phase0, field.greenwich0,
+                       field.dipole_longitude, field.moment, field.tilt, OMEGA_EARTH, out)
 
 
 @jit
@@ -130,7 +200,16 @@ class Orbit:
     arg_latitude0: float = parameter(0.0, "rad", "argument of latitude of the formation centre at t = 0")
     phase0: float = parameter(0.0, "rad", "angle of the radial direction from frame I's x axis at t = 0")
     greenwich0: float = parameter(0.0, "rad", "Greenwich sidereal angle at t = 0")
-    dipole_longitude: float = parameter(np.radians(-72.0), "rad", "east longitude of the geomagnetic north pole")
+    dipole_longitude: float = parameter(np.radians(-72.0), "rad", "east longitude of the geomagnetic north pole "
+                                        "(tilted dipole)")
+    earth_field_model: int = parameter(DIPOLE, None, "geomagnetic field model: 0 tilted centred dipole (paper eq. "
+                                       "6-2), 1 IGRF-14 at igrf_epoch")
+    earth_dipole_moment: float = parameter(EARTH_DIPOLE, "A.m2", "magnetic moment of the Earth's dipole, "
+                                           "pointing to the southern hemisphere (tilted dipole)")
+    earth_dipole_tilt: float = parameter(EARTH_DIPOLE_TILT, "rad", "angle of the Earth's dipole axis from the "
+                                         "rotation axis (tilted dipole)")
+    igrf_epoch: float = parameter(2025.0, "1", "decimal year of the IGRF coefficients, held over the run "
+                                  "(1900..2030; IGRF)")
 
     @cached_property
     def radius(self) -> float:
@@ -164,19 +243,30 @@ class Orbit:
         z = np.array([si * sO, -si * cO, ci])
         return np.column_stack((x, cross(z, x), z))
 
-    def earth_field(self, t):
-        """Geomagnetic field at the formation centre, frame I (T), tilted rotating dipole.
+    @cached_property
+    def field_constants(self) -> EarthField:
+        """The field's parameters as one record for the compiled loops, built once (for the IGRF
+        with the coefficients at ``igrf_epoch``, :func:`~orbit_plant.igrf.igrf_coefficients`)."""
+        model = int(self.earth_field_model)
+        size = (IGRF_DEGREE + 1, IGRF_DEGREE + 1)
+        g, h = ([np.array(a) for a in igrf_coefficients(float(self.igrf_epoch))] if model == IGRF
+                else (np.zeros(size), np.zeros(size)))
+        return EarthField(model, self.dcm_eci_from_I, self.radius, self.mean_motion, float(self.phase0),
+                          float(self.greenwich0), float(self.dipole_longitude), float(self.earth_dipole_moment),
+                          float(self.earth_dipole_tilt), g, h)
 
-        ``B_e(R) = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)`` (paper eq. 6-2), m_e pointing to the
-        southern hemisphere, 11° from the rotation axis, fixed in the Earth. ``t`` is a time (s)
-        or an array of times; the result has shape ``t.shape + (3,)``.
+    def earth_field(self, t):
+        """Geomagnetic field at the formation centre, frame I (T), by :func:`earth_field_into`.
+
+        ``earth_field_model`` 0: the tilted dipole ``B_e(R) = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)``
+        (paper eq. 6-2), m_e pointing to the southern hemisphere, ``earth_dipole_tilt`` from the
+        rotation axis, fixed in the Earth; 1: the IGRF at ``igrf_epoch``. ``t`` is a time (s) or an
+        array of times; the result has shape ``t.shape + (3,)``.
         """
         t = np.asarray(t, dtype=float)
         times = np.ascontiguousarray(t.reshape(-1))
         out = np.empty((times.shape[0], 3))
-        earth_field_at(times, self.dcm_eci_from_I, self.radius, self.mean_motion, float(self.phase0),
-                       float(self.greenwich0), float(self.dipole_longitude), EARTH_DIPOLE, EARTH_DIPOLE_TILT,
-                       OMEGA_EARTH, out)
+        earth_field_into(times, self.field_constants, out)
         return out.reshape(t.shape + (3,))
 
 

@@ -16,9 +16,10 @@ from .attitude import mrp_shadow
 from .compiled import record
 from .declared import N, group, parameter
 from .electromagnetics import AVERAGED, INSTANTANEOUS, check_separation
-from .environment import Orbit
+from .environment import DIPOLE, IGRF, Orbit
 from .errors import ModelInputError, check_finite
 from .formation import PAPER_AC_FREQUENCY, PAPER_INERTIA, PAPER_MASS, default_positions
+from .igrf import IGRF_EPOCHS
 
 
 def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> None:
@@ -49,13 +50,25 @@ MAX_SUBSTEPS = 10 ** 6   # RK4 substeps in one communication step (about 5 s of 
 
 
 def validate_orbit(o: Orbit) -> None:
-    """Finite orbit parameters and an altitude in (0, MAX_ALTITUDE], as every FMU checks them."""
-    for name in ("altitude", "inclination", "raan", "arg_latitude0", "phase0", "greenwich0", "dipole_longitude"):
+    """Finite orbit and field parameters, an altitude in (0, MAX_ALTITUDE], a known field model, a
+    non-negative dipole moment (0: no field) and an IGRF epoch inside IGRF_EPOCHS, as every FMU
+    checks them."""
+    for name in ("altitude", "inclination", "raan", "arg_latitude0", "phase0", "greenwich0", "dipole_longitude",
+                 "earth_dipole_moment", "earth_dipole_tilt", "igrf_epoch"):
         if not np.isfinite(getattr(o, name)):
             raise ModelInputError(f"{name} = {getattr(o, name)!r} is not finite")
     if not 0.0 < o.altitude <= MAX_ALTITUDE:
         raise ModelInputError(f"altitude = {o.altitude!r} m must be positive and at most {MAX_ALTITUDE:g} m "
                               f"(an Earth orbit)")
+    if o.earth_field_model not in (DIPOLE, IGRF):
+        raise ModelInputError(f"earth_field_model = {o.earth_field_model} must be 0 (tilted dipole) or 1 (IGRF)")
+    if o.earth_dipole_moment < 0.0:
+        raise ModelInputError(f"earth_dipole_moment = {o.earth_dipole_moment!r} A.m2 must be non-negative "
+                              f"(0: no geomagnetic field)")
+    first, last = IGRF_EPOCHS
+    if not first <= o.igrf_epoch <= last:
+        raise ModelInputError(f"igrf_epoch = {o.igrf_epoch!r} must lie in {first:g}..{last:g} (the IGRF-14 "
+                              f"coefficients)")
 
 
 @record
