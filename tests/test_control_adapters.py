@@ -8,6 +8,7 @@ from emff_fmus.dipole_allocator_fmu import DipoleAllocator
 from emff_controller.conventional import PAPER_CONVENTIONAL_GAINS, ConventionalGains, conventional_control
 from emff_fmus.conventional_controller_fmu import ConventionalController
 from emff_fmus.emff_controller_fmu import EmffController
+from emff_fmus.formation import EARTH_FIELD
 from emff_controller.kinematics import PAPER_GAINS, ControllerParams, Gains, control
 from emff_fmus.momentum_unloader_fmu import MomentumUnloader
 from emff_controller.unloading import PAPER_K_DC, UnloadingParams, unloading_dipole
@@ -161,7 +162,7 @@ def test_fmu_parameters_are_the_core_declarations(cls, records):
     variables = {v.name: v for v in slave.vars.values()}
     declared = [f for record in records for f in flat_declarations(record)]
     assert declared
-    skip = {"dipole_longitude"} | ({"L_d", *vars(Gains())} if cls is ConventionalController else set())
+    skip = set(EARTH_FIELD) | ({"L_d", *vars(Gains())} if cls is ConventionalController else set())
     for f in declared:
         if f.name in skip:
             continue

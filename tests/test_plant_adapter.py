@@ -130,6 +130,9 @@ def test_step_mean_outputs_publish_the_core_step_mean_and_keep_end_momentum(rng)
     ("ac_frequency", -1.0, "ac_frequency = -1.0 rad/s must be finite and positive"),
     ("em_model", 2, "em_model = 2 must be 0 (averaged) or 1 (instantaneous)"),
     ("phase0", float("inf"), "phase0 = inf is not finite"),
+    ("earth_field_model", 3, "earth_field_model = 3 must be 0 (tilted dipole) or 1 (IGRF)"),
+    ("earth_dipole_moment", -1.0, "earth_dipole_moment = -1.0 A.m2 must be non-negative (0: no geomagnetic field)"),
+    ("igrf_epoch", 2031.0, "igrf_epoch = 2031.0 must lie in 1900..2030 (the IGRF-14 coefficients)"),
 ])
 def test_bad_declared_parameter_is_a_model_error_naming_it(name, value, message):
     slave = make_slave()
@@ -137,6 +140,34 @@ def test_bad_declared_parameter_is_a_model_error_naming_it(name, value, message)
     slave.exit_initialization_mode()
     assert slave.guard.error == message
     assert slave.do_step(0.0, 0.1) is False
+
+
+def test_igrf_plant_publishes_the_field_along_the_orbit_and_integrates_its_torque(rng):
+    """earth_field_model = 1: B_earth is the core's IGRF at the epoch, at every communication point,
+    and the state is the core's propagation in it (bitwise)."""
+    slave = make_slave()
+    variables = {v.name: v for v in slave.vars.values()}
+    assert type(variables["earth_field_model"]).__name__ == "Integer"
+    assert slave.table.units["earth_dipole_moment"] == "A.m2" and slave.table.units["earth_dipole_tilt"] == "rad"
+    slave.earth_field_model, slave.igrf_epoch, slave.geomagnetic_field = 1, 2020.5, True
+    orbit = Orbit(earth_field_model=1, igrf_epoch=2020.5)
+    np.testing.assert_array_equal(slave.get_real(refs(slave, "B_earth[1]", "B_earth[2]", "B_earth[3]")),
+                                  orbit.earth_field(0.0))
+    slave.exit_initialization_mode()
+    assert slave.guard.error is None
+    u = PlantInputs(np.zeros((5, 3)), np.zeros((5, 3)), rng.normal(scale=10.0, size=(5, 3)), np.zeros((5, 3)))
+    slave.inputs.mu_dc[...] = u.mu_dc
+    p = PlantParams(mass=np.full(5, 200.0), inertia=np.tile(PAPER_INERTIA, (5, 1, 1)), rw_count=5, orbit=orbit,
+                    geomagnetic_field=True)
+    X = np.zeros((5, 5, 3))
+    X[0] = default_positions(5)
+    for k in range(3):
+        assert slave.do_step(k * 10.0, 10.0)
+        X = propagate(k * 10.0, X, u, p, 10.0)
+        np.testing.assert_array_equal(slave.B_earth, orbit.earth_field((k + 1) * 10.0))
+    np.testing.assert_array_equal(slave.X, X)
+    assert np.abs(slave.X[3]).max() > 0.0   # the DC dipoles turned the satellites
+    assert not np.array_equal(slave.B_earth, Orbit().earth_field(30.0))
 
 
 def test_plant_parameters_build_the_core_records_at_their_declared_defaults():

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from emff_controller.kinematics import ControllerParams
-from emff_fmus.formation import COMMANDS, STATE, UNEXPOSED, add_signals, configured_defaults
+from emff_fmus.formation import COMMANDS, EARTH_FIELD, STATE, add_signals, configured_defaults
 from fmi_adapter.fmu_state import state_array, state_fields, state_list
 from fmi_adapter.slave import EmffSlave
 
@@ -23,7 +23,7 @@ class ControllerSlave(EmffSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         n, t = self.n, self.table
-        self.formation = t.parameters(ControllerParams, n, exclude=UNEXPOSED + ("L_d", "gains"),
+        self.formation = t.parameters(ControllerParams, n, exclude=EARTH_FIELD + ("L_d", "gains"),
                                       defaults=configured_defaults(self))
         self.state = {name: np.zeros((n, 3)) for name in STATE}
         add_signals(t, "input", self.state)

@@ -34,7 +34,8 @@ SIGNALS = {   # name: (unit, description); arrays (n, 3) per satellite or (3,) f
     "B_earth": ("T", "geomagnetic field at the formation centre, {axis}, frame I"),
 }
 STATE = ("r", "v", "sigma", "omega", "h")
-UNEXPOSED = ("dipole_longitude",)   # declared core parameters the FMUs leave at the core's default
+EARTH_FIELD = ("earth_field_model", "dipole_longitude", "earth_dipole_moment", "earth_dipole_tilt", "igrf_epoch")
+"""The orbit's geomagnetic-field parameters: the plant's alone (the controllers take ``B_earth`` as an input)."""
 COMMANDS = ("f_cmd", "tau_cmd", "hdot_cmd")
 
 

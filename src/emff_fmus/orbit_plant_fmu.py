@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from emff_fmus.formation import STATE, UNEXPOSED, add_signals, configured_defaults
+from emff_fmus.formation import STATE, add_signals, configured_defaults
 from fmi_adapter.fmu_state import state_array, state_fields
 from fmi_adapter.slave import EmffSlave
 from orbit_plant.errors import ModelInputError
@@ -30,8 +30,7 @@ class OrbitPlant(EmffSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         n, t = self.n, self.table
-        self.plant_parameters = t.parameters(PlantParams, n, exclude=UNEXPOSED,
-                                             defaults=configured_defaults(self))
+        self.plant_parameters = t.parameters(PlantParams, n, defaults=configured_defaults(self))
         self.integrator_parameters = t.parameters(IntegratorSettings, n)
         self.initial_parameters = t.parameters(InitialState, n)
         self.inputs = PlantInputs.zeros(n)
