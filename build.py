@@ -289,9 +289,9 @@ def exercise_kernels(folder: str, prefix: str) -> None:
     for the project's own, ``emff_<hash>.`` for a build's FMUs) as the FMUs and the command line do,
     so that numba compiles them into the kernel cache (:mod:`orbit_plant.compiled`): two steps (a
     cold and a warm allocation) of the in-process loop (:mod:`emff_system.reference_loop`) of every
-    scenario FMU's system and scenario, and the allocator's separation check. (The instantaneous EM
-    model runs the same loops with other values.) ``folder`` (holding the packages) goes first on
-    sys.path."""
+    scenario FMU's system and scenario, the allocator's separation check, the plant's initial MRP
+    switch and the summary's attitude matrices. (The instantaneous EM model runs the same loops with
+    other values.) ``folder`` (holding the packages) goes first on sys.path."""
     sys.path.insert(0, folder)
     loop = importlib.import_module(f"{prefix}emff_system.reference_loop")
     cases = importlib.import_module(f"{prefix}emff_system.scenarios").scenarios()
@@ -300,6 +300,9 @@ def exercise_kernels(folder: str, prefix: str) -> None:
             for _ in itertools.islice(loop.steps(cases[scenario], system), 2):
                 pass
     importlib.import_module(f"{prefix}orbit_plant.electromagnetics").check_separation(cases["maintenance"].targets, 1e-6)
+    attitude, sigma0 = importlib.import_module(f"{prefix}orbit_plant.attitude"), cases["reconfiguration"].sigma0
+    attitude.mrp_shadow(sigma0)     # the plant's initial state
+    attitude.dcm_from_mrp(sigma0)   # the run summary's wheel shares (emff_system.metrics)
 
 
 def warm_up(staged: Path) -> None:
