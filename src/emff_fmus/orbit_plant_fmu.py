@@ -25,7 +25,7 @@ from orbit_plant.parameters import InitialState, IntegratorSettings, PlantParams
 
 class OrbitPlant(EmffSlave):
     description = ("Relative orbit, attitude and reaction-wheel dynamics of n EMFF satellites "
-                   "under far-field dipole forces and torques (Takahashi, Sakamoto, Sakai, JGCD)")
+                   "under far-field dipole (or near-field coil) forces and torques (Takahashi, Sakamoto, Sakai, JGCD)")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -99,7 +99,7 @@ class EmffSystemFmu(EmffSlave):
         self._check_parameters()
         with _as_model_error():
             self._load()
-            radii = {f"coil_radius[{j + 1}]": self.coil_radius for j in range(self.n)}
+            radii = {f"coil_radius[{j + 1}]": self.coil_radius for j in range(self.n)} if self.em_model == 2 else {}
             self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model, **radii,
                                                                          "step_mean_outputs": self.step_mean_outputs}})
             self.omega_f = self.master.probe(["plant.ac_frequency"]).read()[0] if self.em_model else None

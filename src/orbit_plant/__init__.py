@@ -1,7 +1,8 @@
 """Orbit plant: the project's one home for the EMFF physics (numpy and numba, no FMI imports).
 
 Modules: :mod:`attitude` (MRP kinematics), :mod:`electromagnetics` (far-field dipoles: the force
-law), :mod:`environment` (orbit, gravity gradient, geomagnetic field), :mod:`dynamics` (equations
+law), :mod:`coils` (the near-field coil model), :mod:`environment` (orbit, gravity gradient, geomagnetic
+field; :mod:`igrf` its IGRF option), :mod:`dynamics` (equations
 of motion, integrator, momentum), :mod:`parameters` (the plant's parameters), :mod:`formation`
 (the paper's satellites and formations), :mod:`errors` (model errors), :mod:`declared` (parameter
 metadata), :mod:`compiled` (numba set-up: ``jit`` and its content-keyed cache). Each module holds

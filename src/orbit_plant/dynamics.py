@@ -33,7 +33,7 @@ from .coils import add_corrections, corrections, overlapping_pair
 from .electromagnetics import AVERAGED, NEAR_FIELD, closest_pair, dipole_sets, pair_force_torque
 from .environment import gravity_gradient_torque1, magnetic_torque1, tidal_acceleration1
 from .errors import SeparationError, check_finite
-from .parameters import IntegratorSettings, PlantParams, longest_substep
+from .parameters import IntegratorSettings, PlantParams, check_coils_apart, longest_substep
 
 R, V, SIGMA, OMEGA, H = range(5)
 OK, TOO_CLOSE, COILS_OVERLAP = 0, 1, 2   # status of rk4
@@ -74,6 +74,7 @@ def _actuation(u: PlantInputs, p: PlantParams, ideal, X: np.ndarray) -> Actuatio
     def array(a):
         return np.ascontiguousarray(a, dtype=float)
     if p.em_model == NEAR_FIELD and ideal is None:
+        check_coils_apart(X[0], p.coil_radius)   # the tabulation needs d_jk > a_j + a_k
         C, D = corrections(X[0], X[2], p.coil_radius)
     else:
         C, D = np.zeros((0, 3, 3)), np.zeros((0, 0, 2, 3, 3, 3))
@@ -302,7 +303,8 @@ def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration
     if status == TOO_CLOSE:
         raise SeparationError(int(j), int(k), float(d), p.min_distance)
     if status == COILS_OVERLAP:
-        raise SeparationError(int(j), int(k), float(d), p.min_distance, (p.coil_radius[j], p.coil_radius[k]))
+        a_j, a_k = float(p.coil_radius[j]), float(p.coil_radius[k])
+        raise SeparationError(int(j), int(k), float(d), a_j + a_k, (a_j, a_k))
     check_state(X)
     return X
 

@@ -22,6 +22,7 @@ class SeparationError(ModelError):
     other's bounding sphere."""
 
     def __init__(self, j: int, k: int, distance: float, min_distance: float, coils: tuple | None = None):
+        """``min_distance`` the limit (m), in the coils' case a_j + a_k with ``coils = (a_j, a_k)``."""
         self.pair = (j, k)
         limit = (f"min_distance = {min_distance:.6g} m where the far-field dipole model is invalid" if coils is None
                  else f"coil_radius[{j + 1}] + coil_radius[{k + 1}] = {coils[0]:.6g} + {coils[1]:.6g} m where "

@@ -14,7 +14,7 @@ import numpy as np
 
 from .attitude import mrp_shadow
 from .compiled import record
-from .declared import N, group, parameter
+from .declared import N, declarations, default_for, group, parameter
 from .coils import overlapping_pair
 from .electromagnetics import AVERAGED, INSTANTANEOUS, NEAR_FIELD, check_separation
 from .environment import DIPOLE, IGRF, Orbit
@@ -51,7 +51,8 @@ def check_coils_apart(r_I: np.ndarray, coil_radius: np.ndarray) -> None:
     a_j + a_k apart (coil radii ``coil_radius`` (n,), m)."""
     d, j, k = overlapping_pair(np.ascontiguousarray(r_I, dtype=float), np.ascontiguousarray(coil_radius, dtype=float))
     if d >= 0.0:
-        raise SeparationError(int(j), int(k), float(d), 0.0, (float(coil_radius[j]), float(coil_radius[k])))
+        a_j, a_k = float(coil_radius[j]), float(coil_radius[k])
+        raise SeparationError(int(j), int(k), float(d), a_j + a_k, (a_j, a_k))
 
 
 MAX_ALTITUDE = 1e9   # m: beyond it the Earth's gravity no longer dominates (sphere of influence 0.9e9 m)
@@ -122,8 +123,9 @@ class PlantParams:
     min_distance: float = parameter(1.0, "m", "smallest separation allowed by the far-field dipole model")
 
     def __post_init__(self):
-        if self.coil_radius is None:   # omitted: the default for every satellite
-            object.__setattr__(self, "coil_radius", np.full(self.n, DEFAULT_COIL_RADIUS))
+        if self.coil_radius is None:   # omitted (it acts in em_model 2 only): the declared default
+            declaration = next(f for f in declarations(PlantParams) if f.name == "coil_radius")
+            object.__setattr__(self, "coil_radius", default_for(declaration, self.n))
 
     @property
     def n(self) -> int:

@@ -94,7 +94,7 @@ def add_parser(sub, root: Path, epilog: str, formatter) -> None:
     p.add_argument("--stop-time", type=positive, metavar="S", help="simulated length in s (overrides --orbits)")
     p.add_argument("--step-size", type=step_argument, metavar="S|ac",
                    help="communication step in s, or 'ac' for one AC period of each sample's omega_f (default: the "
-                        "scenario's; 'ac' with --em-model 1)")
+                        "scenario's; 'ac' with --em-model 1 or 2)")
     p.add_argument("--em-model", type=int, choices=(0, 1, 2), help="0 averaged (default), 1 instantaneous, "
                    "2 near-field")
     p.add_argument("--output-interval", type=positive, metavar="S",
@@ -264,7 +264,8 @@ def cmd_campaign(args, root: Path) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_ERROR
     if spec.ac_frequency is not None and spec.em_model == 0:
-        print("warning: omega_f acts in the instantaneous model only (--em-model 1); the averaged model ignores it",
+        print("warning: omega_f acts in the instantaneous and near-field models only (--em-model 1, 2); the averaged "
+              "model ignores it",
               file=sys.stderr)
     done = len(store.finished() & set(range(spec.total)))
     where = args.scheduler or f"a LocalCluster of {args.workers} worker process{'es' * (args.workers > 1)}"
