@@ -77,16 +77,16 @@ def test_a_failing_sample_is_recorded_and_the_others_go_on(ssp_dir, tmp_path):
 
 
 def test_an_interrupted_campaign_resumes_without_recomputing(ssp_dir, tmp_path):
-    base = ["--ssp", ssp_dir / "EmffProposed.ssp", "--samples", "6", *SHORT, "--workers", "1"]
+    base = ["--ssp", ssp_dir / "EmffProposed.ssp", "--samples", "10", *SHORT, "--workers", "1"]
     out = tmp_path / "resumed"
     process = campaign(*base, "--out", out, cwd=tmp_path, wait=False)
-    wait_for_rows(out, 2, process)
+    wait_for_rows(out, 1, process)   # then interrupt: (9 samples, ~1 s each, are left to run)
     process.send_signal(signal.SIGINT)
     stdout, stderr = process.communicate(timeout=120)
     assert process.returncode == 130, stderr
     assert "rerun the same command to resume" in stderr
     kept = {p.name: p.stat().st_mtime_ns for p in (out / "rows").glob("sample-*.parquet")}
-    assert 2 <= len(kept) < 6
+    assert 1 <= len(kept) < 10
     again = campaign(*base, "--out", out, "--workers", "2", cwd=tmp_path)   # the workers do not change results
     assert again.returncode == 0, again.stderr
     assert f"{len(kept)} done before: resuming" in again.stderr

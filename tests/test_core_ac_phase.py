@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from dipole_allocator.phase import (cancel_drift, drift_phase, drift_rotation, drift_terms, mean_momentum_offset,
+from dipole_allocator.phase import (cancel_drift, drift_phase, drift_rotation, drift_terms,
                                     rotate_phase)
 from dipole_allocator.settings import AllocatorSettings
 from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque, dipole_at
@@ -19,6 +19,13 @@ B_E = np.array([1.2e-5, -2.3e-5, 3.1e-5])   # T, frame I (LEO magnitude)
 
 def dipoles(rng, n=5):
     return rng.normal(scale=2e4, size=(n, 3)), rng.normal(scale=2e4, size=(n, 3))
+
+
+def mean_momentum_offset(mu_sin, mu_cos, b_earth, ac_frequency, t):
+    """The docstring's ``ΔH_j = (μs_j cos ψ − μc_j sin ψ) × B_e / ω_f``, ψ = ω_f t (n, 3), N·m·s,
+    frame I, written out independently of the module."""
+    psi = ac_frequency * t
+    return magnetic_torque(mu_sin * math.cos(psi) - mu_cos * math.sin(psi), b_earth) / ac_frequency
 
 
 def drift_q(s, c, b, psi):

@@ -13,7 +13,6 @@ from fmpy.validation import validate_fmu
 from emff_controller.kinematics import ControllerParams, control
 from emff_system import reference_loop
 from emff_system.cli import main as cli_main, run_case
-from emff_system.campaign.worker import _share
 from emff_system.errors import MasterError
 from emff_system.master import Master
 from emff_system.recording import Recording
@@ -349,21 +348,16 @@ def test_scenario_fmu_warns_when_an_instantaneous_step_is_not_whole_ac_periods(f
 
 
 def test_master_rejects_a_controller_plant_mismatch_before_the_first_step(ssp_dir):
+    """A shared parameter set on one component is set on every component that declares it (one
+    value feeds all); different values for two components are refused before the first step."""
     with Master(ssp_dir / "EmffProposed.ssp") as master:
         with pytest.raises(MasterError, match=r"parameter mass\[2\] differs between components: controller = "
                                               r"200.0, plant = 150.0"):
-            master.initialise(overrides={"plant": {"mass[2]": 150.0}})
-    with Master(ssp_dir / "EmffProposed.ssp") as master:
-        with pytest.raises(MasterError, match="parameter rw_count differs"):
-            master.initialise(overrides={"controller": {"rw_count": 3}})
+            master.initialise(overrides={"plant": {"mass[2]": 150.0}, "controller": {"mass[2]": 200.0}})
     with Master(ssp_dir / "EmffProposed.ssp") as master:   # one ω_f feeds the plant and the allocator
-        with pytest.raises(MasterError, match=r"parameter ac_frequency differs between components: allocator = "
-                                              r"25.13\d+, plant = 50.0"):
-            master.initialise(overrides={"plant": {"ac_frequency": 50.0}})
-        overrides = {"plant": {"ac_frequency": 50.0, "em_model": 1}}
-        _share(master, overrides)   # what a campaign's drawn ω_f does
-        assert overrides == {"plant": {"ac_frequency": 50.0, "em_model": 1}, "allocator": {"ac_frequency": 50.0}}
-        master.initialise(overrides=overrides)
+        master.initialise(overrides={"plant": {"ac_frequency": 50.0, "mass[2]": 150.0}})
+        assert master.probe(["allocator.ac_frequency", "plant.ac_frequency"]).read().tolist() == [50.0, 50.0]
+        assert master.probe(["controller.mass[2]"]).read().tolist() == [150.0]
 
 
 def test_master_takes_the_shared_parameters_from_the_ssp(ssp_dir, tmp_path):

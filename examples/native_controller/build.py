@@ -31,7 +31,7 @@ sys.path.insert(0, str(HERE.parents[1] / "src"))
 
 from emff_controller.conventional import ConventionalGains  # noqa: E402
 from emff_controller.kinematics import ControllerParams  # noqa: E402
-from emff_fmus.formation import COMMANDS, SIGNALS, STATE, UNEXPOSED  # noqa: E402
+from emff_fmus.formation import COMMANDS, EARTH_FIELD, SIGNALS, STATE  # noqa: E402
 from fmi_adapter.variables import AXES, UNITS, element_names  # noqa: E402
 from orbit_plant.declared import declarations, default_for, shape_for  # noqa: E402
 from orbit_plant.environment import MU_EARTH, R_EARTH  # noqa: E402
@@ -75,7 +75,7 @@ def interface(n: int) -> tuple[list[Variable], dict[str, int]]:
     def add_declared(cls):
         for field in declarations(cls):
             name, meta = field.name, field.metadata
-            if name in UNEXPOSED + ("L_d", "gains"):
+            if name in EARTH_FIELD + ("L_d", "gains"):
                 continue
             if "group" in meta:
                 add_declared(meta["group"])

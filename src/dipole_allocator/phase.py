@@ -81,12 +81,3 @@ def cancel_drift(mu_sin: np.ndarray, mu_cos: np.ndarray, b_earth: np.ndarray, ac
     if phi == 0.0:
         return mu_sin, mu_cos
     return rotate_phase(mu_sin, mu_cos, phi)
-
-
-def mean_momentum_offset(mu_sin: np.ndarray, mu_cos: np.ndarray, b_earth: np.ndarray, ac_frequency: float,
-                         t: float) -> np.ndarray:
-    """``ΔH_j = (μs_j cos ψ − μc_j sin ψ) × B_e / ω_f``, ψ = ω_f t (n, 3), N·m·s, frame I: the mean
-    over the AC cycle from ``t`` (s) of each body's angular momentum change by ``μ_j(t') × B_e``
-    minus its value at t (dipoles (n, 3), A·m², field (3,), T, ω_f = ``ac_frequency``, rad/s)."""
-    psi = ac_frequency * t
-    return magnetic_torque(mu_sin * math.cos(psi) - mu_cos * math.sin(psi), b_earth) / ac_frequency

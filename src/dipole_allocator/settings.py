@@ -7,7 +7,7 @@ import numpy as np
 
 from orbit_plant.declared import declared_as, parameter
 from orbit_plant.errors import ModelInputError
-from orbit_plant.parameters import PlantParams
+from orbit_plant.parameters import PlantParams, check_ac_frequency
 
 MIN_NORM, MIN_TORQUE = 0, 1
 AS_SOLVED, CANCEL_DRIFT = 0, 1   # ac_phase: the solver's phase, or the one minimising the geomagnetic drift
@@ -31,7 +31,9 @@ class AllocatorSettings:
                                                "minimise the geomagnetic mean-rate drift sum_j |dH_j|^2 "
                                                "(needs B_earth, ac_frequency and geomagnetic_field)")
     ac_frequency: float = declared_as(PlantParams, "ac_frequency")
-    geomagnetic_field: bool = declared_as(PlantParams, "geomagnetic_field")   # without it: no drift to cancel
+    geomagnetic_field: bool = declared_as(PlantParams, "geomagnetic_field",
+                                          "whether the plant applies mu_j x B_e (shared with the plant): "
+                                          "ac_phase = 1 rotates the dipoles only then")
 
     def validate(self) -> None:
         """Raise :class:`~orbit_plant.errors.ModelInputError` for unusable settings."""
@@ -48,5 +50,4 @@ class AllocatorSettings:
         if self.ac_phase not in (AS_SOLVED, CANCEL_DRIFT):
             raise ModelInputError(f"ac_phase = {self.ac_phase} must be 0 (as solved) or 1 (cancel the geomagnetic "
                                   f"mean-rate drift)")
-        if not (np.isfinite(self.ac_frequency) and self.ac_frequency > 0.0):
-            raise ModelInputError(f"ac_frequency = {self.ac_frequency!r} rad/s must be finite and positive")
+        check_ac_frequency(self.ac_frequency)

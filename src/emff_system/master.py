@@ -463,8 +463,10 @@ class Master:
         for name in overrides or {}:
             if name not in self.components:
                 raise MasterError(f"parameter override for unknown component {name!r}")
-        overrides = {name: {variable: self.components[name].parameter(variable, value, "parameter override")
-                            for variable, value in values.items()} for name, values in (overrides or {}).items()}
+        overrides = self._shared({name: {variable: self.components[name].parameter(variable, value,
+                                                                                   "parameter override")
+                                         for variable, value in values.items()}
+                                  for name, values in (overrides or {}).items()})
         for name, inst in self.components.items():
             inst.messages.clear()   # the log of this run only (last_error)
             if inst.instantiated:  # a second run: back to the instantiated state
@@ -495,6 +497,21 @@ class Master:
             inst = self.components[name]
             inst.call("exitInitializationMode", self.time, inst.slave.exitInitializationMode)
             done.add(name)
+
+    def _shared(self, overrides: dict[str, dict]) -> dict[str, dict]:
+        """``overrides`` with each value of a shared parameter (e.g. ``plant.ac_frequency``) also set
+        on every other component that declares it and is not given its own: one value feeds all."""
+        shared = {name: dict(values) for name, values in overrides.items()}
+        for name, values in overrides.items():
+            for variable, value in values.items():
+                if variable.partition("[")[0] not in self.shared_parameters:
+                    continue
+                for other, inst in self.components.items():
+                    var = inst.variables.get(variable)
+                    if (other != name and var is not None and var.causality == "parameter"
+                            and variable not in overrides.get(other, {})):
+                        shared.setdefault(other, {})[variable] = value
+        return shared
 
     def _check_shared_parameters(self) -> None:
         """Components that declare a shared parameter must have the same elements of it (FMUs

@@ -37,12 +37,15 @@ def group(cls, description: str = "") -> dataclasses.Field:
     return dataclasses.field(default_factory=cls, metadata={"group": cls, "description": description})
 
 
-def declared_as(cls, name: str) -> dataclasses.Field:
+def declared_as(cls, name: str, description: str | None = None) -> dataclasses.Field:
     """A new field with the declaration of field ``name`` of ``cls``: one parameter that two
-    records share (e.g. the satellites' masses, in the plant's and the controller's parameters)."""
+    records share (e.g. the satellites' masses, in the plant's and the controller's parameters),
+    with its own ``description`` if given (what it means to this record)."""
     declaration = _declaration(cls, name)
+    metadata = dict(declaration.metadata) if description is None else {**declaration.metadata,
+                                                                       "description": description}
     return dataclasses.field(default=declaration.default, default_factory=declaration.default_factory,
-                             metadata=declaration.metadata)
+                             metadata=metadata)
 
 
 def description_of(cls, name: str) -> str:

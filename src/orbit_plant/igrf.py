@@ -28,11 +28,20 @@ IGRF_EPOCHS = (1900.0, 2030.0)  # decimal years covered by the IGRF-14 coefficie
 NANOTESLA = 1e-9               # T per nT
 
 
+def check_epoch(epoch: float) -> None:
+    """Raise :class:`ModelInputError` unless the decimal year ``epoch`` lies in IGRF_EPOCHS."""
+    first, last = IGRF_EPOCHS
+    if not first <= epoch <= last:
+        raise ModelInputError(f"igrf_epoch = {epoch!r} must lie in {first:g}..{last:g} (the IGRF-14 coefficients)")
+
+
 @functools.lru_cache(maxsize=16)
 def igrf_coefficients(epoch: float) -> tuple[np.ndarray, np.ndarray]:
     """Gauss coefficients (g, h), nT, as arrays (14, 14) indexed [n, m] (zero outside 1 ≤ n ≤ 13,
     m ≤ n), at the decimal year ``epoch``, interpolated as ``ppigrf.igrf_gc`` does; read-only.
-    Raises :class:`ModelInputError` naming ``earth_field_model`` if ppigrf is not installed."""
+    Raises :class:`ModelInputError` naming ``igrf_epoch`` outside IGRF_EPOCHS, or
+    ``earth_field_model`` if ppigrf is not installed."""
+    check_epoch(epoch)
     try:   # pandas: slow to import, only for the IGRF
         from ppigrf.ppigrf import read_shc, yearfrac_to_datetime
     except ImportError as error:

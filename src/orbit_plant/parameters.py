@@ -20,7 +20,7 @@ from .electromagnetics import AVERAGED, INSTANTANEOUS, NEAR_FIELD, check_separat
 from .environment import DIPOLE, IGRF, Orbit
 from .errors import ModelInputError, SeparationError, check_finite
 from .formation import DEFAULT_COIL_RADIUS, PAPER_AC_FREQUENCY, PAPER_INERTIA, PAPER_MASS, default_positions
-from .igrf import IGRF_EPOCHS
+from .igrf import check_epoch
 
 
 def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> None:
@@ -55,6 +55,12 @@ def check_coils_apart(r_I: np.ndarray, coil_radius: np.ndarray) -> None:
         raise SeparationError(int(j), int(k), float(d), a_j + a_k, (a_j, a_k))
 
 
+def check_ac_frequency(value: float) -> None:
+    """Raise :class:`ModelInputError` unless the AC frequency ``value`` (rad/s) is finite and positive."""
+    if not (np.isfinite(value) and value > 0.0):
+        raise ModelInputError(f"ac_frequency = {value!r} rad/s must be finite and positive")
+
+
 MAX_ALTITUDE = 1e9   # m: beyond it the Earth's gravity no longer dominates (sphere of influence 0.9e9 m)
 MAX_SUBSTEPS = 10 ** 6   # RK4 substeps in one communication step (about 5 s of work, 72 MB of field samples)
 
@@ -75,10 +81,7 @@ def validate_orbit(o: Orbit) -> None:
     if o.earth_dipole_moment < 0.0:
         raise ModelInputError(f"earth_dipole_moment = {o.earth_dipole_moment!r} A.m2 must be non-negative "
                               f"(0: no geomagnetic field)")
-    first, last = IGRF_EPOCHS
-    if not first <= o.igrf_epoch <= last:
-        raise ModelInputError(f"igrf_epoch = {o.igrf_epoch!r} must lie in {first:g}..{last:g} (the IGRF-14 "
-                              f"coefficients)")
+    check_epoch(o.igrf_epoch)
 
 
 @record
@@ -156,8 +159,7 @@ class PlantParams:
             if not (np.isfinite(a) and a > 0.0):
                 raise ModelInputError(f"coil_radius[{j + 1}] = {float(a)!r} m of satellite {j + 1} must be finite "
                                       f"and positive")
-        if not np.isfinite(self.ac_frequency) or self.ac_frequency <= 0.0:
-            raise ModelInputError(f"ac_frequency = {self.ac_frequency!r} rad/s must be finite and positive")
+        check_ac_frequency(self.ac_frequency)
         if not np.isfinite(self.min_distance) or self.min_distance <= 0.0:
             raise ModelInputError(f"min_distance = {self.min_distance!r} m must be finite and positive")
 

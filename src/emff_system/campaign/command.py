@@ -160,9 +160,9 @@ OWN = {"em_model": "--em-model", "r_d": "the scenario's targets", "sigma_d": "th
 
 def _check_parameters(master: Master, spec: Spec) -> None:
     """Every parameter the spec names exists in its component and takes every value given (both
-    ends of a range, every grid value); ranges only for Real parameters; none that the components
-    share (the mass and inertia errors disperse the plant's against the model) or the campaign
-    sets itself."""
+    ends of a range, every grid value); ranges only for Real parameters; not mass or inertia (the mass
+    and inertia errors disperse the plant's against the model) nor what the campaign sets itself. A
+    shared parameter set on one component reaches every component that declares it (the master)."""
     given = [*((n, v, "set") for n, v in spec.set.items()),
              *((n, v, "vary") for n, bounds in spec.vary.items() for v in bounds),
              *((n, v, "grid") for n, values in spec.grid.items() for v in values)]
@@ -172,10 +172,9 @@ def _check_parameters(master: Master, spec: Spec) -> None:
             raise CampaignError(f"{name}: {master.ssp.name} has no component {component!r}; its components: "
                                 f"{', '.join(master.components)}")
         base = variable.partition("[")[0]
-        if base in master.shared_parameters:
-            raise CampaignError(f"{kind} {name}: {base} is a formation parameter every component must agree on "
-                                f"({', '.join(master.shared_parameters)}); the plant's mass and inertia take "
-                                f"--mass-error and --inertia-error")
+        if base in ("mass", "inertia"):
+            raise CampaignError(f"{kind} {name}: {base} is a formation parameter every component must agree on; "
+                                f"the plant's mass and inertia take --mass-error and --inertia-error")
         if base in OWN:
             raise CampaignError(f"{kind} {name}: the campaign sets {base} itself ({OWN[base]})")
         inst = master.components[component]

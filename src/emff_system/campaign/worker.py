@@ -144,18 +144,6 @@ def _masses(job: Job, values: dict[str, dict]) -> np.ndarray:
     return np.array([plant.get(f"mass[{j + 1}]", m) for j, m in enumerate(job.mass)])
 
 
-def _share(master: Master, overrides: dict[str, dict]) -> None:
-    """The plant's values of the shared parameters a sample sets (its drawn ω_f) set on every other
-    component that declares them too: one value feeds all (the relaxed parameters are not shared)."""
-    for name, value in list(overrides.get("plant", {}).items()):
-        if name.partition("[")[0] not in master.shared_parameters:
-            continue
-        for component, inst in master.components.items():
-            var = inst.variables.get(name)
-            if component != "plant" and var is not None and var.causality == "parameter":
-                overrides.setdefault(component, {})[name] = value
-
-
 def _attempt(job: Job, ssp: bytes, values: dict[str, dict], targets: np.ndarray):
     """Run the sample once: (its :class:`_Watch` watch, None) or (the watch or None, the error)."""
     watch = None
@@ -164,7 +152,6 @@ def _attempt(job: Job, ssp: bytes, values: dict[str, dict], targets: np.ndarray)
         overrides = {"plant": {"em_model": job.em_model}}
         for component, parameters in values.items():
             overrides.setdefault(component, {}).update(parameters)
-        _share(master, overrides)
         watch = _Watch(master, job, targets)
         master.run(stop_time=job.stop_time, step_size=job.step_for(values), record=metrics.RECORD,
                    output_interval=job.output_interval, overrides=overrides, stop=watch)
