@@ -355,9 +355,9 @@ def test_master_rejects_a_controller_plant_mismatch_before_the_first_step(ssp_di
                                               r"200.0, plant = 150.0"):
             master.initialise(overrides={"plant": {"mass[2]": 150.0}, "controller": {"mass[2]": 200.0}})
     with Master(ssp_dir / "EmffProposed.ssp") as master:   # one ω_f feeds the plant and the allocator
-        master.initialise(overrides={"plant": {"ac_frequency": 50.0, "mass[2]": 150.0}})
+        master.initialise(overrides={"plant": {"ac_frequency": 50.0, "inertia[2,1,1]": 120.0}})
         assert master.probe(["allocator.ac_frequency", "plant.ac_frequency"]).read().tolist() == [50.0, 50.0]
-        assert master.probe(["controller.mass[2]"]).read().tolist() == [150.0]
+        assert master.probe(["controller.inertia[2,1,1]"]).read().tolist() == [120.0]
 
 
 def test_master_takes_the_shared_parameters_from_the_ssp(ssp_dir, tmp_path):
@@ -375,7 +375,7 @@ def test_master_takes_the_shared_parameters_from_the_ssp(ssp_dir, tmp_path):
         assert "mass" not in master.shared_parameters and "rw_count" in master.shared_parameters
         master.initialise(overrides={"plant": {"mass[2]": 150.0}})
         with pytest.raises(MasterError, match="parameter rw_count differs"):
-            master.initialise(overrides={"controller": {"rw_count": 3}})
+            master.initialise(overrides={"controller": {"rw_count": 3}, "plant": {"rw_count": 5}})
 
 
 def test_collision_course_stops_the_run_naming_the_satellites(ssp_dir):

@@ -595,6 +595,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     signal.signal(signal.SIGTERM, _terminate)   # outside a run (Stop): unwind, so that clean-up runs
+    signal.signal(signal.SIGINT, signal.default_int_handler)   # Ctrl-C interrupts even a background job's
     try:
         return args.handler(args)
     except UsageError as exc:
