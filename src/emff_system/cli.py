@@ -169,7 +169,8 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
                **metrics.summary(run, case.targets, case.rw_count),
                "allocator_failures": int(recording.column("allocator.failures")[-1])}   # every step, not samples
     if plot:
-        plots.plot_run(run, case.targets, case.rw_count, f"{ssp.stem}: {case.title}", results / f"{stem}.png")
+        model = ("", " — instantaneous EM model", " — near-field coils")[em_model]
+        plots.plot_run(run, case.targets, case.rw_count, f"{ssp.stem}: {case.title}{model}", results / f"{stem}.png")
     return {"run": run, "summary": summary, "stem": stem, "error": None}
 
 

@@ -279,6 +279,7 @@ class Instance:
         self.clock = None
         self.instance_name = f"{name}#{next(_COUNTER)}"
         self.instantiated = False
+        self.initialised = False   # left Initialization Mode since it was instantiated or reset
         if in_process:
             self.callbacks = None
             self.slave = PythonSlave(unzip_dir, self.md, self.instance_name, self.log)

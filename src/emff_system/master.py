@@ -471,6 +471,7 @@ class Master:
             inst.messages.clear()   # the log of this run only (last_error)
             if inst.instantiated:  # a second run: back to the instantiated state
                 inst.call("reset", self.time, inst.slave.reset)
+                inst.initialised = False
                 continue
             self.imported = True   # its Python package may be imported from here on (see _FOLDERS)
             try:
@@ -496,6 +497,7 @@ class Master:
                     inputs.target.check("setReal", inputs.push_feed(feed), self.time)
             inst = self.components[name]
             inst.call("exitInitializationMode", self.time, inst.slave.exitInitializationMode)
+            inst.initialised = True
             done.add(name)
 
     def _shared(self, overrides: dict[str, dict]) -> dict[str, dict]:
@@ -668,15 +670,17 @@ class Master:
         return recording
 
     def close(self) -> None:
-        """Terminate and free the components (idempotent); remove the extraction folder now if no
+        """Terminate (those out of Initialization Mode) and free the components (idempotent); remove the extraction folder now if no
         component was instantiated, else at interpreter exit (see :data:`_FOLDERS`). Not while a
         step is running (the components are gone after it)."""
         for inst in self.components.values():
             if inst.instantiated:
-                try:
-                    inst.slave.terminate()
-                except FMICallException:
-                    pass
+                if inst.initialised:   # fmi2Terminate is not allowed in Initialization Mode
+                    try:
+                        inst.slave.terminate()
+                    except FMICallException:
+                        pass
+                    inst.initialised = False
                 inst.slave.freeInstance()
                 inst.instantiated = False
             inst.detach()
