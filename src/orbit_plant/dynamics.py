@@ -68,14 +68,28 @@ class Actuation(NamedTuple):
     coil_correction: np.ndarray   # (n, n, 2, 3, 3, 3) coils.coil_corrections (NEAR_FIELD), else empty
 
 
+_last_tables: list = [None, None]   # [key, (C, D)] of the last coil tabulation
+
+
+def _coil_tables(X: np.ndarray, coil_radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~orbit_plant.coils.corrections` at the positions and attitudes of X, reused when they
+    are those of the last call (a step's published outputs and the next step's start share a state)."""
+    r, sigma = np.ascontiguousarray(X[0], dtype=float), np.ascontiguousarray(X[2], dtype=float)
+    radius = np.ascontiguousarray(coil_radius, dtype=float)
+    key = (r.tobytes(), sigma.tobytes(), radius.tobytes())
+    if _last_tables[0] != key:
+        check_coils_apart(r, radius)   # the tabulation needs d_jk > a_j + a_k
+        _last_tables[:] = [key, corrections(r, sigma, radius)]
+    return _last_tables[1]
+
+
 def _actuation(u: PlantInputs, p: PlantParams, ideal, X: np.ndarray) -> Actuation:
     """The record of u, and of ``ideal = (f_I, tau_I)`` if given; in the near-field model with the
     coil corrections tabulated at the state X."""
     def array(a):
         return np.ascontiguousarray(a, dtype=float)
     if p.em_model == NEAR_FIELD and ideal is None:
-        check_coils_apart(X[0], p.coil_radius)   # the tabulation needs d_jk > a_j + a_k
-        C, D = corrections(X[0], X[2], p.coil_radius)
+        C, D = _coil_tables(X, p.coil_radius)
     else:
         C, D = np.zeros((0, 3, 3)), np.zeros((0, 0, 2, 3, 3, 3))
     if ideal is None:
