@@ -17,7 +17,7 @@
 
 Every part runs in a process of its own, so that no leg runs on another's caches or compiled code.
 (Numba fingerprints a namedtuple argument by its class's name; before the records were named per
-copy of the sources, :func:`orbit_plant.compiled.record`, the kernels of a second copy in one
+copy of the sources, :func:`modelbase.compiled.record`, the kernels of a second copy in one
 process took numba's Python dispatch path at every call, ~0.3 ms per plant step.)
 
     python benchmarks/fmi_calls.py [--fmus fmus] [--ssp ssp/EmffProposed.ssp] [--steps 600] [--scenario-fmu]

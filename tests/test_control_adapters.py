@@ -13,7 +13,7 @@ from emff_fmus.formation import EARTH_FIELD
 from emff_controller.kinematics import PAPER_GAINS, ControllerParams, Gains, control
 from emff_fmus.momentum_unloader_fmu import MomentumUnloader
 from emff_controller.unloading import PAPER_K_DC, UnloadingParams, unloading_dipole
-from orbit_plant.declared import declarations, default_for
+from modelbase.declared import declarations, default_for
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
 

@@ -8,9 +8,9 @@ import pytest
 from dipole_allocator.phase import (cancel_drift, drift_phase, drift_rotation, drift_terms,
                                     rotate_phase)
 from dipole_allocator.settings import AllocatorSettings
+from modelbase.errors import ModelInputError
 from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque, dipole_at
 from orbit_plant.environment import magnetic_torque
-from orbit_plant.errors import ModelInputError
 from orbit_plant.formation import paper_targets
 
 OMEGA = 16.0 * np.pi                   # rad/s

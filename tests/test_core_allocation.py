@@ -9,8 +9,8 @@ from dipole_allocator.null_space import is_local_minimum
 from dipole_allocator.objectives import MIN_TORQUE_REGULARISATION
 from dipole_allocator.problem import Problem
 from dipole_allocator.settings import MIN_NORM, MIN_TORQUE, AllocatorSettings
-from orbit_plant.errors import ModelInputError
 from emff_controller.kinematics import ControllerParams, control
+from modelbase.errors import ModelInputError
 from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque
 from orbit_plant.formation import PAPER_INERTIA, default_positions, paper_targets
 

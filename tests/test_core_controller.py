@@ -6,9 +6,9 @@ import pytest
 import oracles
 from emff_controller.kinematics import ControllerParams, Gains, control, null_space_law
 from oracles import constraint_matrix, law_sizes, null_space_basis
+from modelbase.errors import ModelInputError
 from orbit_plant.attitude import cross, dcm_from_mrp
 from orbit_plant.dynamics import PlantInputs, angular_momentum, propagate
-from orbit_plant.errors import ModelInputError
 from orbit_plant.parameters import PlantParams
 from orbit_plant.formation import PAPER_INERTIA, default_positions, paper_targets
 

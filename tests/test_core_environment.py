@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
+from modelbase.errors import ModelInputError
 from orbit_plant.environment import (EARTH_DIPOLE, EARTH_DIPOLE_TILT, OMEGA_EARTH, Orbit,
                                      gravity_gradient_torque, tidal_acceleration)
-from orbit_plant.errors import ModelInputError
 from orbit_plant.parameters import validate_orbit
 
 

@@ -7,9 +7,9 @@ import ppigrf
 import pytest
 from ppigrf.ppigrf import read_shc, yearfrac_to_datetime
 
+from modelbase.errors import ModelInputError
 from orbit_plant.electromagnetics import MU0_OVER_4PI
 from orbit_plant.environment import IGRF, OMEGA_EARTH, Orbit, earth_field_at, igrf_field_at
-from orbit_plant.errors import ModelInputError
 from orbit_plant.igrf import IGRF_DEGREE, IGRF_EPOCHS, IGRF_RADIUS, igrf_coefficients, igrf_ecef1, igrf_spherical1
 
 

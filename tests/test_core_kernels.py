@@ -1,4 +1,4 @@
-"""Core tier: the compiled loops' cache (orbit_plant.compiled) is keyed by module name and content,
+"""Core tier: the compiled loops' cache (modelbase.compiled) is keyed by module name and content,
 not by path, so an FMU's freshly extracted copy of the packages reuses the code compiled by an
 earlier process; a compiled module's key covers the compiled modules it imports; a process that
 compiles says so in one line; a cache folder that cannot be written falls back to a per-user
@@ -10,7 +10,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-PLANT = Path(__file__).resolve().parents[1] / "src" / "orbit_plant"
+import build
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+COMPILED = SRC / "modelbase" / "compiled.py"
+EM_MODULES = ("modelbase/compiled.py", "modelbase/errors.py", "orbit_plant/electromagnetics.py")
 
 PROBE = """
 import importlib, json, sys
@@ -25,6 +29,15 @@ print(json.dumps({"value": float(value[0]) if isinstance(value, tuple) else floa
 """
 
 
+def copy_sources(folder: Path, modules: tuple[str, ...]) -> None:
+    """Copy ``modules`` (paths under src/) into the package ``folder/copied``, their project imports
+    moved into it as a build's FMUs ship them (:func:`build.vendored`)."""
+    for module in modules:
+        target = folder / "copied" / module
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(build.vendored(SRC / module, "copied"))
+
+
 def probe(folder: Path, cache: Path, module: str, function: str, **env) -> dict:
     env = {**os.environ, "EMFF_CACHE_DIR": str(cache), **env}
     result = subprocess.run([sys.executable, "-c", PROBE, str(folder), module, function], capture_output=True,
@@ -35,16 +48,14 @@ def probe(folder: Path, cache: Path, module: str, function: str, **env) -> dict:
 
 def test_a_copy_in_another_folder_reuses_the_compiled_loops(tmp_path):
     for name in ("first", "second"):   # two extractions of the same FMU: same package name, new path
-        (tmp_path / name / "copied").mkdir(parents=True)
-        for source in ("compiled.py", "electromagnetics.py", "errors.py"):
-            shutil.copy(PLANT / source, tmp_path / name / "copied" / source)
+        copy_sources(tmp_path / name, EM_MODULES)
     cache = tmp_path / "cache"
-    first = probe(tmp_path / "first", cache, "copied.electromagnetics", "closest_pair")
+    first = probe(tmp_path / "first", cache, "copied.orbit_plant.electromagnetics", "closest_pair")
     folders = sorted(os.listdir(cache))
-    second = probe(tmp_path / "second", cache, "copied.electromagnetics", "closest_pair")
+    second = probe(tmp_path / "second", cache, "copied.orbit_plant.electromagnetics", "closest_pair")
     assert first["misses"] == 1 and first["hits"] == 0      # compiled, then stored
     assert second["hits"] == 1 and second["misses"] == 0    # loaded, not compiled
-    assert len(folders) == 1 and folders[0].startswith("copied.electromagnetics-")
+    assert len(folders) == 1 and folders[0].startswith("copied.orbit_plant.electromagnetics-")
     assert sorted(os.listdir(cache)) == folders
 
 
@@ -74,7 +85,7 @@ def test_editing_an_imported_compiled_module_invalidates_the_importer(tmp_path):
     for name, scale in (("first", 1.0), ("second", 5.0)):
         package = tmp_path / name / "copied"
         package.mkdir(parents=True)
-        shutil.copy(PLANT / "compiled.py", package / "compiled.py")
+        shutil.copy(COMPILED, package / "compiled.py")
         (package / "base.py").write_text(BASE.format(scale=scale))
         (package / "user.py").write_text(USER)
     cache = tmp_path / "cache"
@@ -105,7 +116,7 @@ def second(r):
 def test_a_process_that_compiles_says_so_once(tmp_path):
     package = tmp_path / "src" / "copied"
     package.mkdir(parents=True)
-    shutil.copy(PLANT / "compiled.py", package / "compiled.py")
+    shutil.copy(COMPILED, package / "compiled.py")
     (package / "loops.py").write_text(TWO_LOOPS)
     cold = probe(tmp_path / "src", tmp_path / "cache", "copied.loops", "second")
     warm = probe(tmp_path / "src", tmp_path / "cache", "copied.loops", "second")
@@ -118,19 +129,17 @@ def test_a_process_that_compiles_says_so_once(tmp_path):
 
 def test_an_unwritable_cache_falls_back_to_a_temporary_folder(tmp_path):
     """As root, permissions do not stop writes: the cache is asked for below a regular file."""
-    (tmp_path / "first" / "copied").mkdir(parents=True)
-    for source in ("compiled.py", "electromagnetics.py", "errors.py"):
-        shutil.copy(PLANT / source, tmp_path / "first" / "copied" / source)
+    copy_sources(tmp_path / "first", EM_MODULES)
     (tmp_path / "file").write_text("")
     temporary = tmp_path / "tmp"
     temporary.mkdir()
-    results = [probe(tmp_path / "first", tmp_path / "file" / "sub", "copied.electromagnetics", "closest_pair",
-                     TMPDIR=str(temporary)) for _ in range(2)]
+    results = [probe(tmp_path / "first", tmp_path / "file" / "sub", "copied.orbit_plant.electromagnetics",
+                     "closest_pair", TMPDIR=str(temporary)) for _ in range(2)]
     fallback = temporary / f"emff-fmi-{os.getuid()}"
     for result, compiles in zip(results, (1, 0)):
         lines = result["stderr"].splitlines()
         assert lines[0] == (f"emff: cannot write the kernel cache {tmp_path / 'file' / 'sub'} (Not a directory); "
                             f"using {fallback} (set EMFF_CACHE_DIR to a writable folder to keep it)")
         assert len(lines) == 1 + compiles and result["misses"] == compiles   # then loaded from the fallback
-    assert [p.name.split("-")[0] for p in fallback.iterdir()] == ["copied.electromagnetics"]
+    assert [p.name.split("-")[0] for p in fallback.iterdir()] == ["copied.orbit_plant.electromagnetics"]
     assert oct(fallback.stat().st_mode & 0o777) == "0o700"

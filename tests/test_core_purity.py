@@ -7,7 +7,7 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 CORE = ["orbit_plant.attitude", "orbit_plant.electromagnetics", "orbit_plant.environment",
-        "orbit_plant.dynamics", "orbit_plant.formation", "orbit_plant.compiled", "orbit_plant.errors",
+        "orbit_plant.dynamics", "orbit_plant.formation", "modelbase.compiled", "modelbase.errors",
         "orbit_plant.parameters", "emff_controller.kinematics", "emff_controller.conventional",
         "emff_controller.unloading", "dipole_allocator.allocation"]
 
@@ -21,8 +21,8 @@ def test_core_imports_no_fmi_package():
 
 
 # Each package may import only the packages of lower layers (and itself); the physics core none.
-LAYERS = {"orbit_plant": 0, "emff_controller": 1, "dipole_allocator": 1, "fmi_adapter": 1, "emff_fmus": 2,
-          "emff_system": 3}
+LAYERS = {"modelbase": 0, "orbit_plant": 1, "fmi_adapter": 1, "emff_controller": 2, "dipole_allocator": 2,
+          "emff_fmus": 3, "emff_system": 4}
 
 
 def project_imports(path: Path) -> set[str]:

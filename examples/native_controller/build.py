@@ -33,7 +33,7 @@ from emff_controller.conventional import ConventionalGains  # noqa: E402
 from emff_controller.kinematics import ControllerParams  # noqa: E402
 from emff_fmus.formation import COMMANDS, EARTH_FIELD, SIGNALS, STATE  # noqa: E402
 from fmi_adapter.variables import AXES, UNITS, element_names  # noqa: E402
-from orbit_plant.declared import declarations, default_for, shape_for  # noqa: E402
+from modelbase.declared import declarations, default_for, shape_for  # noqa: E402
 from orbit_plant.environment import MU_EARTH, R_EARTH  # noqa: E402
 from orbit_plant.formation import PAPER_SATELLITES  # noqa: E402
 

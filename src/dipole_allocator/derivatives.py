@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from orbit_plant.compiled import jit
+from modelbase.compiled import jit
 from orbit_plant.electromagnetics import PairGeometry, gamma_times, pair_geometry, phi_matrix
 
 

@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
+from modelbase.compiled import jit
 from orbit_plant.attitude import cross1
-from orbit_plant.compiled import jit
 from orbit_plant.electromagnetics import MU0_OVER_4PI, mean_separation
 
 from .derivatives import averaged_derivatives_loop, set_hessian_loop

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from orbit_plant.compiled import jit
+from modelbase.compiled import jit
 
 
 @jit

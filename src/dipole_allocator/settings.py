@@ -5,8 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orbit_plant.declared import declared_as, parameter
-from orbit_plant.errors import ModelInputError
+from modelbase.declared import declared_as, parameter
+from modelbase.errors import ModelInputError
 from orbit_plant.parameters import PlantParams, check_ac_frequency
 
 MIN_NORM, MIN_TORQUE = 0, 1
@@ -36,7 +36,7 @@ class AllocatorSettings:
                                           "ac_phase = 1 rotates the dipoles only then")
 
     def validate(self) -> None:
-        """Raise :class:`~orbit_plant.errors.ModelInputError` for unusable settings."""
+        """Raise :class:`~modelbase.errors.ModelInputError` for unusable settings."""
         if self.objective not in (MIN_NORM, MIN_TORQUE):
             raise ModelInputError(f"objective = {self.objective} must be 0 (minimum dipole norm) or 1 (minimum torque)")
         if not (np.isfinite(self.mu_max) and self.mu_max > 0.0):

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from modelbase.compiled import jit
+from modelbase.declared import parameter
 from orbit_plant.attitude import cross1, dcm_from_mrp1, mrp_error1
-from orbit_plant.compiled import jit
-from orbit_plant.declared import parameter
 from orbit_plant.environment import radial_unit1, tidal_acceleration1
 
 from .kinematics import ControlOutput, ControllerParams, state_arrays, validate_gains
@@ -41,7 +41,7 @@ class ConventionalGains:
                                  "attitude gain lambda_a2 on the body rate omega_j (body frame B_j)")
 
     def validate(self) -> None:
-        """Raise :class:`~orbit_plant.errors.ModelInputError` for a negative or non-finite gain."""
+        """Raise :class:`~modelbase.errors.ModelInputError` for a negative or non-finite gain."""
         validate_gains(self)
 
 

@@ -28,12 +28,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from modelbase.compiled import jit, record
+from modelbase.declared import N, declared_as, group, parameter
+from modelbase.errors import ModelInputError, check_finite
 from orbit_plant.attitude import cross1, dcm_from_mrp1, mrp_error1
-from orbit_plant.compiled import jit, record
-from orbit_plant.declared import N, declared_as, group, parameter
 from orbit_plant.dynamics import _angular_momentum
 from orbit_plant.environment import Orbit, gravity_gradient_torque1, radial_unit1, tidal_acceleration1
-from orbit_plant.errors import ModelInputError, check_finite
 from orbit_plant.formation import default_positions
 from orbit_plant.parameters import PlantParams, validate_formation, validate_orbit
 

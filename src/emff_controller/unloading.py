@@ -10,10 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from modelbase.compiled import jit
+from modelbase.declared import parameter
+from modelbase.errors import ModelInputError
 from orbit_plant.attitude import cross1, dcm_from_mrp1
-from orbit_plant.compiled import jit
-from orbit_plant.declared import parameter
-from orbit_plant.errors import ModelInputError
 
 from .kinematics import state_arrays
 

@@ -25,7 +25,7 @@ from dipole_allocator.settings import CANCEL_DRIFT, AllocatorSettings
 from emff_fmus.formation import add_signals
 from fmi_adapter.fmu_state import state_array, state_fields, state_list, state_number
 from fmi_adapter.slave import EmffSlave
-from orbit_plant.errors import ModelInputError
+from modelbase.errors import ModelInputError
 from orbit_plant.electromagnetics import check_separation
 
 

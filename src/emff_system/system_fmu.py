@@ -39,8 +39,8 @@ from emff_fmus.formation import SIGNALS
 from emff_system.scenarios import ac_phase_drift
 from fmi_adapter.fmu_state import state_fields, state_list, state_number
 from fmi_adapter.slave import EmffSlave
-from orbit_plant.declared import description_of
-from orbit_plant.errors import ModelInputError
+from modelbase.declared import description_of
+from modelbase.errors import ModelInputError
 from orbit_plant.formation import DEFAULT_COIL_RADIUS
 from orbit_plant.parameters import IntegratorSettings, PlantParams
 

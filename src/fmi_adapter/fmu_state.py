@@ -1,6 +1,6 @@
 """Checks of an FMU state read back from a host (``fmi2SetFMUstate``, deserialized bytes): its
 layout, the model identity, every variable's type, and the helpers subclasses use for their
-internal part. Every failure is a :class:`~orbit_plant.errors.ModelInputError` naming what is wrong."""
+internal part. Every failure is a :class:`~modelbase.errors.ModelInputError` naming what is wrong."""
 from __future__ import annotations
 
 import math
@@ -8,7 +8,7 @@ import math
 import numpy as np
 from pythonfmu import Boolean, Integer, Real
 
-from orbit_plant.errors import ModelInputError
+from modelbase.errors import ModelInputError
 
 STATE_VERSION = 2   # of the FMU state's layout; states of another version are refused
 LIFECYCLE = "_lifecycle"   # the key of the FMU state's non-variable part

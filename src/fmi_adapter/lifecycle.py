@@ -15,7 +15,7 @@ import numpy as np
 from pythonfmu import Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Status
 
-from orbit_plant.errors import ModelError, ModelInputError
+from modelbase.errors import ModelError, ModelInputError
 
 
 class Guard:
@@ -83,7 +83,7 @@ class OutputCheck:
 
     def accept(self) -> None:
         """Keep the current outputs if all are finite; else put the last accepted ones back and
-        raise :class:`~orbit_plant.errors.ModelInputError` naming the first non-finite output."""
+        raise :class:`~modelbase.errors.ModelInputError` naming the first non-finite output."""
         if self.finite():
             self.buffers.reverse()
             if self.names:

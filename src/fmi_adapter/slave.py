@@ -7,7 +7,7 @@ Subclass contract:
    the input and output arrays on ``self.table`` (a :class:`~fmi_adapter.variables.VariableTable`);
    ``self.n`` and ``self.config`` come from the build configuration.
 2. ``_initialise()``: build the core's parameter records from the values the host set, validate
-   them (their ``validate()`` raises the :class:`~orbit_plant.errors.ModelInputError` naming the
+   them (their ``validate()`` raises the :class:`~modelbase.errors.ModelInputError` naming the
    parameter) and compute the initial outputs. Repeatable: it runs at ``exitInitializationMode``
    and, in Initialization Mode, at a get of an output (see below).
 3. ``_step(t, h)``: advance from communication point ``t`` (the FMU's own ``t0 + k·h``) by ``h``;
@@ -52,7 +52,7 @@ import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status
 
-from orbit_plant.errors import ModelError, ModelInputError
+from modelbase.errors import ModelError, ModelInputError
 
 from .blas import limit_blas_threads
 from .build_config import read_build_config

@@ -5,7 +5,7 @@ fail ``fmpy validate``. :class:`VariableTable` registers structured-name variabl
 component 1 of satellite 2, FMI 2.0 "structured" convention, 1-based) that read and write numpy
 arrays in place, remembers each variable's unit, and completes the model description XML.
 :meth:`VariableTable.parameters` registers the declared fields of a core parameter dataclass
-(:mod:`orbit_plant.declared`) and builds the dataclass back from the values a host set.
+(:mod:`modelbase.declared`) and builds the dataclass back from the values a host set.
 """
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial
 
-from orbit_plant.declared import declarations, default_for, shape_for
-from orbit_plant.errors import check_finite
+from modelbase.declared import declarations, default_for, shape_for
+from modelbase.errors import check_finite
 
 AXES = "xyz"
 
@@ -75,7 +75,7 @@ class VariableTable:
         self._plans: dict[tuple, list | None] = {}
 
     def check_inputs(self) -> None:
-        """Raise :class:`~orbit_plant.errors.ModelInputError` naming the first non-finite input
+        """Raise :class:`~modelbase.errors.ModelInputError` naming the first non-finite input
         element (``name[j,k]``, satellite j)."""
         views = self._input_views
         # x·0 is 0 for every finite x and NaN for ±inf and NaN: one dot product checks them all
@@ -147,7 +147,7 @@ class VariableTable:
 
     def parameters(self, cls, n: int, *, only=None, exclude=(), defaults=None) -> "DeclaredParameters":
         """Register every declared field of the dataclass ``cls`` as an FMI parameter, in declaration
-        order, with its unit and description; the fields of a nested :func:`~orbit_plant.declared.group`
+        order, with its unit and description; the fields of a nested :func:`~modelbase.declared.group`
         take the group's place. Each value is an attribute of the slave of the field's name (an array
         of the declared shape for n satellites), starting at its declared default or ``defaults[name]``.
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled import jit
+from modelbase.compiled import jit
 
 
 # -- compiled loops ------------------------------------------------------------------------------

@@ -34,8 +34,9 @@ import math
 
 import numpy as np
 
+from modelbase.compiled import jit
+
 from .attitude import dcm_from_mrp
-from .compiled import jit
 from .electromagnetics import MU0_OVER_4PI, pair_force_torque
 
 QUADRATURE_TOLERANCE = 1e-12   # relative error of a pair's force sought from the quadrature

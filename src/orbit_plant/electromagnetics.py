@@ -27,8 +27,8 @@ import math
 
 import numpy as np
 
-from .compiled import jit
-from .errors import SeparationError
+from modelbase.compiled import jit
+from modelbase.errors import SeparationError
 
 MU0_OVER_4PI = 1e-7  # T·m/A
 

@@ -30,9 +30,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from modelbase.compiled import jit, record
+from modelbase.declared import parameter
+
 from .attitude import cross
-from .compiled import jit, record
-from .declared import parameter
 from .electromagnetics import MU0_OVER_4PI
 from .igrf import IGRF_DEGREE, igrf_coefficients, igrf_ecef1
 

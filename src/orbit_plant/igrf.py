@@ -19,8 +19,8 @@ import math
 
 import numpy as np
 
-from .compiled import jit
-from .errors import ModelInputError
+from modelbase.compiled import jit
+from modelbase.errors import ModelInputError
 
 IGRF_RADIUS = 6371.2e3         # m, the IGRF's reference radius a (not R_EARTH)
 IGRF_DEGREE = 13               # highest degree of IGRF-14
