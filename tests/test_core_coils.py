@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from scipy.special import ellipe, ellipk
 
-from modelbase.errors import SeparationError
 from orbit_plant.attitude import dcm_from_mrp
 from orbit_plant.coils import (QUADRATURE_TOLERANCE, convergence_ratio, near_field_force_torque, pair_quadrature,
                                points_per_loop)
 from orbit_plant.dynamics import PlantInputs, angular_momentum, linear_momentum, propagate
 from orbit_plant.electromagnetics import INSTANTANEOUS, NEAR_FIELD, PairGeometry
+from orbit_plant.errors import SeparationError
 from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS, paper_targets
 from orbit_plant.parameters import InitialState, PlantParams
 

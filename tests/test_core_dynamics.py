@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
-from modelbase.errors import ModelInputError, SeparationError
+from modelbase.errors import ModelInputError
 from orbit_plant.attitude import dcm_from_mrp
 from orbit_plant.dynamics import PlantInputs, angular_momentum, kinetic_energy, linear_momentum, propagate
+from orbit_plant.errors import SeparationError
 from orbit_plant.electromagnetics import AVERAGED, INSTANTANEOUS
 from orbit_plant.parameters import PlantParams
 from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS, paper_targets

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import oracles
-from modelbase.errors import SeparationError
 from orbit_plant.electromagnetics import (PairGeometry, averaged_force_torque, check_separation, dipole_at,
                                           gamma_times, instantaneous_force_torque, pair_geometry, phi_matrix)
+from orbit_plant.errors import SeparationError
 
 
 def two_satellites(offset, mu):

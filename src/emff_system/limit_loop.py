@@ -25,10 +25,10 @@ from emff_controller.kinematics import null_space_law
 from emff_controller.unloading import unloading_dipole_into
 from fmi_adapter.blas import limit_blas_threads
 from modelbase.compiled import jit
-from modelbase.errors import SeparationError
 from orbit_plant.dynamics import TOO_CLOSE, Actuation, _plant_outputs, check_state, rk4, substeps
 from orbit_plant.electromagnetics import NEAR_FIELD
 from orbit_plant.environment import _magnetic_torque_rows, earth_field_into
+from orbit_plant.errors import SeparationError
 from orbit_plant.parameters import IntegratorSettings
 
 from .reference_loop import loop_of, step_count

@@ -28,12 +28,13 @@ from typing import NamedTuple
 import numpy as np
 
 from modelbase.compiled import jit, record
-from modelbase.errors import SeparationError, check_finite
+from modelbase.errors import check_finite
 
 from .attitude import dcm_from_mrp1, mrp_rate1
 from .coils import add_corrections, corrections, overlapping_pair
 from .electromagnetics import AVERAGED, NEAR_FIELD, closest_pair, dipole_sets, pair_force_torque
 from .environment import gravity_gradient_torque1, magnetic_torque1, tidal_acceleration1
+from .errors import SeparationError
 from .parameters import IntegratorSettings, PlantParams, check_coils_apart, longest_substep
 
 R, V, SIGMA, OMEGA, H = range(5)
@@ -302,7 +303,7 @@ def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration
     given, receives the state's mean over the step: the trapezoidal rule on the substeps' ends,
     exact for the AC harmonics below ``steps_per_ac_period`` when the step is a whole number of AC
     periods (σ_j its end value if it switched to the shadow set during the step). Raises
-    :class:`~modelbase.errors.SeparationError` if two satellites come closer than
+    :class:`~orbit_plant.errors.SeparationError` if two satellites come closer than
     ``p.min_distance``, and :class:`ModelInputError` if the state becomes non-finite.
     """
     N = substeps(duration, p, max_step, steps_per_ac_period)

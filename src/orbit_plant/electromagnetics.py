@@ -28,7 +28,8 @@ import math
 import numpy as np
 
 from modelbase.compiled import jit
-from modelbase.errors import SeparationError
+
+from .errors import SeparationError
 
 MU0_OVER_4PI = 1e-7  # T·m/A
 

@@ -14,12 +14,13 @@ import numpy as np
 
 from modelbase.compiled import record
 from modelbase.declared import N, declarations, default_for, group, parameter
-from modelbase.errors import ModelInputError, SeparationError, check_finite
+from modelbase.errors import ModelInputError, check_finite
 
 from .attitude import mrp_shadow
 from .coils import overlapping_pair
 from .electromagnetics import AVERAGED, INSTANTANEOUS, NEAR_FIELD, check_separation
 from .environment import DIPOLE, IGRF, Orbit
+from .errors import SeparationError
 from .formation import DEFAULT_COIL_RADIUS, PAPER_AC_FREQUENCY, PAPER_INERTIA, PAPER_MASS, default_positions
 from .igrf import check_epoch
 
@@ -221,7 +222,7 @@ class InitialState:
                                default_for=lambda n: np.zeros((n, 3)))
 
     def validate(self, p: PlantParams) -> None:
-        """Raise :class:`ModelInputError` (or :class:`~modelbase.errors.SeparationError`) for a
+        """Raise :class:`ModelInputError` (or :class:`~orbit_plant.errors.SeparationError`) for a
         state the plant ``p`` cannot start from."""
         for name in ("r0", "v0", "sigma0", "omega0", "h0"):
             check_finite(name, getattr(self, name))
