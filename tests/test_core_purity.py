@@ -1,14 +1,17 @@
-"""The physics core and the laws are plain numpy: importing them loads no FMI package."""
+"""The physics core and the laws are plain numpy: importing them loads no FMI package; the FMI
+adapter loads no EMFF package; each package imports only lower layers; no module imports itself
+back through others."""
 import ast
 import importlib.util
+import json
 import subprocess
 import sys
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-CORE = ["orbit_plant.attitude", "orbit_plant.electromagnetics", "orbit_plant.environment",
-        "orbit_plant.dynamics", "orbit_plant.formation", "modelbase.compiled", "modelbase.errors",
-        "orbit_plant.parameters", "emff_controller.kinematics", "emff_controller.conventional",
+CORE = ["modelbase.compiled", "modelbase.declared", "modelbase.errors", "orbit_plant.attitude",
+        "orbit_plant.electromagnetics", "orbit_plant.environment", "orbit_plant.dynamics", "orbit_plant.errors",
+        "orbit_plant.formation", "orbit_plant.parameters", "emff_controller.kinematics", "emff_controller.conventional",
         "emff_controller.unloading", "dipole_allocator.allocation"]
 
 
@@ -20,7 +23,7 @@ def test_core_imports_no_fmi_package():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-# Each package may import only the packages of lower layers (and itself); the physics core none.
+# Each package may import only the packages of lower layers (and itself); modelbase none.
 LAYERS = {"modelbase": 0, "orbit_plant": 1, "fmi_adapter": 1, "emff_controller": 2, "dipole_allocator": 2,
           "emff_fmus": 3, "emff_system": 4}
 
@@ -45,49 +48,95 @@ def test_packages_import_only_lower_layers():
     assert upward == []
 
 
-def module_graph() -> dict[str, set[str]]:
-    """Module → the project modules it imports at module level (``from x import y`` counts x.y when
-    that is a module, else x)."""
-    paths = {".".join(p.relative_to(SRC).with_suffix("").parts).removesuffix(".__init__"): p
-             for p in SRC.rglob("*.py")}
+def test_fmi_adapter_loads_no_emff_package():
+    """The FMU adapter knows no EMFF variable: of the project's packages, importing it loads modelbase
+    only. (Its imports inside functions are held by the layers: it shares layer 1 with orbit_plant.)"""
+    modules = sorted(f"fmi_adapter.{p.stem}" for p in (SRC / "fmi_adapter").glob("*.py") if p.stem != "__init__")
+    code = (f"import json, sys; sys.path.insert(0, {str(SRC)!r}); import " + ", ".join(modules) + "; "
+            "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert sorted(set(json.loads(result.stdout)) & set(LAYERS) - {"fmi_adapter", "modelbase"}) == []
+
+
+def run_imports(tree: ast.Module):
+    """The import statements a module runs: at module level and inside functions and classes (lazy
+    imports), not those under ``if TYPE_CHECKING:`` (annotations only, never run)."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+        elif isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING"):
+            todo += node.orelse
+        else:
+            todo += ast.iter_child_nodes(node)
+
+
+def module_graph(src: Path) -> dict[str, set[str]]:
+    """Module of ``src`` → the modules of ``src`` it imports (:func:`run_imports`; absolute and
+    relative; ``from x import y`` counts x.y when that is a module, else x)."""
+    paths = {".".join(p.relative_to(src).with_suffix("").parts).removesuffix(".__init__"): p
+             for p in src.rglob("*.py")}
     graph = {}
     for module, path in paths.items():
         package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
         targets = set()
-        for node in ast.parse(path.read_text()).body:
-            if isinstance(node, ast.ImportFrom):
+        for node in run_imports(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets.update(a.name for a in node.names)
+            else:
                 base = importlib.util.resolve_name("." * node.level + (node.module or ""), package)
                 targets.update(f"{base}.{a.name}" if f"{base}.{a.name}" in paths else base for a in node.names)
         graph[module] = targets & paths.keys()
     return graph
 
 
-def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
-    """One import cycle of ``graph`` as a list of modules, or None."""
-    state: dict[str, str] = {}
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The groups of modules of ``graph`` that import each other in a cycle (its strongly connected
+    components of more than one module, or of one importing itself), each sorted (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    cycles = []
 
-    def visit(module, trail):
-        if state.get(module) == "open":
-            return trail[trail.index(module):] + [module]
-        if state.get(module) == "done":
-            return None
-        state[module] = "open"
+    def visit(module):
+        index[module] = low[module] = len(index)
+        stack.append(module)
         for target in sorted(graph.get(module, ())):
-            cycle = visit(target, trail + [module])
-            if cycle:
-                return cycle
-        state[module] = "done"
-        return None
+            if target not in index:
+                visit(target)
+                low[module] = min(low[module], low[target])
+            elif target in stack:
+                low[module] = min(low[module], index[target])
+        if low[module] == index[module]:
+            group = stack[stack.index(module):]
+            del stack[stack.index(module):]
+            if len(group) > 1 or module in graph.get(module, ()):
+                cycles.append(sorted(group))
 
     for module in sorted(graph):
-        cycle = visit(module, [])
-        if cycle:
-            return cycle
-    return None
+        if module not in index:
+            visit(module)
+    return sorted(cycles)
+
+
+def test_the_module_graph_counts_lazy_and_relative_imports(tmp_path):
+    package = tmp_path / "pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "a.py").write_text("from . import b\n")
+    (package / "b.py").write_text("def f():\n    from .c import g\n")
+    (package / "c.py").write_text("import pkg.a\nfrom typing import TYPE_CHECKING\n\n"
+                                  "if TYPE_CHECKING:\n    from .d import T\n")
+    (package / "d.py").write_text("from pkg.c import T\n")
+    graph = module_graph(tmp_path)
+    assert graph == {"pkg": set(), "pkg.a": {"pkg.b"}, "pkg.b": {"pkg.c"}, "pkg.c": {"pkg.a"}, "pkg.d": {"pkg.c"}}
+    assert import_cycles(graph) == [["pkg.a", "pkg.b", "pkg.c"]]
+    assert import_cycles({"a": {"a"}, "b": {"c"}, "c": set()}) == [["a"]]
 
 
 def test_modules_import_no_cycle():
-    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]   # the check can fail
-    graph = module_graph()
+    graph = module_graph(SRC)
     assert "orbit_plant.electromagnetics" in graph["orbit_plant.dynamics"]
-    assert find_cycle(graph) is None
+    assert import_cycles(graph) == []
