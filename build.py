@@ -285,7 +285,7 @@ def describe(fmu: Path) -> None:
 
 
 def exercise_kernels(folder: str, prefix: str) -> None:
-    """Run the compiled loops of the project's packages named ``<prefix>orbit_plant…`` (prefix ""
+    """Run the compiled loops of the project's packages, named ``<prefix><package>…`` (prefix ""
     for the project's own, ``emff_<hash>.`` for a build's FMUs) as the FMUs and the command line do,
     so that numba compiles them into the kernel cache (:mod:`modelbase.compiled`): two steps (a
     cold and a warm allocation) of the in-process loop (:mod:`emff_system.reference_loop`) of every

@@ -7,7 +7,7 @@ editing them must invalidate it too). Numba's own cache is keyed on the source f
 FMU extracts its copy of the packages to a fresh temporary folder, so that cache would never be
 reused and each process would compile again (~10 s). The folder carries the module name because
 cached code refers to modules by name, and an FMU's copy has its build's package name
-(``emff_<hash>.orbit_plant…``).
+(``emff_<hash>.<package>…``).
 
 A compiled module imports what its loops use (other compiled modules' loops and constants) at its
 top, before its first :func:`jit`.
@@ -137,8 +137,8 @@ def jit(func):
 def record(cls):
     """A NamedTuple class whose instances the compiled loops take as one record, renamed
     ``<name>@<module>``: numba's dispatcher tells record types apart by class name, not module, so two
-    copies of the sources in one process (the project's ``orbit_plant`` and an FMU's
-    ``emff_<hash>.orbit_plant``) would otherwise send every call of the second copy's loops through
+    copies of the sources in one process (a project package and an FMU's copy
+    ``emff_<hash>.<package>``) would otherwise send every call of the second copy's loops through
     numba's slow typing path (~0.3 ms per call)."""
     cls.__name__ = f"{cls.__name__}@{cls.__module__}"
     return cls
