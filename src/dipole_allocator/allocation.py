@@ -9,14 +9,15 @@ Unknowns ``x = [μs_1 … μs_n, μc_1 … μc_n]`` (6n, A·m², frame I). With 
 * objective 1 (conventional law): minimise Σ_j |τ_j|² subject to f_j = f_cmd,j, j = 2..n.
 
 Satellite 1 then follows from Σ f = 0 and Σ (r × f + τ) = 0, so a command must satisfy them (to
-``kkt.CONSERVATION_TOLERANCE``); the residual is measured on satellites 2..n. The constraints are
+``formulas.CONSERVATION_TOLERANCE``); the residual is measured on satellites 2..n. The constraints are
 bilinear (:mod:`~dipole_allocator.derivatives`). The sine and cosine sets decouple and each is
 invariant under a common rotation of the (μs, μc) phase, so the minimum-norm solutions form a
 one-parameter family; a small Levenberg term keeps the Newton-KKT matrix regular
 (:mod:`~dipole_allocator.kkt`) and makes warm-started solutions follow the family continuously.
-The objectives are in :mod:`~dipole_allocator.objectives`, their formulas and the Newton iteration in
-:mod:`~dipole_allocator.kkt` (compiled); a warm solve runs compiled from end to end
-(:func:`~dipole_allocator.kkt.warm_solve`), anything else in Python on the same functions.
+The objectives are in :mod:`~dipole_allocator.objectives`, their formulas in
+:mod:`~dipole_allocator.formulas` and the Newton iteration in :mod:`~dipole_allocator.kkt` (compiled);
+a warm solve runs compiled from end to end (:func:`~dipole_allocator.kkt.warm_solve`), anything
+else in Python on the same functions.
 """
 from __future__ import annotations
 
@@ -29,8 +30,8 @@ from orbit_plant.attitude import cross
 from orbit_plant.electromagnetics import PairGeometry
 
 from .derivatives import set_force_torque
-from .kkt import (ANGULAR, BAD_F, BAD_R, COMMAND_OK, LINEAR, MAX_COMMAND, MAX_POSITION, command_check,
-                  warm_solve)
+from .formulas import ANGULAR, BAD_F, BAD_R, COMMAND_OK, LINEAR, MAX_COMMAND, MAX_POSITION, command_check
+from .kkt import warm_solve
 from .objectives import OBJECTIVES
 from .problem import Problem
 from .settings import AllocatorSettings
@@ -135,7 +136,22 @@ class DipoleAllocator:
     # -- evaluation --------------------------------------------------------------------------
     def residual(self, g: PairGeometry, s, c, f_cmd, tau_cmd) -> float:
         """``max(|Δf|∞ d̄, |Δτ|∞) / max(|f_cmd|∞ d̄, |τ_cmd|∞)`` over satellites 2..n (satellite 1
-        follows from conservation), d̄ the mean separation (objective 1: forces only)."""
+        follows from conservation), d̄ the mean separation (objective 1: forces only).
+
+        Parameters
+        ----------
+        g : PairGeometry
+            The positions (frame I).
+        s, c : ndarray (n, 3)
+            Sine and cosine sets, A·m², frame I.
+        f_cmd, tau_cmd : ndarray (n, 3)
+            Commanded forces (N) and torques (N·m), frame I.
+
+        Returns
+        -------
+        float
+            Dimensionless.
+        """
         f, t = set_force_torque(g, np.stack((s, c)))
         return self.objective.metric(g, 0.5 * (f[0] + f[1]), 0.5 * (t[0] + t[1]), f_cmd, tau_cmd)
 
@@ -145,7 +161,20 @@ class DipoleAllocator:
 
     # -- public ------------------------------------------------------------------------------
     def solve(self, r: np.ndarray, f_cmd: np.ndarray, tau_cmd: np.ndarray) -> Allocation:
-        """Dipoles realising the commands at positions ``r`` (all (n, 3), frame I)."""
+        """Dipoles realising the commands.
+
+        Parameters
+        ----------
+        r : array_like (n, 3)
+            Positions, m, frame I.
+        f_cmd, tau_cmd : array_like (n, 3)
+            Commanded forces (N) and torques (N·m), frame I.
+
+        Returns
+        -------
+        Allocation
+            mu_sin, mu_cos (n, 3), A·m², frame I, with residual and status.
+        """
         r, f_cmd, tau_cmd = (np.ascontiguousarray(a, dtype=float) for a in (r, f_cmd, tau_cmd))
         if self.warm.usable:
             solution = self._warm_solve(r, f_cmd, tau_cmd)
@@ -204,9 +233,9 @@ class DipoleAllocator:
         return solution
 
     def _check_command(self, r, f_cmd, tau_cmd) -> str | None:
-        """Why the command cannot be allocated (non-finite, beyond :data:`~dipole_allocator.kkt.MAX_POSITION`
-        or :data:`~dipole_allocator.kkt.MAX_COMMAND`, or not conserving momentum), or None
-        (:func:`~dipole_allocator.kkt.command_check`)."""
+        """Why the command cannot be allocated (non-finite, beyond :data:`~dipole_allocator.formulas.MAX_POSITION`
+        or :data:`~dipole_allocator.formulas.MAX_COMMAND`, or not conserving momentum), or None
+        (:func:`~dipole_allocator.formulas.command_check`)."""
         verdict, j, k = command_check(self.objective.code, r, f_cmd, tau_cmd)
         if verdict == COMMAND_OK:
             return None

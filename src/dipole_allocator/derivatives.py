@@ -17,10 +17,19 @@ from orbit_plant.electromagnetics import PairGeometry, gamma_times, pair_geometr
 
 @jit
 def set_jacobians_loop(r, sets, Jf, Jt):
-    """Jacobians of each dipole set's force and torque on every satellite, into Jf, Jt
-    (S, n, 3, n, 3), ``[s, j, i, k, p] = ∂(·)_j,i / ∂s_k,p`` for sets (S, n, 3):
+    """Jacobians of each dipole set's force and torque on every satellite:
     ``∂f_j/∂s_k = Γ_jk[·, ·, s_j]`` (k ≠ j), ``∂f_j/∂s_j = Σ_k Γ_jk[·, s_k, ·]``,
-    ``∂τ_j/∂s_k = s~_j Φ_jk`` (k ≠ j), ``∂τ_j/∂s_j = −B~_j`` with ``B_j = Σ_k Φ_jk s_k``."""
+    ``∂τ_j/∂s_k = s~_j Φ_jk`` (k ≠ j), ``∂τ_j/∂s_j = −B~_j`` with ``B_j = Σ_k Φ_jk s_k``.
+
+    Parameters
+    ----------
+    r : ndarray (n, 3)
+        Positions, m, frame I.
+    sets : ndarray (S, n, 3)
+        Dipole sets, A·m², frame I.
+    Jf, Jt : ndarray (S, n, 3, n, 3)
+        Receive ``[s, j, i, k, p] = ∂(·)_j,i / ∂s_k,p``, N/(A·m²) and N·m/(A·m²).
+    """
     n = r.shape[0]
     Jf[:] = 0.0
     Jt[:] = 0.0
@@ -53,10 +62,19 @@ def set_jacobians_loop(r, sets, Jf, Jt):
 
 @jit
 def set_hessian_loop(r, alpha, beta, H):
-    """Hessian (3n × 3n) of ``Σ_j α_j·f_j(s) + β_j·τ_j(s)`` for one dipole set, into H.
+    """Hessian of ``Σ_j α_j·f_j(s) + β_j·τ_j(s)`` for one dipole set.
 
     The sum is ``Σ_{j,k} s_kᵀ W_jk s_j`` with ``W_jk = Γ_jk[α_j, ·, ·] + Φ_jk β~_j``; W_jk enters
     block (k, j) and its transpose block (j, k).
+
+    Parameters
+    ----------
+    r : ndarray (n, 3)
+        Positions, m, frame I.
+    alpha, beta : ndarray (n, 3)
+        Weights of the forces (1/N) and torques (1/(N·m)), frame I.
+    H : ndarray (3n, 3n)
+        Receives the Hessian, 1/(A·m²)².
     """
     n = r.shape[0]
     H[:] = 0.0
@@ -82,17 +100,37 @@ def set_hessian_loop(r, alpha, beta, H):
 
 
 def set_force_torque(g: PairGeometry, s: np.ndarray):
-    """Force (N) and torque (N·m) of dipole sets ``s`` (..., n, 3) on every satellite: ``Σ_k F(s_k, s_j)``
-    and ``s_j × B_j``, each (..., n, 3)."""
+    """Force ``Σ_k F(s_k, s_j)`` and torque ``s_j × B_j`` of dipole sets on every satellite.
+
+    Parameters
+    ----------
+    g : PairGeometry
+        The positions (frame I).
+    s : ndarray (..., n, 3)
+        Dipole sets, A·m², frame I.
+
+    Returns
+    -------
+    f, tau : ndarray (..., n, 3)
+        N and N·m, frame I.
+    """
     return g.force_torque(s, s)
 
 
 def set_jacobians(g: PairGeometry, s: np.ndarray):
-    """Jacobians of the sets' force and torque, each (..., n, 3, n, 3): ``[j, i, k, p] = ∂(·)_j,i / ∂s_k,p``.
+    """Jacobians of the sets' force and torque (:func:`set_jacobians_loop`).
 
-    ``∂f_j/∂s_k = Γ_jk[·, ·, s_j]`` (k ≠ j), ``∂f_j/∂s_j = Σ_k Γ_jk[·, s_k, ·]``;
-    ``∂τ_j/∂s_k = s~_j Φ_jk`` (k ≠ j), ``∂τ_j/∂s_j = −B~_j`` with ``B_j = Σ_k Φ_jk s_k``
-    (:func:`set_jacobians_loop`).
+    Parameters
+    ----------
+    g : PairGeometry
+        The positions (frame I).
+    s : ndarray (..., n, 3)
+        Dipole sets, A·m², frame I.
+
+    Returns
+    -------
+    Jf, Jt : ndarray (..., n, 3, n, 3)
+        ``[j, i, k, p] = ∂(·)_j,i / ∂s_k,p``, N/(A·m²) and N·m/(A·m²), frame I.
     """
     n = s.shape[-2]
     sets = np.ascontiguousarray(np.reshape(s, (-1, n, 3)), dtype=float)
@@ -103,10 +141,20 @@ def set_jacobians(g: PairGeometry, s: np.ndarray):
 
 
 def set_hessian(g: PairGeometry, alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    """Hessian (3n × 3n) of ``Σ_j α_j·f_j(s) + β_j·τ_j(s)`` for one set (constant: bilinear).
+    """Hessian of ``Σ_j α_j·f_j(s) + β_j·τ_j(s)`` for one set (constant: bilinear), by
+    :func:`set_hessian_loop`.
 
-    ``Σ_j α_j·f_j + β_j·τ_j = Σ_{j,k} s_kᵀ W_jk s_j`` with ``W_jk = Γ_jk[α_j, ·, ·] + Φ_jk β~_j``
-    (:func:`set_hessian_loop`).
+    Parameters
+    ----------
+    g : PairGeometry
+        The positions (frame I).
+    alpha, beta : ndarray (n, 3)
+        Weights of the forces (1/N) and torques (1/(N·m)), frame I.
+
+    Returns
+    -------
+    ndarray (3n, 3n)
+        1/(A·m²)².
     """
     n = alpha.shape[0]
     H = np.empty((3 * n, 3 * n))
@@ -116,10 +164,18 @@ def set_hessian(g: PairGeometry, alpha: np.ndarray, beta: np.ndarray) -> np.ndar
 
 @jit
 def averaged_derivatives_loop(r, s, c, f, t, Jf_all, Jt_all):
-    """Averaged force f and torque t (n, 3) of the sine and cosine sets ``s``, ``c`` (n, 3) on all n
-    satellites and their Jacobians with respect to ``x = [s; c]`` (3n × 6n), into the arrays.
+    """Averaged force and torque of the sine and cosine sets on all n satellites and their
+    Jacobians with respect to ``x = [s; c]``. Force and torque are homogeneous quadratics of each
+    set, so ``f_set = ½ J_f s`` (Euler).
 
-    Force and torque are homogeneous quadratics of each set, so ``f_set = ½ J_f s`` (Euler).
+    Parameters
+    ----------
+    r, s, c : ndarray (n, 3)
+        Positions (m) and the sine and cosine sets (A·m²), frame I.
+    f, t : ndarray (n, 3)
+        Receive the force (N) and torque (N·m), frame I.
+    Jf_all, Jt_all : ndarray (3n, 6n)
+        Receive their Jacobians, N/(A·m²) and N·m/(A·m²).
     """
     n = r.shape[0]
     n3 = 3 * n

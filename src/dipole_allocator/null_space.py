@@ -10,12 +10,22 @@ from orbit_plant.compiled import jit
 
 @jit
 def null_space_rows(J):
-    """Zᵀ (m × columns): an orthonormal basis of null(J), m = columns − rows, for a full-row-rank J.
+    """An orthonormal basis of null(J) for a full-row-rank J.
 
     Householder QR of Jᵀ, worked on J's rows (contiguous): reflector k maps row k's part from k on
     to ``β e_k`` with ``β = −sign(α)|x|`` (LAPACK's convention), and Z = H_1 … H_rows [0; E_m] are
     the last columns of the complete Q (those of ``numpy.linalg.qr(Jᵀ, mode="complete")`` to
     rounding), computed without forming Q.
+
+    Parameters
+    ----------
+    J : ndarray (rows, columns)
+        Full row rank (any units).
+
+    Returns
+    -------
+    Zt : ndarray (columns − rows, columns)
+        Zᵀ.
     """
     rows, columns = J.shape
     B = J.copy()
@@ -59,7 +69,20 @@ def null_space_rows(J):
 
 @jit
 def reduced_hessian(H, J):
-    """(ZᵀHZ, Z)."""
+    """The reduced Hessian on null(J).
+
+    Parameters
+    ----------
+    H : ndarray (columns, columns)
+        Symmetric.
+    J : ndarray (rows, columns)
+        Full row rank.
+
+    Returns
+    -------
+    ZtHZ, Z : ndarray (m, m), (columns, m)
+        m = columns − rows; Z of :func:`null_space_rows`.
+    """
     Zt = null_space_rows(J)
     Z = np.ascontiguousarray(Zt.T)
     return Zt @ H @ Z, Z
@@ -67,21 +90,41 @@ def reduced_hessian(H, J):
 
 @jit
 def reduced_min_eigenvalue(H, J):
-    """Smallest eigenvalue of the reduced Hessian ZᵀHZ on null(J)."""
+    """Smallest eigenvalue (float, H's unit) of the reduced Hessian ZᵀHZ on null(J).
+
+    Parameters
+    ----------
+    H, J : ndarray (columns, columns), (rows, columns)
+        As in :func:`reduced_hessian`.
+    """
     return np.linalg.eigvalsh(reduced_hessian(H, J)[0])[0]
 
 
 @jit
 def lowest_curvature_direction(H, J):
-    """Unit vector in null(J) along the reduced Hessian's lowest eigenvalue."""
+    """Unit vector (columns,) in null(J) along the reduced Hessian's lowest eigenvalue.
+
+    Parameters
+    ----------
+    H, J : ndarray (columns, columns), (rows, columns)
+        As in :func:`reduced_hessian`.
+    """
     R, Z = reduced_hessian(H, J)
     return Z @ np.ascontiguousarray(np.linalg.eigh(R)[1][:, 0])
 
 
 @jit
 def is_local_minimum(H, J, tol=1e-8, atol=0.0):
-    """Second-order condition: the Lagrangian Hessian is positive semi-definite on null(J), to
-    ``tol·max(1, |H|) + atol`` (a Cholesky factorisation of the shifted ZᵀHZ exists)."""
+    """Second-order condition (bool): the Lagrangian Hessian is positive semi-definite on null(J),
+    to ``tol·max(1, |H|) + atol`` (a Cholesky factorisation of the shifted ZᵀHZ exists).
+
+    Parameters
+    ----------
+    H, J : ndarray (columns, columns), (rows, columns)
+        As in :func:`reduced_hessian`.
+    tol, atol : float
+        Relative and absolute tolerance (H's unit).
+    """
     R = reduced_hessian(H, J)[0]
     shift = tol * max(1.0, np.abs(H).max()) + atol
     for i in range(R.shape[0]):

@@ -1,5 +1,5 @@
 """The allocation's two objectives (paper eqs. 3-2-1-2, 4-1): what each asks of the compiled Newton-KKT
-(:mod:`~dipole_allocator.kkt`, which holds their formulas) and how each starts cold.
+(:mod:`~dipole_allocator.kkt`; their formulas are :mod:`~dipole_allocator.formulas`) and how each starts cold.
 
 * :class:`MinNorm` (objective 0, proposed law): min ½|x̂|² s.t. the forces and torques of
   satellites 2..n;
@@ -17,7 +17,8 @@ import numpy as np
 
 from orbit_plant.electromagnetics import PairGeometry
 
-from .kkt import HOMOTOPY_ITERATIONS, command_scale, relative_residual
+from .formulas import command_scale, relative_residual
+from .kkt import HOMOTOPY_ITERATIONS
 from .newton import newton_kkt
 from .problem import Attempt, Problem
 from .settings import MIN_NORM, MIN_TORQUE
@@ -37,12 +38,12 @@ class MinNorm:
     regularisation = 0.0   # (objective 1's ε; none here)
 
     def command_scale(self, g: PairGeometry, f_cmd, tau_cmd) -> float:
-        """Size of the constrained command (N·m), :func:`~dipole_allocator.kkt.command_scale`."""
+        """Size of the constrained command (N·m), :func:`~dipole_allocator.formulas.command_scale`."""
         return float(command_scale(self.code, g.mean_separation, f_cmd, tau_cmd))
 
     def metric(self, g: PairGeometry, f, t, f_cmd, tau_cmd) -> float:
         """Relative residual of averaged force ``f`` and torque ``t`` (n, 3), satellites 2..n
-        (:func:`~dipole_allocator.kkt.relative_residual`)."""
+        (:func:`~dipole_allocator.formulas.relative_residual`)."""
         return float(relative_residual(self.code, g.mean_separation, *(np.ascontiguousarray(a, dtype=float)
                                                                        for a in (f, t, f_cmd, tau_cmd))))
 

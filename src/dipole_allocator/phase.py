@@ -34,15 +34,39 @@ from orbit_plant.environment import magnetic_torque
 
 
 def rotate_phase(mu_sin: np.ndarray, mu_cos: np.ndarray, phi: float) -> tuple[np.ndarray, np.ndarray]:
-    """Every (μs_j, μc_j) pair (n, 3), A·m², frame I, rotated by ``phi`` (rad): the AC waveform
-    advanced by φ/ω_f."""
+    """Every (μs_j, μc_j) pair rotated by φ: the AC waveform advanced by φ/ω_f.
+
+    Parameters
+    ----------
+    mu_sin, mu_cos : ndarray (n, 3)
+        A·m², frame I.
+    phi : float
+        rad.
+
+    Returns
+    -------
+    mu_sin, mu_cos : ndarray (n, 3)
+        A·m², frame I.
+    """
     c, s = math.cos(phi), math.sin(phi)
     return mu_sin * c - mu_cos * s, mu_sin * s + mu_cos * c
 
 
 def drift_terms(mu_sin: np.ndarray, mu_cos: np.ndarray, b_earth: np.ndarray) -> tuple[float, float, float]:
-    """``(A, B, X)`` of Q(ψ) (module docstring), (N·m)²: the torques ``a_j = μs_j × B_e``,
-    ``b_j = μc_j × B_e`` of dipoles (n, 3), A·m², in the field ``b_earth`` (3,), T, all frame I."""
+    """``(A, B, X)`` of Q(ψ) (module docstring), of the torques ``a_j = μs_j × B_e``, ``b_j = μc_j × B_e``.
+
+    Parameters
+    ----------
+    mu_sin, mu_cos : ndarray (n, 3)
+        A·m², frame I.
+    b_earth : ndarray (3,)
+        B_e, T, frame I.
+
+    Returns
+    -------
+    A, B, X : float
+        (N·m)².
+    """
     a, b = magnetic_torque(mu_sin, b_earth), magnetic_torque(mu_cos, b_earth)
     return float(np.sum(a * a)), float(np.sum(b * b)), float(np.sum(a * b))
 
@@ -53,7 +77,18 @@ def drift_phase(terms: tuple[float, float, float]) -> float | None:
     a_j, b_j of equal size and orthogonal in sum).
 
     ``½(A − B) cos 2ψ − X sin 2ψ = R cos(2ψ + δ)`` with ``δ = atan2(X, ½(A − B))``: the minimum
-    is at ``2ψ + δ = π``."""
+    is at ``2ψ + δ = π``.
+
+    Parameters
+    ----------
+    terms : (A, B, X)
+        :func:`drift_terms`, (N·m)².
+
+    Returns
+    -------
+    float or None
+        ψ*, rad.
+    """
     A, B, X = terms
     half = 0.5 * (A - B)
     if half == 0.0 and X == 0.0:
@@ -63,9 +98,22 @@ def drift_phase(terms: tuple[float, float, float]) -> float | None:
 
 
 def drift_rotation(mu_sin: np.ndarray, mu_cos: np.ndarray, b_earth: np.ndarray, theta: float) -> float:
-    """The rotation φ (rad, in (−π/2, π/2]) that brings the step-start phase ``theta = ω_f t_k`` (rad)
-    of dipoles (n, 3), A·m², onto the nearer minimum of Q in the field ``b_earth`` (3,), T (frame I);
-    0.0 where Q is constant."""
+    """The rotation that brings the step-start phase onto the nearer minimum of Q.
+
+    Parameters
+    ----------
+    mu_sin, mu_cos : ndarray (n, 3)
+        A·m², frame I.
+    b_earth : ndarray (3,)
+        B_e, T, frame I.
+    theta : float
+        The step-start phase ω_f t_k, rad.
+
+    Returns
+    -------
+    float
+        φ in (−π/2, π/2], rad; 0.0 where Q is constant.
+    """
     psi = drift_phase(drift_terms(mu_sin, mu_cos, b_earth))
     if psi is None:
         return 0.0
@@ -74,9 +122,23 @@ def drift_rotation(mu_sin: np.ndarray, mu_cos: np.ndarray, b_earth: np.ndarray, 
 
 def cancel_drift(mu_sin: np.ndarray, mu_cos: np.ndarray, b_earth: np.ndarray, ac_frequency: float,
                  t: float) -> tuple[np.ndarray, np.ndarray]:
-    """The dipoles (n, 3), A·m², frame I, applied from the step start ``t`` (s) at ω_f =
-    ``ac_frequency`` (rad/s), rotated to minimise the geomagnetic mean-rate drift Σ_j |ΔH_j|² in
-    the field ``b_earth`` (3,), T, frame I; the same arrays where Q is constant (zero field)."""
+    """The dipoles applied from the step start, rotated to minimise the geomagnetic mean-rate drift
+    Σ_j |ΔH_j|²; the same arrays where Q is constant (zero field).
+
+    Parameters
+    ----------
+    mu_sin, mu_cos : ndarray (n, 3)
+        A·m², frame I.
+    b_earth : ndarray (3,)
+        B_e, T, frame I.
+    ac_frequency, t : float
+        ω_f (rad/s) and the step start (s).
+
+    Returns
+    -------
+    mu_sin, mu_cos : ndarray (n, 3)
+        A·m², frame I.
+    """
     phi = drift_rotation(mu_sin, mu_cos, b_earth, ac_frequency * t)
     if phi == 0.0:
         return mu_sin, mu_cos

@@ -8,7 +8,7 @@ import numpy as np
 
 from orbit_plant.electromagnetics import PairGeometry
 
-from .kkt import constraint_count, constraints
+from .formulas import constraint_count, constraints
 from .scaling import Scaling
 from .settings import AllocatorSettings
 
@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 class Attempt:
     """A solver's end point: dipoles (n, 3) A·m², frame I; ``ok`` if it is an accepted local minimum,
     then with the KKT multipliers of the physical constraints and the relative residual
-    (:func:`~dipole_allocator.kkt.relative_residual`)."""
+    (:func:`~dipole_allocator.formulas.relative_residual`)."""
 
     mu_sin: np.ndarray
     mu_cos: np.ndarray
@@ -56,14 +56,35 @@ class Problem:
         return self.f_cmd.shape[0]
 
     def dipoles(self, x_hat: np.ndarray):
-        """Physical sine and cosine sets (n, 3) of the scaled unknowns ``x̂`` (6n)."""
+        """Physical sine and cosine sets of the scaled unknowns.
+
+        Parameters
+        ----------
+        x_hat : ndarray (6n,)
+            x̂ = x / μ_s, dimensionless.
+
+        Returns
+        -------
+        mu_sin, mu_cos : ndarray (n, 3)
+            A·m², frame I.
+        """
         n, mu_s = self.n, self.scaling.dipole
         return (x_hat[:3 * n] * mu_s).reshape(n, 3), (x_hat[3 * n:] * mu_s).reshape(n, 3)
 
     def constraints(self, s: np.ndarray, c: np.ndarray):
-        """Residuals and Jacobian (rows × 6n) of the objective's equality constraints, physical units;
-        the averaged force and torque on all n satellites, and the torque Jacobian of all n (3n × 6n)
-        (:func:`~dipole_allocator.kkt.constraints`)."""
+        """The objective's equality constraints (:func:`~dipole_allocator.formulas.constraints`).
+
+        Parameters
+        ----------
+        s, c : array_like (n, 3)
+            Sine and cosine sets, A·m², frame I.
+
+        Returns
+        -------
+        res, J, f, t, Jt_all : ndarray (rows,), (rows, 6n), (n, 3), (n, 3), (3n, 6n)
+            Residuals (N, N·m) and their Jacobian, the averaged force (N) and torque (N·m) on all n
+            satellites (frame I), the torque Jacobian of all n.
+        """
         n, code = self.n, self.objective.code
         rows = constraint_count(code, n)
         res, J = np.empty(rows), np.empty((rows, 6 * n))

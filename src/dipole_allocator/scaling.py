@@ -1,4 +1,4 @@
-"""Scale factors of one allocation: they make the Newton-KKT quantities O(1) (:func:`~dipole_allocator.kkt.scales`)."""
+"""Scale factors of one allocation: they make the Newton-KKT quantities O(1) (:func:`~dipole_allocator.formulas.scales`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -7,7 +7,7 @@ import numpy as np
 
 from orbit_plant.electromagnetics import PairGeometry
 
-from .kkt import row_scales, scales
+from .formulas import row_scales, scales
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,21 @@ from .problem import Attempt, Problem
 
 
 def slsqp_min_norm(problem: Problem, x0: np.ndarray) -> Attempt:
-    """SLSQP on min |x̂|² s.t. ĉ(x̂) = 0 from ``x0`` (6n, A·m²), scaled, analytic Jacobian; ``ok`` if
-    the end point is finite (not necessarily feasible: the objective's Newton refines it)."""
+    """SLSQP on min |x̂|² s.t. ĉ(x̂) = 0, scaled, analytic Jacobian.
+
+    Parameters
+    ----------
+    problem : Problem
+        The allocation (frame I).
+    x0 : ndarray (6n,)
+        Start ``[μs; μc]``, A·m², frame I.
+
+    Returns
+    -------
+    Attempt
+        The end point's sets (n, 3), A·m², frame I; ``ok`` if finite (not necessarily feasible:
+        the objective's Newton refines it).
+    """
     mu_s, row_scale = problem.scaling.dipole, problem.scaling.rows
 
     def fun(xh):

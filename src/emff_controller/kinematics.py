@@ -31,7 +31,7 @@ import numpy as np
 from orbit_plant.attitude import cross1, dcm_from_mrp1, mrp_error1
 from orbit_plant.compiled import jit, record
 from orbit_plant.declared import N, declared_as, group, parameter
-from orbit_plant.dynamics import _angular_momentum
+from orbit_plant.dynamics import H, OMEGA, R, SIGMA, V, angular_momentum_loop
 from orbit_plant.environment import Orbit, gravity_gradient_torque1, radial_unit1, tidal_acceleration1
 from orbit_plant.errors import ModelInputError, check_finite
 from orbit_plant.formation import default_positions
@@ -61,7 +61,13 @@ class Gains:
 
 
 def validate_gains(gains) -> None:
-    """Every field of the gains record ``gains`` must be finite and non-negative."""
+    """Raise :class:`ModelInputError` unless every field of the gains record is finite and non-negative.
+
+    Parameters
+    ----------
+    gains : Gains or ConventionalGains
+        The gains (their units as declared).
+    """
     for name, value in vars(gains).items():
         if not (np.isfinite(value) and value >= 0.0):
             raise ModelInputError(f"{name} = {value!r} must be finite and non-negative")
@@ -146,153 +152,202 @@ class ControlOutput:
 
 # -- compiled law --------------------------------------------------------------------------------
 @jit
-def null_space_law(t, r, v, sigma, omega, h, c, tau_ext_I, f_cmd, tau_cmd, hdot_cmd):
-    """The null-space law at time t (module docstring) into f_cmd (n, 3, N, frame I), tau_cmd (n, 3,
-    N·m, frame I) and hdot_cmd (n, 3, N·m, body frames, zero for j > m).
+def null_space_law(t, r_I, v_I, sigma_BI, omega_B, h_B, c, tau_ext_I, f_cmd_I, tau_cmd_I, hdot_cmd_B):
+    """The null-space law at time t (module docstring), in place. Never raises: a non-finite or
+    overflowing state gives non-finite commands (callers check).
 
-    The state r, v (frame I), sigma, omega, h (body) as in :mod:`orbit_plant.dynamics`; ``c`` the
-    :class:`ControllerConstants`; ``tau_ext_I`` (n, 3), N·m, frame I: known external torques besides
-    τ_g (the chief's magnetorquer torque μdc × B_e, else zeros), fed into u_d and L̇ like τ_g.
-    Never raises: a non-finite or overflowing state gives non-finite commands (callers check).
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    r_I, v_I, sigma_BI, omega_B, h_B : ndarray (n, 3)
+        The state as in :mod:`orbit_plant.dynamics`: m and m/s (frame I), MRPs of B_j relative to I,
+        rad/s and N·m·s (body frames B_j).
+    c : ControllerConstants
+        The controller's parameters.
+    tau_ext_I : ndarray (n, 3)
+        Known external torques besides τ_g (the chief's magnetorquer torque μdc × B_e, else zeros),
+        N·m, frame I; fed into u_d and L̇ like τ_g.
+    f_cmd_I, tau_cmd_I, hdot_cmd_B : ndarray (n, 3)
+        Receive the commanded EM forces (N, frame I) and torques (N·m, frame I) and the wheel
+        torques (N·m, body frames, zero for j > m).
     """
-    n, m = r.shape[0], c.rw_count
-    mass, inertia = c.mass, c.inertia
-    a, wh = 3 * (n - 1), 6 * n - 3          # first attitude and wheel rows of ζ
-    K = 6 * n + 3 * m - 6
-    C = np.empty((n, 3, 3))                  # C^{B_j/I}
+    n = r_I.shape[0]
+    C_BI = np.empty((n, 3, 3))               # C^{B_j/I}
     for j in range(n):
-        dcm_from_mrp1(sigma[j], C[j])
+        dcm_from_mrp1(sigma_BI[j], C_BI[j])
     X = np.empty((5, n, 3))
-    X[0], X[1], X[2], X[3], X[4] = r, v, sigma, omega, h
-    L = _angular_momentum(X, mass, inertia)
-
-    # known external inputs (gravity gradient, paper eq. 1 and τ_g; given torques) and L̇
-    f_g = np.zeros((n, 3))                   # frame I
-    tau_known = np.zeros((n, 3))             # body frames
-    o = np.empty(3)
-    o_B = np.empty(3)
-    t3 = np.empty(3)
-    if c.gravity_gradient:
-        radial_unit1(t, c.mean_motion, c.phase0, o)
-        for j in range(n):
-            tidal_acceleration1(r[j], o, c.mean_motion, t3)
-            for i in range(3):
-                f_g[j, i] = mass[j] * t3[i]
-                o_B[i] = C[j, i, 0] * o[0] + C[j, i, 1] * o[1] + C[j, i, 2] * o[2]
-            gravity_gradient_torque1(o_B, inertia[j], c.mean_motion, tau_known[j])
-    L_dot = np.zeros(3)
-    for j in range(n):
-        for i in range(3):
-            tau_known[j, i] += C[j, i, 0] * tau_ext_I[j, 0] + C[j, i, 1] * tau_ext_I[j, 1] \
-                + C[j, i, 2] * tau_ext_I[j, 2]
-        cross1(r[j], f_g[j], t3)
-        for i in range(3):
-            L_dot[i] += t3[i]
-    for j in range(n):
-        for i in range(3):
-            L_dot[i] += C[j, 0, i] * tau_known[j, 0] + C[j, 1, i] * tau_known[j, 1] + C[j, 2, i] * tau_known[j, 2]
-
-    # w = −K1 δq − K2 δv − Sᵀ u_d, with Sᵀ u_d = u_d,s − A_sᵀ q and q = C^{I/B_m} u_d,m
-    dq = np.zeros(K)
-    dv = np.empty(K)
-    ud = np.empty(K)                         # Sᵀ u_d
-    wheel_d = np.empty((m, 3))               # u_d of the wheels: −(C^{B_j/I} L̇ − ω_j × C^{B_j/I} L) / m
-    CL = np.empty(3)
-    for j in range(m):
-        Cj = C[j]
-        for i in range(3):
-            CL[i] = Cj[i, 0] * L[0] + Cj[i, 1] * L[1] + Cj[i, 2] * L[2]
-        cross1(omega[j], CL, t3)
-        for i in range(3):
-            wheel_d[j, i] = -(Cj[i, 0] * L_dot[0] + Cj[i, 1] * L_dot[1] + Cj[i, 2] * L_dot[2] - t3[i]) / m
-            if j < m - 1:                    # ξ_j − ξ_jd = h_j − (C L)/m + (C L_d)/m
-                CLd = Cj[i, 0] * c.L_d[0] + Cj[i, 1] * c.L_d[1] + Cj[i, 2] * c.L_d[2]
-                dv[wh + 3 * j + i] = (h[j, i] - CL[i] / m) - (-CLd / m)
-    Cm = C[m - 1]
-    q = np.empty(3)
-    for i in range(3):
-        q[i] = Cm[0, i] * wheel_d[m - 1, 0] + Cm[1, i] * wheel_d[m - 1, 1] + Cm[2, i] * wheel_d[m - 1, 2]
-    d = np.empty((n, 3))                     # r_j1 = r_j − r_1
+    X[R], X[V], X[SIGMA], X[OMEGA], X[H] = r_I, v_I, sigma_BI, omega_B, h_B
+    L_I = angular_momentum_loop(X, c.mass, c.inertia)
+    f_g_I, tau_known_B = np.zeros((n, 3)), np.zeros((n, 3))
+    L_dot_I = _known_inputs(t, r_I, C_BI, c, tau_ext_I, f_g_I, tau_known_B)
+    r_j1_I = np.empty((n, 3))                # r_j1 = r_j − r_1 (row 0 unused)
     for j in range(1, n):
         for i in range(3):
-            d[j, i] = r[j, i] - r[0, i]
-        cross1(d[j], q, t3)                  # (A_sᵀ q)_j = −m_j r_j1 × q
+            r_j1_I[j, i] = r_I[j, i] - r_I[0, i]
+    w = _feedback(r_I, v_I, sigma_BI, omega_B, h_B, c, C_BI, r_j1_I, L_I, L_dot_I, f_g_I, tau_known_B)
+    z_I = _woodbury(c, C_BI, r_j1_I, w)
+    _commands(c, C_BI, r_j1_I, w, z_I, f_cmd_I, tau_cmd_I, hdot_cmd_B)
+
+
+@jit
+def _known_inputs(t, r_I, C_BI, c, tau_ext_I, f_g_I, tau_known_B):
+    """The known external inputs into f_g_I (n, 3), N, frame I (the tidal force, paper eq. 1) and
+    tau_known_B (n, 3), N·m, body frames (τ_g and C^{B_j/I} tau_ext_I); returns L̇ (3,), N·m, frame I."""
+    n = r_I.shape[0]
+    o_I, o_B, a_g_I = np.empty(3), np.empty(3), np.empty(3)
+    if c.gravity_gradient:
+        radial_unit1(t, c.mean_motion, c.phase0, o_I)
+        for j in range(n):
+            tidal_acceleration1(r_I[j], o_I, c.mean_motion, a_g_I)
+            for i in range(3):
+                f_g_I[j, i] = c.mass[j] * a_g_I[i]
+                o_B[i] = C_BI[j, i, 0] * o_I[0] + C_BI[j, i, 1] * o_I[1] + C_BI[j, i, 2] * o_I[2]
+            gravity_gradient_torque1(o_B, c.inertia[j], c.mean_motion, tau_known_B[j])
+    L_dot_I = np.zeros(3)
+    r_x_f_I = np.empty(3)
+    for j in range(n):
+        for i in range(3):
+            tau_known_B[j, i] += C_BI[j, i, 0] * tau_ext_I[j, 0] + C_BI[j, i, 1] * tau_ext_I[j, 1] \
+                + C_BI[j, i, 2] * tau_ext_I[j, 2]
+        cross1(r_I[j], f_g_I[j], r_x_f_I)
+        for i in range(3):
+            L_dot_I[i] += r_x_f_I[i]
+    for j in range(n):
+        for i in range(3):
+            L_dot_I[i] += C_BI[j, 0, i] * tau_known_B[j, 0] + C_BI[j, 1, i] * tau_known_B[j, 1] \
+                + C_BI[j, 2, i] * tau_known_B[j, 2]
+    return L_dot_I
+
+
+@jit
+def _wheel_errors(omega_B, h_B, C_BI, L_I, L_dot_I, c, wheel_d_B, dv):
+    """u_d of the wheels into wheel_d_B (m, 3), ``−(C^{B_j/I} L̇ − ω_j × C^{B_j/I} L) / m``, N·m, body
+    frames, and their errors ``ξ_j − ξ_jd`` (j < m, N·m·s, body frames) into the wheel rows of dv."""
+    m, wh = c.rw_count, 6 * omega_B.shape[0] - 3
+    L_B, w_x_L_B = np.empty(3), np.empty(3)
+    for j in range(m):
+        C_j = C_BI[j]
+        for i in range(3):
+            L_B[i] = C_j[i, 0] * L_I[0] + C_j[i, 1] * L_I[1] + C_j[i, 2] * L_I[2]
+        cross1(omega_B[j], L_B, w_x_L_B)
+        for i in range(3):
+            wheel_d_B[j, i] = -(C_j[i, 0] * L_dot_I[0] + C_j[i, 1] * L_dot_I[1] + C_j[i, 2] * L_dot_I[2]
+                                - w_x_L_B[i]) / m
+            if j < m - 1:                    # ξ_j − ξ_jd = h_j − (C L)/m + (C L_d)/m
+                L_d_B = C_j[i, 0] * c.L_d[0] + C_j[i, 1] * c.L_d[1] + C_j[i, 2] * c.L_d[2]
+                dv[wh + 3 * j + i] = (h_B[j, i] - L_B[i] / m) - (-L_d_B / m)
+
+
+@jit
+def _feedback(r_I, v_I, sigma_BI, omega_B, h_B, c, C_BI, r_j1_I, L_I, L_dot_I, f_g_I, tau_known_B):
+    """``w = −K1 δq − K2 δv − Sᵀ u_d`` (K,), with ``Sᵀ u_d = u_d,s − A_sᵀ q`` and
+    ``q = C^{I/B_m} u_d,m`` (frame I); rows as ζ (module docstring)."""
+    n, m = r_I.shape[0], c.rw_count
+    a, wh = 3 * (n - 1), 6 * n - 3           # first attitude and wheel rows of ζ
+    K = 6 * n + 3 * m - 6
+    dq, dv, ud = np.zeros(K), np.empty(K), np.empty(K)   # ud: Sᵀ u_d
+    wheel_d_B = np.empty((m, 3))
+    _wheel_errors(omega_B, h_B, C_BI, L_I, L_dot_I, c, wheel_d_B, dv)
+    C_m = C_BI[m - 1]
+    q_I = np.empty(3)
+    for i in range(3):
+        q_I[i] = C_m[0, i] * wheel_d_B[m - 1, 0] + C_m[1, i] * wheel_d_B[m - 1, 1] + C_m[2, i] * wheel_d_B[m - 1, 2]
+    r_x_q_I = np.empty(3)
+    for j in range(1, n):
+        cross1(r_j1_I[j], q_I, r_x_q_I)      # (A_sᵀ q)_j = −m_j r_j1 × q
         for i in range(3):
             k = 3 * (j - 1) + i
-            dq[k] = r[j, i] - c.r_d[j, i]
-            dv[k] = v[j, i]
-            ud[k] = f_g[j, i] + mass[j] * t3[i]
-    Cq = np.empty(3)
+            dq[k] = r_I[j, i] - c.r_d[j, i]
+            dv[k] = v_I[j, i]
+            ud[k] = f_g_I[j, i] + c.mass[j] * r_x_q_I[i]
+    sigma_BD, q_B = np.empty(3), np.empty(3)
     for j in range(n):
-        J, Cj = inertia[j], C[j]
-        mrp_error1(sigma[j], c.sigma_d[j], t3)
+        J, C_j = c.inertia[j], C_BI[j]
+        mrp_error1(sigma_BI[j], c.sigma_d[j], sigma_BD)
         for i in range(3):
-            Cq[i] = Cj[i, 0] * q[0] + Cj[i, 1] * q[1] + Cj[i, 2] * q[2]
+            q_B[i] = C_j[i, 0] * q_I[0] + C_j[i, 1] * q_I[1] + C_j[i, 2] * q_I[2]
         for i in range(3):                   # (A_sᵀ q)_j = J_jᵀ C^{B_j/I} q
             k = a + 3 * j + i
-            dq[k] = t3[i]
-            dv[k] = omega[j, i]
-            ud[k] = tau_known[j, i] - (J[0, i] * Cq[0] + J[1, i] * Cq[1] + J[2, i] * Cq[2])
+            dq[k] = sigma_BD[i]
+            dv[k] = omega_B[j, i]
+            ud[k] = tau_known_B[j, i] - (J[0, i] * q_B[0] + J[1, i] * q_B[1] + J[2, i] * q_B[2])
     for j in range(m - 1):
-        Cj = C[j]
+        C_j = C_BI[j]
         for i in range(3):
-            ud[wh + 3 * j + i] = wheel_d[j, i] - (Cj[i, 0] * q[0] + Cj[i, 1] * q[1] + Cj[i, 2] * q[2])
+            ud[wh + 3 * j + i] = wheel_d_B[j, i] - (C_j[i, 0] * q_I[0] + C_j[i, 1] * q_I[1] + C_j[i, 2] * q_I[2])
     w = np.empty(K)
     for k in range(K):
         w[k] = -c.k1[k] * dq[k] - c.k2[k] * dv[k] - ud[k]
+    return w
 
-    # y = A_s W⁻¹ w and G = E + A_s W⁻¹ A_sᵀ (module docstring), then z = G⁻¹ y
-    y = np.zeros(3)
-    G = np.zeros((3, 3))
+
+@jit
+def _woodbury(c, C_BI, r_j1_I, w):
+    """``z = G⁻¹ y`` (3,), frame I, with ``y = A_s W⁻¹ w`` and ``G = E + A_s W⁻¹ A_sᵀ`` (module
+    docstring)."""
+    n, m = C_BI.shape[0], c.rw_count
+    a, wh = 3 * (n - 1), 6 * n - 3
+    y, G = np.zeros(3), np.zeros((3, 3))
+    r_x_w_I = np.empty(3)
     for j in range(1, n):
-        cross1(d[j], w[3 * (j - 1):3 * j], t3)
-        d2 = d[j, 0] * d[j, 0] + d[j, 1] * d[j, 1] + d[j, 2] * d[j, 2]
+        cross1(r_j1_I[j], w[3 * (j - 1):3 * j], r_x_w_I)
+        d2 = r_j1_I[j, 0] * r_j1_I[j, 0] + r_j1_I[j, 1] * r_j1_I[j, 1] + r_j1_I[j, 2] * r_j1_I[j, 2]
         for i in range(3):
-            y[i] += t3[i]
-            G[i, i] += mass[j] * d2
+            y[i] += r_x_w_I[i]
+            G[i, i] += c.mass[j] * d2
             for k in range(3):
-                G[i, k] -= mass[j] * d[j, i] * d[j, k]
+                G[i, k] -= c.mass[j] * r_j1_I[j, i] * r_j1_I[j, k]
+    JtC = np.empty(3)                        # row p of J_jᵀ C^{B_j/I}
     for j in range(n):
-        J, Cj = inertia[j], C[j]
+        J, C_j = c.inertia[j], C_BI[j]
         for i in range(3):
-            y[i] += Cj[0, i] * w[a + 3 * j] + Cj[1, i] * w[a + 3 * j + 1] + Cj[2, i] * w[a + 3 * j + 2]
-        for p in range(3):                   # (Jᵀ C)[p, k], then G += Cᵀ (Jᵀ C)
+            y[i] += C_j[0, i] * w[a + 3 * j] + C_j[1, i] * w[a + 3 * j + 1] + C_j[2, i] * w[a + 3 * j + 2]
+        for p in range(3):                   # G += Cᵀ (Jᵀ C)
             for k in range(3):
-                t3[k] = J[0, p] * Cj[0, k] + J[1, p] * Cj[1, k] + J[2, p] * Cj[2, k]
+                JtC[k] = J[0, p] * C_j[0, k] + J[1, p] * C_j[1, k] + J[2, p] * C_j[2, k]
             for i in range(3):
                 for k in range(3):
-                    G[i, k] += Cj[p, i] * t3[k]
+                    G[i, k] += C_j[p, i] * JtC[k]
     for j in range(m - 1):
-        Cj = C[j]
+        C_j = C_BI[j]
         for i in range(3):
-            y[i] += Cj[0, i] * w[wh + 3 * j] + Cj[1, i] * w[wh + 3 * j + 1] + Cj[2, i] * w[wh + 3 * j + 2]
+            y[i] += C_j[0, i] * w[wh + 3 * j] + C_j[1, i] * w[wh + 3 * j + 1] + C_j[2, i] * w[wh + 3 * j + 2]
     for i in range(3):
         G[i, i] += m                         # E + (m − 1) E of the wheels
-    z = np.empty(3)
-    _solve3_spd(G, y, z)
+    z_I = np.empty(3)
+    _solve3_spd(G, y, z_I)
+    return z_I
 
-    # [w − A_sᵀ z ; −C^{B_m/I} z], then [B]⁻¹ (wheel torques added to the attitude rows j ≤ m)
-    f_cmd[0, 0] = f_cmd[0, 1] = f_cmd[0, 2] = 0.0
+
+@jit
+def _commands(c, C_BI, r_j1_I, w, z_I, f_cmd_I, tau_cmd_I, hdot_cmd_B):
+    """``[w − A_sᵀ z ; −C^{B_m/I} z]``, then [B]⁻¹ (the wheel torques added to the attitude rows
+    j ≤ m): the commands into f_cmd_I, tau_cmd_I (frame I) and hdot_cmd_B (body frames), (n, 3)."""
+    n, m = C_BI.shape[0], c.rw_count
+    a, wh = 3 * (n - 1), 6 * n - 3
+    f_cmd_I[0, 0] = f_cmd_I[0, 1] = f_cmd_I[0, 2] = 0.0
+    r_x_z_I = np.empty(3)
     for j in range(1, n):
-        cross1(d[j], z, t3)
+        cross1(r_j1_I[j], z_I, r_x_z_I)
         for i in range(3):
-            f_cmd[j, i] = w[3 * (j - 1) + i] + mass[j] * t3[i]
-            f_cmd[0, i] -= f_cmd[j, i]
-    tau_B = np.empty(3)
+            f_cmd_I[j, i] = w[3 * (j - 1) + i] + c.mass[j] * r_x_z_I[i]
+            f_cmd_I[0, i] -= f_cmd_I[j, i]
+    z_B, tau_B = np.empty(3), np.empty(3)
     for j in range(n):
-        J, Cj = inertia[j], C[j]
+        J, C_j = c.inertia[j], C_BI[j]
         for i in range(3):
-            hdot_cmd[j, i] = 0.0
+            hdot_cmd_B[j, i] = 0.0
         if j < m:
             for i in range(3):
-                Cz = Cj[i, 0] * z[0] + Cj[i, 1] * z[1] + Cj[i, 2] * z[2]
-                hdot_cmd[j, i] = -Cz if j == m - 1 else w[wh + 3 * j + i] - Cz
+                Cz = C_j[i, 0] * z_I[0] + C_j[i, 1] * z_I[1] + C_j[i, 2] * z_I[2]
+                hdot_cmd_B[j, i] = -Cz if j == m - 1 else w[wh + 3 * j + i] - Cz
         for p in range(3):
-            t3[p] = Cj[p, 0] * z[0] + Cj[p, 1] * z[1] + Cj[p, 2] * z[2]
+            z_B[p] = C_j[p, 0] * z_I[0] + C_j[p, 1] * z_I[1] + C_j[p, 2] * z_I[2]
         for i in range(3):
-            tau_B[i] = w[a + 3 * j + i] - (J[0, i] * t3[0] + J[1, i] * t3[1] + J[2, i] * t3[2]) + hdot_cmd[j, i]
+            tau_B[i] = w[a + 3 * j + i] - (J[0, i] * z_B[0] + J[1, i] * z_B[1] + J[2, i] * z_B[2]) + hdot_cmd_B[j, i]
         for i in range(3):
-            tau_cmd[j, i] = Cj[0, i] * tau_B[0] + Cj[1, i] * tau_B[1] + Cj[2, i] * tau_B[2]
+            tau_cmd_I[j, i] = C_j[0, i] * tau_B[0] + C_j[1, i] * tau_B[1] + C_j[2, i] * tau_B[2]
 
 
 @jit
@@ -315,7 +370,20 @@ def _solve3_spd(G, y, z):
 
 # -- numpy front end -----------------------------------------------------------------------------
 def state_arrays(n: int, *arrays) -> tuple[np.ndarray, ...]:
-    """The arrays as C-contiguous float64 (n, 3), for the compiled laws; ModelInputError for another shape."""
+    """The arrays as C-contiguous float64, for the compiled laws.
+
+    Parameters
+    ----------
+    n : int
+        Number of satellites.
+    *arrays : array_like (n, 3)
+        State or input arrays (any units and frames).
+
+    Returns
+    -------
+    tuple of ndarray (n, 3)
+        Raises :class:`ModelInputError` for another shape.
+    """
     out = tuple(np.ascontiguousarray(x, dtype=float) for x in arrays)
     for x in out:
         if x.shape != (n, 3):
@@ -325,11 +393,24 @@ def state_arrays(n: int, *arrays) -> tuple[np.ndarray, ...]:
 
 def control(t: float, r: np.ndarray, v: np.ndarray, sigma: np.ndarray, omega: np.ndarray, h: np.ndarray,
             p: ControllerParams, tau_ext_I: np.ndarray | None = None) -> ControlOutput:
-    """The null-space law at time t for the state (frames as in :mod:`orbit_plant.dynamics`), by
-    :func:`null_space_law`.
+    """The null-space law at time t by :func:`null_space_law`.
 
-    ``tau_ext_I`` (n, 3), N·m, frame I: known external torques besides τ_g (the chief's
-    magnetorquer torque μdc × B_e); they enter u_d and L̇ like τ_g.
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    r, v, sigma, omega, h : array_like (n, 3)
+        The state as in :mod:`orbit_plant.dynamics` (m, m/s frame I; MRPs; rad/s, N·m·s body frames).
+    p : ControllerParams
+        The controller's parameters.
+    tau_ext_I : array_like (n, 3), optional
+        Known external torques besides τ_g (the chief's magnetorquer torque μdc × B_e), N·m, frame
+        I; they enter u_d and L̇ like τ_g. Default zero.
+
+    Returns
+    -------
+    ControlOutput
+        f_cmd, tau_cmd (N, N·m, frame I), hdot_cmd (N·m, body frames), each (n, 3).
     """
     n = p.n
     *state, tau_ext = state_arrays(n, r, v, sigma, omega, h, np.zeros((n, 3)) if tau_ext_I is None else tau_ext_I)

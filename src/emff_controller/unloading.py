@@ -38,31 +38,59 @@ class UnloadingParams:
 
 
 @jit
-def unloading_dipole_into(h_B, sigma, B_earth_I, chief, k_dc, mu):
-    """DC dipoles into mu (n, 3), A·m², frame I: ``k_DC / (B_e·B_e) · (h_I × B_e)`` on satellite
-    ``chief`` (0-based), zero elsewhere and when B_e = 0; ``h_B`` (n, 3) wheel momenta, N·m·s, body
-    frames, ``B_earth_I`` (3,) the geomagnetic field, T, frame I."""
-    mu[:] = 0.0
+def unloading_dipole_into(h_B, sigma_BI, B_earth_I, chief, k_dc, mu_dc_I):
+    """The unloading dipole ``k_DC / (B_e·B_e) · (h_I × B_e)`` of satellite ``chief``, zero elsewhere
+    and when B_e = 0, in place.
+
+    Parameters
+    ----------
+    h_B, sigma_BI : ndarray (n, 3)
+        Wheel momenta, N·m·s, body frames; MRPs of B_j relative to I.
+    B_earth_I : ndarray (3,)
+        The geomagnetic field, T, frame I.
+    chief : int
+        The unloading satellite, 0-based.
+    k_dc : float
+        Gain k_DC, 1/s.
+    mu_dc_I : ndarray (n, 3)
+        Receives the DC dipoles, A·m², frame I.
+    """
+    mu_dc_I[:] = 0.0
     B = B_earth_I
     b2 = B[0] * B[0] + B[1] * B[1] + B[2] * B[2]
     if b2 > 0.0:
-        C = np.empty((3, 3))
+        C_BI = np.empty((3, 3))
         h_I = np.empty(3)
-        dcm_from_mrp1(sigma[chief], C)
-        hb = h_B[chief]
+        dcm_from_mrp1(sigma_BI[chief], C_BI)
+        h_chief_B = h_B[chief]
         for i in range(3):                   # C^{I/B} h_B
-            h_I[i] = C[0, i] * hb[0] + C[1, i] * hb[1] + C[2, i] * hb[2]
-        cross1(h_I, B, mu[chief])
+            h_I[i] = C_BI[0, i] * h_chief_B[0] + C_BI[1, i] * h_chief_B[1] + C_BI[2, i] * h_chief_B[2]
+        cross1(h_I, B, mu_dc_I[chief])
         gain = k_dc / b2
         for i in range(3):
-            mu[chief, i] *= gain
+            mu_dc_I[chief, i] *= gain
 
 
 def unloading_dipole(h_B: np.ndarray, sigma: np.ndarray, B_earth_I: np.ndarray, chief: int,
                      k_dc: float = PAPER_K_DC) -> np.ndarray:
-    """DC dipoles (n, 3), A·m², frame I, by :func:`unloading_dipole_into`: non-zero only for ``chief``
-    (0-based index); ``h_B`` (n, 3) wheel momenta (N·m·s, body frames), ``B_earth_I`` (3,) the
-    geomagnetic field (T, frame I)."""
+    """DC dipoles by :func:`unloading_dipole_into`: non-zero only for ``chief``.
+
+    Parameters
+    ----------
+    h_B, sigma : array_like (n, 3)
+        Wheel momenta, N·m·s, body frames; MRPs of B_j relative to I.
+    B_earth_I : array_like (3,)
+        The geomagnetic field, T, frame I.
+    chief : int
+        The unloading satellite, 0-based.
+    k_dc : float
+        Gain k_DC, 1/s.
+
+    Returns
+    -------
+    mu_dc_I : ndarray (n, 3)
+        A·m², frame I.
+    """
     n = np.shape(h_B)[0]
     h_B, sigma = state_arrays(n, h_B, sigma)
     B = np.ascontiguousarray(B_earth_I, dtype=float)

@@ -20,7 +20,7 @@ from emff_controller.conventional import ConventionalGains, conventional_control
 from emff_controller.kinematics import ControllerParams, ControlOutput, control
 from emff_controller.unloading import unloading_dipole
 from fmi_adapter.blas import limit_blas_threads
-from orbit_plant.dynamics import PlantInputs, propagate, published_outputs
+from orbit_plant.dynamics import H, R, SIGMA, PlantInputs, propagate, published_outputs
 from orbit_plant.environment import Orbit, magnetic_torque
 from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS
 from orbit_plant.parameters import PlantParams
@@ -91,9 +91,9 @@ def loop_of(case: Scenario, system: System, em_model: int = 0) -> Loop:
                          f"is not modelled")
     alloc = DipoleAllocator(n, settings)
     X = np.zeros((5, n, 3))
-    X[0] = case.targets if case.r0 is None else case.r0
+    X[R] = case.targets if case.r0 is None else case.r0
     if case.sigma0 is not None:
-        X[2] = case.sigma0
+        X[SIGMA] = case.sigma0
     return Loop(plant, ctl, alloc, case.parameters["unloader"] if "unloader" in models else None,
                 models["controller"] == "ConventionalController", X)
 
@@ -109,9 +109,9 @@ def steps(case: Scenario, system: System, orbits: float | None = None, em_model:
     L, P, f_em, tau_em, B_I = np.zeros(3), np.zeros(3), np.zeros((n, 3)), np.zeros((n, 3)), orbit.earth_field(0.0)
     for k in range(step_count(case, orbits)):
         t = k * h
-        r = X[0]
+        r = X[R]
         if unloader:
-            u.mu_dc[:] = unloading_dipole(X[4], X[2], B_I, int(unloader["chief"]) - 1, unloader["k_dc"])
+            u.mu_dc[:] = unloading_dipole(X[H], X[SIGMA], B_I, int(unloader["chief"]) - 1, unloader["k_dc"])
         if loop.conventional:
             out = conventional_control(t, *X, tau_em, ctl, ConventionalGains())
         else:
@@ -136,7 +136,8 @@ def run(scenario: str | Scenario, system: str = "EmffProposed", orbits: float | 
         if k % record_every == 0 or k == count - 1:
             a = step.allocation
             rec["t"].append(step.t + case.step_size)
-            rec["r"].append(step.X[0].copy()), rec["sigma"].append(step.X[2].copy()), rec["h"].append(step.X[4].copy())
+            rec["r"].append(step.X[R].copy()), rec["sigma"].append(step.X[SIGMA].copy())
+            rec["h"].append(step.X[H].copy())
             rec["L"].append(step.L.copy())
             rec["mu"].append(np.sqrt(a.mu_sin ** 2 + a.mu_cos ** 2).max(axis=1))
             rec["status"].append(a.status)

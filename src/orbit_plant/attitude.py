@@ -19,33 +19,60 @@ from .compiled import jit
 # -- compiled loops ------------------------------------------------------------------------------
 @jit
 def cross1(a, b, out):
-    """``a × b`` into out (3,)."""
+    """``a × b``.
+
+    Parameters
+    ----------
+    a, b : ndarray (3,)
+        Vectors in one frame (any units).
+    out : ndarray (3,)
+        Receives a × b, in that frame.
+    """
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
 @jit
-def dcm_from_mrp1(s, C):
-    """``C^{B/I} = E + (8 σ~² − 4 (1 − σᵀσ) σ~) / (1 + σᵀσ)²`` into C (3, 3)."""
-    s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+def dcm_from_mrp1(sigma_BI, C_BI):
+    """``C^{B/I} = E + (8 σ~² − 4 (1 − σᵀσ) σ~) / (1 + σᵀσ)²``.
+
+    Parameters
+    ----------
+    sigma_BI : ndarray (3,)
+        MRP of B relative to I.
+    C_BI : ndarray (3, 3)
+        Receives C^{B/I} (``x_B = C^{B/I} x_I``).
+    """
+    s2 = sigma_BI[0] * sigma_BI[0] + sigma_BI[1] * sigma_BI[1] + sigma_BI[2] * sigma_BI[2]
     a = 8.0 / (1.0 + s2) ** 2
     b = 4.0 * (1.0 - s2) / (1.0 + s2) ** 2
     for i in range(3):
         for k in range(3):
-            C[i, k] = a * s[i] * s[k]
-        C[i, i] += 1.0 - a * s2
-    C[0, 1] += b * s[2]
-    C[0, 2] -= b * s[1]
-    C[1, 0] -= b * s[2]
-    C[1, 2] += b * s[0]
-    C[2, 0] += b * s[1]
-    C[2, 1] -= b * s[0]
+            C_BI[i, k] = a * sigma_BI[i] * sigma_BI[k]
+        C_BI[i, i] += 1.0 - a * s2
+    C_BI[0, 1] += b * sigma_BI[2]
+    C_BI[0, 2] -= b * sigma_BI[1]
+    C_BI[1, 0] -= b * sigma_BI[2]
+    C_BI[1, 2] += b * sigma_BI[0]
+    C_BI[2, 0] += b * sigma_BI[1]
+    C_BI[2, 1] -= b * sigma_BI[0]
 
 
 @jit
-def mrp_rate1(s, w, out):
-    """``σ̇ = ¼ [(1 − σᵀσ) ω + 2 σ × ω + 2 σ (σᵀω)]`` into out (3,)."""
+def mrp_rate1(sigma_BI, omega_B, out):
+    """``σ̇ = ¼ [(1 − σᵀσ) ω + 2 σ × ω + 2 σ (σᵀω)]``.
+
+    Parameters
+    ----------
+    sigma_BI : ndarray (3,)
+        MRP of B relative to I.
+    omega_B : ndarray (3,)
+        ω of B relative to I, rad/s, frame B.
+    out : ndarray (3,)
+        Receives σ̇, 1/s.
+    """
+    s, w = sigma_BI, omega_B
     s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
     sw = s[0] * w[0] + s[1] * w[1] + s[2] * w[2]
     out[0] = 0.25 * ((1.0 - s2) * w[0] + 2.0 * (s[1] * w[2] - s[2] * w[1]) + 2.0 * sw * s[0])
@@ -54,21 +81,36 @@ def mrp_rate1(s, w, out):
 
 
 @jit
-def mrp_shadow1(s):
-    """Switch s (3,) in place to its shadow set ``−σ / σᵀσ`` if σᵀσ > 1 (same attitude)."""
-    s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+def mrp_shadow1(sigma):
+    """Switch an MRP in place to its shadow set ``−σ / σᵀσ`` if σᵀσ > 1 (same attitude).
+
+    Parameters
+    ----------
+    sigma : ndarray (3,)
+        An MRP (of any frame relative to another).
+    """
+    s2 = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
     if s2 > 1.0:
         for i in range(3):
-            s[i] = -s[i] / s2
+            sigma[i] = -sigma[i] / s2
 
 
 @jit
-def mrp_error1(sb, sd, out):
-    """MRP ``σ_{B/D}`` of B relative to D (both relative to I) into out (3,), the short set:
-    ``[(1 − |σ_D|²) σ_B − (1 − |σ_B|²) σ_D + 2 σ_B × σ_D] / (1 + |σ_D|²|σ_B|² + 2 σ_D·σ_B)``
-    (Schaub & Junkins eq. 3.154). The denominator vanishes only when B and D differ by exactly
-    360°, i.e. coincide on opposite shadow sets; D's shadow set then gives a regular expression."""
-    d0, d1, d2 = sd[0], sd[1], sd[2]
+def mrp_error1(sigma_BI, sigma_DI, out):
+    """MRP ``σ_{B/D}`` of B relative to D, the short set (Schaub & Junkins eq. 3.154):
+    ``[(1 − |σ_D|²) σ_B − (1 − |σ_B|²) σ_D + 2 σ_B × σ_D] / (1 + |σ_D|²|σ_B|² + 2 σ_D·σ_B)``.
+    The denominator vanishes only when B and D differ by exactly 360°, i.e. coincide on opposite
+    shadow sets; D's shadow set then gives a regular expression.
+
+    Parameters
+    ----------
+    sigma_BI, sigma_DI : ndarray (3,)
+        MRPs of B and of D relative to I.
+    out : ndarray (3,)
+        Receives σ_{B/D}.
+    """
+    sb = sigma_BI
+    d0, d1, d2 = sigma_DI[0], sigma_DI[1], sigma_DI[2]
     nb = sb[0] * sb[0] + sb[1] * sb[1] + sb[2] * sb[2]
     nd = d0 * d0 + d1 * d1 + d2 * d2
     den = 1.0 + nd * nb + 2.0 * (d0 * sb[0] + d1 * sb[1] + d2 * sb[2])
@@ -111,7 +153,18 @@ def _mrp_rate_rows(sigma, omega, out):
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` over the last axis (length 3), broadcasting; a faster ``np.cross`` for small arrays."""
+    """``a × b`` over the last axis, broadcasting; a faster ``np.cross`` for small arrays.
+
+    Parameters
+    ----------
+    a, b : ndarray (..., 3)
+        Vectors in one frame (any units).
+
+    Returns
+    -------
+    ndarray (..., 3)
+        In that frame.
+    """
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     first = a1 * b2 - a2 * b1
@@ -123,7 +176,18 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def tilde(x: np.ndarray) -> np.ndarray:
-    """Cross-product matrix ``x~`` with ``x~ y = x × y``; shape (..., 3) → (..., 3, 3)."""
+    """Cross-product matrix ``x~`` with ``x~ y = x × y``.
+
+    Parameters
+    ----------
+    x : array_like (..., 3)
+        Vectors (any frame and units).
+
+    Returns
+    -------
+    ndarray (..., 3, 3)
+        In x's frame and units.
+    """
     x = np.asarray(x, dtype=float)
     out = np.zeros(x.shape + (3,))
     out[..., 0, 1], out[..., 0, 2] = -x[..., 2], x[..., 1]
@@ -133,7 +197,18 @@ def tilde(x: np.ndarray) -> np.ndarray:
 
 
 def dcm_from_mrp(sigma_BI: np.ndarray) -> np.ndarray:
-    """``C^{B/I} = E + (8 σ~² − 4 (1 − σᵀσ) σ~) / (1 + σᵀσ)²`` (Schaub & Junkins eq. 3.147)."""
+    """``C^{B/I} = E + (8 σ~² − 4 (1 − σᵀσ) σ~) / (1 + σᵀσ)²`` (Schaub & Junkins eq. 3.147).
+
+    Parameters
+    ----------
+    sigma_BI : array_like (..., 3)
+        MRPs of B relative to I.
+
+    Returns
+    -------
+    dcm_BI : ndarray (..., 3, 3)
+        C^{B/I} (``x_B = C^{B/I} x_I``).
+    """
     s = np.ascontiguousarray(sigma_BI, dtype=float)
     rows = s.reshape(-1, 3)
     out = np.empty((rows.shape[0], 3, 3))
@@ -145,6 +220,16 @@ def mrp_from_dcm(dcm_BI: np.ndarray) -> np.ndarray:
     """Inverse of :func:`dcm_from_mrp`, returning the short-rotation set (|σ| ≤ 1).
 
     Uses Sheppard's method for the quaternion, then ``σ = q_v / (1 + q_0)`` with q_0 ≥ 0.
+
+    Parameters
+    ----------
+    dcm_BI : array_like (..., 3, 3)
+        C^{B/I}.
+
+    Returns
+    -------
+    sigma_BI : ndarray (..., 3)
+        MRPs of B relative to I.
     """
     C = np.asarray(dcm_BI, dtype=float)
     flat = C.reshape(-1, 3, 3)
@@ -179,14 +264,36 @@ def mrp_from_dcm(dcm_BI: np.ndarray) -> np.ndarray:
 
 
 def mrp_rate_matrix(sigma_BI: np.ndarray) -> np.ndarray:
-    """``Z(σ) = ¼ [(1 − σᵀσ) E + 2 σ~ + 2 σ σᵀ]`` so that ``σ̇ = Z(σ) ω_BI_B`` (paper eq. 3)."""
+    """``Z(σ) = ¼ [(1 − σᵀσ) E + 2 σ~ + 2 σ σᵀ]`` so that ``σ̇ = Z(σ) ω_BI_B`` (paper eq. 3).
+
+    Parameters
+    ----------
+    sigma_BI : array_like (..., 3)
+        MRPs of B relative to I.
+
+    Returns
+    -------
+    ndarray (..., 3, 3)
+        Z, dimensionless (σ̇ in 1/s for ω in rad/s).
+    """
     s = np.asarray(sigma_BI, dtype=float)
     s2 = np.einsum("...i,...i->...", s, s)[..., None, None]
     return 0.25 * ((1.0 - s2) * np.eye(3) + 2.0 * tilde(s) + 2.0 * s[..., :, None] * s[..., None, :])
 
 
 def mrp_rate(sigma_BI: np.ndarray, omega_BI_B: np.ndarray) -> np.ndarray:
-    """``σ̇ = Z(σ) ω = ¼ [(1 − σᵀσ) ω + 2 σ × ω + 2 σ (σᵀω)]`` without forming Z (paper eq. 3)."""
+    """``σ̇ = Z(σ) ω = ¼ [(1 − σᵀσ) ω + 2 σ × ω + 2 σ (σᵀω)]`` without forming Z (paper eq. 3).
+
+    Parameters
+    ----------
+    sigma_BI, omega_BI_B : array_like (..., 3)
+        MRPs of B relative to I; ω of B relative to I, rad/s, frame B (broadcasting).
+
+    Returns
+    -------
+    ndarray (..., 3)
+        σ̇, 1/s.
+    """
     s, w = np.broadcast_arrays(np.asarray(sigma_BI, dtype=float), np.asarray(omega_BI_B, dtype=float))
     out = np.empty(s.shape)
     _mrp_rate_rows(np.ascontiguousarray(s.reshape(-1, 3)), np.ascontiguousarray(w.reshape(-1, 3)),
@@ -195,15 +302,37 @@ def mrp_rate(sigma_BI: np.ndarray, omega_BI_B: np.ndarray) -> np.ndarray:
 
 
 def mrp_shadow(sigma_BI: np.ndarray) -> np.ndarray:
-    """Switch every set with σᵀσ > 1 to its shadow ``−σ / σᵀσ`` (same attitude), :func:`mrp_shadow1`."""
+    """Switch every set with σᵀσ > 1 to its shadow ``−σ / σᵀσ`` (same attitude), :func:`mrp_shadow1`.
+
+    Parameters
+    ----------
+    sigma_BI : array_like (..., 3)
+        MRPs of B relative to I.
+
+    Returns
+    -------
+    ndarray (..., 3)
+        A copy, |σ| ≤ 1.
+    """
     s = np.array(sigma_BI, dtype=float)
     _mrp_shadow_rows(s.reshape(-1, 3))
     return s
 
 
 def mrp_error(sigma_BI: np.ndarray, sigma_DI: np.ndarray) -> np.ndarray:
-    """MRP ``σ_{B/D}`` of body B relative to target D, both given relative to I (paper eq. 2), the
-    short set, by :func:`mrp_error1`; equals σ_B (short set) when σ_D = 0. Broadcasts over rows."""
+    """MRP ``σ_{B/D}`` of body B relative to target D (paper eq. 2), the short set, by
+    :func:`mrp_error1`; equals σ_B (short set) when σ_D = 0.
+
+    Parameters
+    ----------
+    sigma_BI, sigma_DI : array_like (..., 3)
+        MRPs of B and of D relative to I (broadcasting over rows).
+
+    Returns
+    -------
+    ndarray (..., 3)
+        σ_{B/D}.
+    """
     sb, sd = np.broadcast_arrays(np.asarray(sigma_BI, dtype=float), np.asarray(sigma_DI, dtype=float))
     out = np.empty(sb.shape)
     _mrp_error_rows(np.ascontiguousarray(sb.reshape(-1, 3)), np.ascontiguousarray(sd.reshape(-1, 3)),

@@ -46,17 +46,39 @@ MAX_POINTS = 128               # most (reached for q ≥ 0.74: closer pairs get 
 
 @jit
 def convergence_ratio(a_j, a_k, d):
-    """Geometric convergence ratio q of the M-point rule for coils of radii a_j, a_k (m) at distance
-    d (m): seen from a point of loop j (at least d − a_j from k's centre), the integrand over loop k
-    is analytic in a strip of half-width v, e^v = (d − a_j)/a_k; q is the larger of the two loops'
-    e^−v (≈ max(a)/d far away, → 1 as the bounding spheres touch)."""
+    """Geometric convergence ratio q of the M-point rule: seen from a point of loop j (at least
+    d − a_j from k's centre), the integrand over loop k is analytic in a strip of half-width v,
+    e^v = (d − a_j)/a_k; q is the larger of the two loops' e^−v (≈ max(a)/d far away, → 1 as the
+    bounding spheres touch).
+
+    Parameters
+    ----------
+    a_j, a_k, d : float
+        Coil radii and the distance of their centres, m.
+
+    Returns
+    -------
+    float
+        q, dimensionless.
+    """
     return max(a_k / (d - a_j), a_j / (d - a_k))
 
 
 @jit
 def points_per_loop(a_j, a_k, d):
-    """Quadrature points M per loop for the pair of coil radii a_j, a_k (m) at distance d > a_j + a_k
-    (m): the least M ≥ MIN_POINTS with C q^M ≤ tolerance, with q = :func:`convergence_ratio`."""
+    """Quadrature points M per loop: the least M ≥ MIN_POINTS with C q^M ≤ tolerance, with q =
+    :func:`convergence_ratio` (at most MAX_POINTS).
+
+    Parameters
+    ----------
+    a_j, a_k, d : float
+        Coil radii and the distance of their centres (d > a_j + a_k), m.
+
+    Returns
+    -------
+    int
+        M.
+    """
     if d <= a_j + a_k:
         return MAX_POINTS
     q = convergence_ratio(a_j, a_k, d)
@@ -65,24 +87,43 @@ def points_per_loop(a_j, a_k, d):
 
 
 @jit
-def loop_elements(r, e1, e2, radius, moment, cosines, sines, x, J):
-    """Points x (M, 3), m, and current elements J = N I dl (M, 3), A·m, frame I, of a coil centred at
-    r (3,) in the plane of the unit vectors e1, e2 (its axis e1 × e2), of radius ``radius`` (m) and
-    moment ``moment`` (A·m²), on the M midpoint angles (cosines, sines)."""
+def loop_elements(r_I, e1, e2, radius, moment, cosines, sines, x, J):
+    """Quadrature points and current elements of one coil in the plane of e1, e2 (axis e1 × e2).
+
+    Parameters
+    ----------
+    r_I, e1, e2 : ndarray (3,)
+        The coil's centre (m) and two orthonormal vectors, frame I.
+    radius, moment : float
+        m and A·m².
+    cosines, sines : ndarray (M,)
+        Of the M midpoint angles.
+    x, J : ndarray (M, 3)
+        Receive the points (m) and the elements J = N I dl (A·m), frame I.
+    """
     M = cosines.shape[0]
     current = moment / (math.pi * radius * radius)     # N I, A
     scale = current * radius * 2.0 * math.pi / M
     for p in range(M):
         c, s = cosines[p], sines[p]
         for m in range(3):
-            x[p, m] = r[m] + radius * (c * e1[m] + s * e2[m])
+            x[p, m] = r_I[m] + radius * (c * e1[m] + s * e2[m])
             J[p, m] = scale * (c * e2[m] - s * e1[m])
 
 
 @jit
 def loop_pair(xj, Jj, xk, Jk, rj, out):
-    """Force on the elements (xj, Jj) from (xk, Jk), out[0] (N), and its torque about rj, out[1]
-    (N·m), frame I."""
+    """Biot–Savart force of the elements (xk, Jk) on (xj, Jj) and its torque about rj.
+
+    Parameters
+    ----------
+    xj, Jj, xk, Jk : ndarray (M, 3)
+        Points (m) and current elements (A·m) of the two loops, frame I.
+    rj : ndarray (3,)
+        Satellite j's centre, m, frame I.
+    out : ndarray (2, 3)
+        Receives the force (N) and the torque (N·m), frame I.
+    """
     out[:] = 0.0
     for p in range(xj.shape[0]):
         f0 = f1 = f2 = 0.0
@@ -108,9 +149,22 @@ def loop_pair(xj, Jj, xk, Jk, rj, out):
 
 @jit
 def pair_quadrature(rj, Cj, aj, rk, Ck, ak, M, out):
-    """Near-field force and torque on satellite j (at rj, C^{B/I} = Cj, coil radius aj) from k, per
-    unit coil moment of j (body axis a) and of k (b): out[0|1, a, b] (3,), N and N·m per (A·m²)²,
-    frame I, from the M-point rule on both loops."""
+    """Near-field force and torque on satellite j from k per unit coil moment of j (body axis a)
+    and of k (b), from the M-point rule on both loops.
+
+    Parameters
+    ----------
+    rj, rk : ndarray (3,)
+        Centres, m, frame I.
+    Cj, Ck : ndarray (3, 3)
+        C^{B_j/I}, C^{B_k/I}.
+    aj, ak : float
+        Coil radii, m.
+    M : int
+        Quadrature points per loop.
+    out : ndarray (2, 3, 3, 3)
+        Receives ``out[0|1, a, b]``, N and N·m per (A·m²)², frame I.
+    """
     angles = (np.arange(M) + 0.5) * (2.0 * math.pi / M)
     cosines, sines = np.cos(angles), np.sin(angles)
     xj, Jj = np.empty((3, M, 3)), np.empty((3, M, 3))
@@ -127,27 +181,40 @@ def pair_quadrature(rj, Cj, aj, rk, Ck, ak, M, out):
 
 
 @jit
-def coil_corrections(r, C, radius, points, D):
-    """D[j, k] (j < k) into D (n, n, 2, 3, 3, 3): :func:`pair_quadrature` minus the far-field dipole
-    model of the same unit moments, for satellites at r (n, 3), m, with C^{B/I} = C (n, 3, 3) and
-    coil radii ``radius`` (n,), m. ``points`` > 0 fixes M, 0 takes :func:`points_per_loop`."""
-    n = r.shape[0]
+def coil_corrections(r_I, C_BI, radius, points, D):
+    """The near-field corrections D[j, k] (j < k): :func:`pair_quadrature` minus the far-field
+    dipole model of the same unit moments.
+
+    Parameters
+    ----------
+    r_I : ndarray (n, 3)
+        Positions, m, frame I.
+    C_BI : ndarray (n, 3, 3)
+        C^{B_j/I}.
+    radius : ndarray (n,)
+        Coil radii, m.
+    points : int
+        > 0 fixes M, 0 takes :func:`points_per_loop`.
+    D : ndarray (n, n, 2, 3, 3, 3)
+        Receives D[j, k] (j < k), N and N·m per (A·m²)², frame I.
+    """
+    n = r_I.shape[0]
     unit_j, unit_k = np.zeros((1, 2, 3)), np.zeros((1, 2, 3))
     pos = np.empty((2, 3))
     f, tau = np.empty((2, 3)), np.empty((2, 3))
     one = np.ones(1)
     for j in range(n):
         for k in range(j + 1, n):
-            d = math.sqrt((r[j, 0] - r[k, 0]) ** 2 + (r[j, 1] - r[k, 1]) ** 2 + (r[j, 2] - r[k, 2]) ** 2)
+            d = math.sqrt((r_I[j, 0] - r_I[k, 0]) ** 2 + (r_I[j, 1] - r_I[k, 1]) ** 2 + (r_I[j, 2] - r_I[k, 2]) ** 2)
             M = points if points > 0 else points_per_loop(radius[j], radius[k], d)
-            pair_quadrature(r[j], C[j], radius[j], r[k], C[k], radius[k], M, D[j, k])
-            pos[0], pos[1] = r[j], r[k]
+            pair_quadrature(r_I[j], C_BI[j], radius[j], r_I[k], C_BI[k], radius[k], M, D[j, k])
+            pos[0], pos[1] = r_I[j], r_I[k]
             for a in range(3):
                 for b in range(3):
-                    unit_j[0, 0] = C[j, a]
+                    unit_j[0, 0] = C_BI[j, a]
                     unit_j[0, 1] = 0.0
                     unit_k[0, 0] = 0.0
-                    unit_k[0, 1] = C[k, b]
+                    unit_k[0, 1] = C_BI[k, b]
                     pair_force_torque(pos, unit_k, unit_j, one, f, tau)   # on j: sources k, acted on j
                     for m in range(3):
                         D[j, k, 0, a, b, m] -= f[0, m]
@@ -155,15 +222,30 @@ def coil_corrections(r, C, radius, points, D):
 
 
 @jit
-def add_corrections(r, C, mu, weight, D, f, tau):
-    """Add ``weight`` times the near-field corrections of the dipoles mu (n, 3), A·m², frame I, to f,
-    tau (n, 3), N and N·m, frame I: ``Σ_ab μ_ja μ_kb D[j, k]`` on j (μ_B = C μ), its opposite on k and
-    the torque on k that conserves angular momentum about the origin with the positions r (n, 3)."""
-    n = r.shape[0]
+def add_corrections(r_I, C_BI, mu_I, weight, D, f_I, tau_I):
+    """Add ``weight`` times the near-field corrections of the dipoles: ``Σ_ab μ_ja μ_kb D[j, k]`` on j
+    (μ_B = C μ), its opposite on k and the torque on k that conserves angular momentum about the origin.
+
+    Parameters
+    ----------
+    r_I : ndarray (n, 3)
+        Positions, m, frame I.
+    C_BI : ndarray (n, 3, 3)
+        C^{B_j/I} of the tabulation.
+    mu_I : ndarray (n, 3)
+        Dipoles, A·m², frame I.
+    weight : float
+        The set's weight.
+    D : ndarray (n, n, 2, 3, 3, 3)
+        :func:`coil_corrections`.
+    f_I, tau_I : ndarray (n, 3)
+        Force (N) and torque (N·m), frame I, added to in place.
+    """
+    n = r_I.shape[0]
     mu_B = np.empty((n, 3))
     for j in range(n):
         for i in range(3):
-            mu_B[j, i] = C[j, i, 0] * mu[j, 0] + C[j, i, 1] * mu[j, 1] + C[j, i, 2] * mu[j, 2]
+            mu_B[j, i] = C_BI[j, i, 0] * mu_I[j, 0] + C_BI[j, i, 1] * mu_I[j, 1] + C_BI[j, i, 2] * mu_I[j, 2]
     for j in range(n):
         for k in range(j + 1, n):
             g0 = g1 = g2 = t0 = t1 = t2 = 0.0
@@ -178,28 +260,41 @@ def add_corrections(r, C, mu, weight, D, f, tau):
                     t0 += w * D[j, k, 1, a, b, 0]
                     t1 += w * D[j, k, 1, a, b, 1]
                     t2 += w * D[j, k, 1, a, b, 2]
-            R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
-            f[j, 0] += g0
-            f[j, 1] += g1
-            f[j, 2] += g2
-            f[k, 0] -= g0
-            f[k, 1] -= g1
-            f[k, 2] -= g2
-            tau[j, 0] += t0
-            tau[j, 1] += t1
-            tau[j, 2] += t2
-            tau[k, 0] -= t0 + (R1 * g2 - R2 * g1)
-            tau[k, 1] -= t1 + (R2 * g0 - R0 * g2)
-            tau[k, 2] -= t2 + (R0 * g1 - R1 * g0)
+            R0, R1, R2 = r_I[j, 0] - r_I[k, 0], r_I[j, 1] - r_I[k, 1], r_I[j, 2] - r_I[k, 2]
+            f_I[j, 0] += g0
+            f_I[j, 1] += g1
+            f_I[j, 2] += g2
+            f_I[k, 0] -= g0
+            f_I[k, 1] -= g1
+            f_I[k, 2] -= g2
+            tau_I[j, 0] += t0
+            tau_I[j, 1] += t1
+            tau_I[j, 2] += t2
+            tau_I[k, 0] -= t0 + (R1 * g2 - R2 * g1)
+            tau_I[k, 1] -= t1 + (R2 * g0 - R0 * g2)
+            tau_I[k, 2] -= t2 + (R0 * g1 - R1 * g0)
 
 
 @jit
-def overlapping_pair(r, radius):
-    """(distance, j, k) of the first pair j < k at most a_j + a_k apart, else (−1, 0, 0)."""
-    n = r.shape[0]
+def overlapping_pair(r_I, radius):
+    """The first pair j < k at most a_j + a_k apart.
+
+    Parameters
+    ----------
+    r_I : ndarray (n, 3)
+        Positions, m, frame I.
+    radius : ndarray (n,)
+        Coil radii, m.
+
+    Returns
+    -------
+    distance, j, k : float, int, int
+        m; (−1, 0, 0) if none.
+    """
+    n = r_I.shape[0]
     for j in range(n):
         for k in range(j + 1, n):
-            d = math.sqrt((r[j, 0] - r[k, 0]) ** 2 + (r[j, 1] - r[k, 1]) ** 2 + (r[j, 2] - r[k, 2]) ** 2)
+            d = math.sqrt((r_I[j, 0] - r_I[k, 0]) ** 2 + (r_I[j, 1] - r_I[k, 1]) ** 2 + (r_I[j, 2] - r_I[k, 2]) ** 2)
             if d <= radius[j] + radius[k]:
                 return d, j, k
     return -1.0, 0, 0
@@ -207,8 +302,24 @@ def overlapping_pair(r, radius):
 
 # -- numpy front end -----------------------------------------------------------------------------
 def corrections(r_I: np.ndarray, sigma: np.ndarray, coil_radius: np.ndarray, points: int = 0):
-    """(C^{B/I} (n, 3, 3), D (n, n, 2, 3, 3, 3)) of :func:`coil_corrections` at positions ``r_I`` (n, 3),
-    m, frame I, MRPs ``sigma`` (n, 3) of B_j relative to I, coil radii ``coil_radius`` (n,), m."""
+    """The tabulation of :func:`coil_corrections`.
+
+    Parameters
+    ----------
+    r_I : array_like (n, 3)
+        Positions, m, frame I.
+    sigma : array_like (n, 3)
+        MRPs of B_j relative to I.
+    coil_radius : array_like (n,)
+        m.
+    points : int
+        As in :func:`coil_corrections`.
+
+    Returns
+    -------
+    C, D : ndarray (n, 3, 3), (n, n, 2, 3, 3, 3)
+        C^{B_j/I} and the corrections (N and N·m per (A·m²)², frame I).
+    """
     r = np.ascontiguousarray(r_I, dtype=float)
     n = r.shape[0]
     C = np.ascontiguousarray(dcm_from_mrp(np.asarray(sigma, dtype=float)).reshape(n, 3, 3))
@@ -219,8 +330,20 @@ def corrections(r_I: np.ndarray, sigma: np.ndarray, coil_radius: np.ndarray, poi
 
 def near_field_force_torque(r_I: np.ndarray, sigma: np.ndarray, coil_radius: np.ndarray, mu_I: np.ndarray,
                             points: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Near-field force and torque (n, 3), N and N·m, frame I, for the dipoles ``mu_I`` (n, 3), A·m²,
-    frame I, with the geometry of :func:`corrections` (``points`` as in :func:`coil_corrections`)."""
+    """Near-field force and torque of the dipoles (the far-field law plus :func:`corrections`).
+
+    Parameters
+    ----------
+    r_I, sigma, coil_radius, points
+        As in :func:`corrections`.
+    mu_I : array_like (n, 3)
+        Dipoles, A·m², frame I.
+
+    Returns
+    -------
+    f_I, tau_I : ndarray (n, 3)
+        N and N·m, frame I.
+    """
     r = np.ascontiguousarray(r_I, dtype=float)
     n = r.shape[0]
     mu = np.ascontiguousarray(mu_I, dtype=float)

@@ -1,10 +1,10 @@
 """Equations of motion of n EMFF satellites with reaction wheels (paper eqs. 1, 3, 5).
 
-State ``X`` is one array of shape (5, n, 3): ``X[0] = r_j`` (m, frame I), ``X[1] = ṙ_j`` (m/s, I),
-``X[2] = σ_j`` (MRP of B_j relative to I), ``X[3] = ω_j`` (rad/s, body B_j, relative to I),
-``X[4] = h_j`` (N·m·s, body B_j). ``h_j`` is the wheels' absolute spin momentum and the inertia
-``J_j`` excludes the wheels' spin inertia (Schaub & Junkins convention); satellites
-``rw_count + 1 .. n`` carry no wheels and keep ``h_j ≡ 0``.
+State ``X`` is one array of shape (5, n, 3), indexed by name: ``X[R] = r_j`` (m, frame I),
+``X[V] = ṙ_j`` (m/s, I), ``X[SIGMA] = σ_j`` (MRP of B_j relative to I), ``X[OMEGA] = ω_j`` (rad/s,
+body B_j, relative to I), ``X[H] = h_j`` (N·m·s, body B_j): the wheels' absolute spin momentum, the
+inertia ``J_j`` excluding their spin inertia (Schaub & Junkins); satellites ``rw_count + 1 .. n``
+carry no wheels and keep ``h_j ≡ 0``.
 
     r̈_j = f_j / m_j + n² (3 ô ôᵀ − E) r_j
     σ̇_j = Z(σ_j) ω_j
@@ -21,7 +21,6 @@ step's inputs as another, :class:`Actuation`.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -31,11 +30,11 @@ from .attitude import dcm_from_mrp1, mrp_rate1
 from .compiled import jit, record
 from .coils import add_corrections, corrections, overlapping_pair
 from .electromagnetics import AVERAGED, NEAR_FIELD, closest_pair, dipole_sets, pair_force_torque
-from .environment import gravity_gradient_torque1, magnetic_torque1, tidal_acceleration1
+from .environment import gravity_gradient_torque1, magnetic_torque1, radial_unit1, tidal_acceleration1
 from .errors import SeparationError, check_finite
-from .parameters import IntegratorSettings, PlantParams, check_coils_apart, longest_substep
+from .parameters import IntegratorSettings, PlantParams, check_coils_apart, substeps
 
-R, V, SIGMA, OMEGA, H = range(5)
+R, V, SIGMA, OMEGA, H = range(5)   # the state's rows: r_I, v_I, sigma_BI, omega_B, h_B
 OK, TOO_CLOSE, COILS_OVERLAP = 0, 1, 2   # status of rk4
 
 
@@ -74,7 +73,7 @@ _last_tables: list = [None, None]   # [key, (C, D)] of the last coil tabulation
 def _coil_tables(X: np.ndarray, coil_radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`~orbit_plant.coils.corrections` at the positions and attitudes of X, reused when they
     are those of the last call (a step's published outputs and the next step's start share a state)."""
-    r, sigma = np.ascontiguousarray(X[0], dtype=float), np.ascontiguousarray(X[2], dtype=float)
+    r, sigma = np.ascontiguousarray(X[R], dtype=float), np.ascontiguousarray(X[SIGMA], dtype=float)
     radius = np.ascontiguousarray(coil_radius, dtype=float)
     key = (r.tobytes(), sigma.tobytes(), radius.tobytes())
     if _last_tables[0] != key:
@@ -103,67 +102,87 @@ def _actuation(u: PlantInputs, p: PlantParams, ideal, X: np.ndarray) -> Actuatio
 # -- compiled loops ------------------------------------------------------------------------------
 @jit
 def rates(t, X, c, u, B_I, dX):
-    """Time derivative dX (5, n, 3) of X = (r, ṙ, σ, ω, h) at t (paper eqs. 1, 3, 5; module docstring).
+    """Time derivative of the state at t (paper eqs. 1, 3, 5; module docstring).
 
-    ``c`` the plant's :class:`~orbit_plant.parameters.PlantConstants`, ``u`` the step's
-    :class:`Actuation`; ``B_I`` (3,) the geomagnetic field at t, T, frame I, used if
-    ``c.geomagnetic``.
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    X, dX : ndarray (5, n, 3)
+        State (module docstring); dX receives dX/dt (units per s, frames as X).
+    c, u : PlantConstants, Actuation
+        The plant's parameters (:class:`~orbit_plant.parameters.PlantConstants`), the step's inputs.
+    B_I : ndarray (3,)
+        Geomagnetic field at t, T, frame I (used if ``c.geomagnetic``).
     """
     n = X.shape[1]
-    f = np.empty((n, 3))
-    tau = np.empty((n, 3))
-    sets = np.empty((3, n, 3))
-    weights = np.empty(3)
+    r_I = X[R]
+    f_I, tau_I = np.empty((n, 3)), np.empty((n, 3))   # EM force (N) and torque (N·m)
+    sets, weights = np.empty((3, n, 3)), np.empty(3)
     if u.ideal:
-        f[:] = u.f_ideal
-        tau[:] = u.tau_ideal
-        mu_now = u.mu_dc
+        f_I[:] = u.f_ideal
+        tau_I[:] = u.tau_ideal
+        mu_I = u.mu_dc
     else:
-        mu_now = dipole_sets(t, c.em_mode, c.omega_f, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
-        pair_force_torque(X[0], sets, sets, weights, f, tau)
+        mu_I = dipole_sets(t, c.em_mode, c.omega_f, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
+        pair_force_torque(r_I, sets, sets, weights, f_I, tau_I)
         if c.em_mode == NEAR_FIELD:
-            add_corrections(X[0], u.coil_dcm, mu_now, 1.0, u.coil_correction, f, tau)
-    mass, inertia, mean_motion = c.mass, c.inertia, c.mean_motion
-    a = mean_motion * t + c.phase0
-    o = np.empty(3)
-    o[0], o[1], o[2] = math.cos(a), math.sin(a), 0.0
-    C = np.empty((3, 3))
-    v3 = np.empty(3)
-    tq = np.empty(3)
-    o_B = np.empty(3)
+            add_corrections(r_I, u.coil_dcm, mu_I, 1.0, u.coil_correction, f_I, tau_I)
+    o_I = np.empty(3)
+    radial_unit1(t, c.mean_motion, c.phase0, o_I)
+    C_BI = np.empty((3, 3))
+    work = np.empty((6, 3))     # 3-vectors of one satellite (_translation_rates, _rotation_rates)
     for j in range(n):
-        r, v, s, w, h = X[0, j], X[1, j], X[2, j], X[3, j], X[4, j]
-        dcm_from_mrp1(s, C)
+        dcm_from_mrp1(X[SIGMA, j], C_BI)
+        _translation_rates(j, X, c, f_I, o_I, work[5], dX)
+        mrp_rate1(X[SIGMA, j], X[OMEGA, j], dX[SIGMA, j])
+        _rotation_rates(j, X, c, u, C_BI, tau_I[j], mu_I[j], o_I, B_I, work, dX)
+
+
+@jit
+def _translation_rates(j, X, c, f_I, o_I, a_g_I, dX):
+    """``ṙ_j = v_j`` and ``v̇_j = f_j / m_j (+ n² (3 ô ôᵀ − E) r_j)`` into dX[R, j], dX[V, j], frame I
+    (``a_g_I`` (3,) scratch for the tidal acceleration)."""
+    v_I, v_dot_I = X[V, j], dX[V, j]
+    for i in range(3):
+        dX[R, j, i] = v_I[i]
+        v_dot_I[i] = f_I[j, i] / c.mass[j]
+    if c.gravity_gradient:
+        tidal_acceleration1(X[R, j], o_I, c.mean_motion, a_g_I)
         for i in range(3):
-            dX[0, j, i] = v[i]
-            dX[1, j, i] = f[j, i] / mass[j]
-        if c.gravity_gradient:
-            tidal_acceleration1(r, o, mean_motion, v3)
-            for i in range(3):
-                dX[1, j, i] += v3[i]
-        mrp_rate1(s, w, dX[2, j])
-        J = inertia[j]
-        for i in range(3):   # τ_B − ḣ − ω × (J ω + h)
-            dX[4, j, i] = u.hdot[j, i] * c.wheels[j]
-            v3[i] = J[i, 0] * w[0] + J[i, 1] * w[1] + J[i, 2] * w[2] + h[i]
+            v_dot_I[i] += a_g_I[i]
+
+
+@jit
+def _rotation_rates(j, X, c, u, C_BI, tau_em_I, mu_I, o_I, B_I, work, dX):
+    """``ḣ_j = u_h,j`` and ``ω̇_j = J_j⁻¹ (τ_B − ḣ − ω × (J ω + h) + τ_g + C^{B/I} τ_m)`` into
+    dX[H, j], dX[OMEGA, j], body frame B_j; ``C_BI`` = C^{B_j/I}, ``tau_em_I``, ``mu_I`` satellite
+    j's EM torque and dipole (frame I); ``work`` (≥ 5, 3) scratch."""
+    omega_B, h_B, hdot_B = X[OMEGA, j], X[H, j], dX[H, j]
+    J = c.inertia[j]
+    H_B, tau_B = work[0], work[1]         # J ω + h (N·m·s), the torque sum (N·m)
+    o_B, tau_g_B, tau_m_I = work[2], work[3], work[4]
+    for i in range(3):
+        hdot_B[i] = u.hdot[j, i] * c.wheels[j]
+        H_B[i] = J[i, 0] * omega_B[0] + J[i, 1] * omega_B[1] + J[i, 2] * omega_B[2] + h_B[i]
+    for i in range(3):
+        tau_B[i] = C_BI[i, 0] * tau_em_I[0] + C_BI[i, 1] * tau_em_I[1] + C_BI[i, 2] * tau_em_I[2] - hdot_B[i]
+    tau_B[0] -= omega_B[1] * H_B[2] - omega_B[2] * H_B[1]
+    tau_B[1] -= omega_B[2] * H_B[0] - omega_B[0] * H_B[2]
+    tau_B[2] -= omega_B[0] * H_B[1] - omega_B[1] * H_B[0]
+    if c.gravity_gradient:
         for i in range(3):
-            tq[i] = C[i, 0] * tau[j, 0] + C[i, 1] * tau[j, 1] + C[i, 2] * tau[j, 2] - dX[4, j, i]
-        tq[0] -= w[1] * v3[2] - w[2] * v3[1]
-        tq[1] -= w[2] * v3[0] - w[0] * v3[2]
-        tq[2] -= w[0] * v3[1] - w[1] * v3[0]
-        if c.gravity_gradient:
-            for i in range(3):
-                o_B[i] = C[i, 0] * o[0] + C[i, 1] * o[1] + C[i, 2] * o[2]
-            gravity_gradient_torque1(o_B, J, mean_motion, v3)
-            for i in range(3):
-                tq[i] += v3[i]
-        if c.geomagnetic:   # C (μ × B_e)
-            magnetic_torque1(mu_now[j], B_I, v3)
-            for i in range(3):
-                tq[i] += C[i, 0] * v3[0] + C[i, 1] * v3[1] + C[i, 2] * v3[2]
-        Ji = c.inertia_inv[j]
+            o_B[i] = C_BI[i, 0] * o_I[0] + C_BI[i, 1] * o_I[1] + C_BI[i, 2] * o_I[2]
+        gravity_gradient_torque1(o_B, J, c.mean_motion, tau_g_B)
         for i in range(3):
-            dX[3, j, i] = Ji[i, 0] * tq[0] + Ji[i, 1] * tq[1] + Ji[i, 2] * tq[2]
+            tau_B[i] += tau_g_B[i]
+    if c.geomagnetic:   # C^{B/I} (μ × B_e)
+        magnetic_torque1(mu_I, B_I, tau_m_I)
+        for i in range(3):
+            tau_B[i] += C_BI[i, 0] * tau_m_I[0] + C_BI[i, 1] * tau_m_I[1] + C_BI[i, 2] * tau_m_I[2]
+    J_inv = c.inertia_inv[j]
+    for i in range(3):
+        dX[OMEGA, j, i] = J_inv[i, 0] * tau_B[0] + J_inv[i, 1] * tau_B[1] + J_inv[i, 2] * tau_B[2]
 
 
 @jit
@@ -175,15 +194,31 @@ def _stage(out, X, a, k):
 
 
 @jit
-def rk4(t0, X, c, u, B_stages, h, X_mean):
-    """Classical RK4 of :func:`rates` in ``B_stages.shape[0]`` equal substeps h from t0, in place on X.
+def rk4(t0, X, c, u, B_stages, dt, X_mean):
+    """Classical RK4 of :func:`rates` in ``B_stages.shape[0]`` equal substeps from t0, in place on X.
 
-    Substep i starts at ``t0 + i·h``; ``B_stages[i]`` holds B_e at its start, middle and end (T,
-    frame I). MRPs switch to the shadow set after each substep. ``X_mean`` receives the state's
-    mean over the substeps (trapezoidal rule on their ends; σ_j its end value if it switched sets).
-    Returns (OK, 0, 0, 0.0), or (TOO_CLOSE, j, k, distance) after the first substep that brings a
-    pair below ``c.min_distance``, or (COILS_OVERLAP, j, k, distance) below a_j + a_k in the
-    near-field model.
+    Substep i starts at ``t0 + i·dt``. MRPs switch to the shadow set after each substep.
+
+    Parameters
+    ----------
+    t0, dt : float
+        Start time and substep, s.
+    X : ndarray (5, n, 3)
+        State (module docstring), advanced in place.
+    c, u : PlantConstants, Actuation
+        The plant's parameters, the step's inputs (held over the substeps).
+    B_stages : ndarray (N, 3, 3)
+        ``B_stages[i]``: B_e at substep i's start, middle and end, T, frame I.
+    X_mean : ndarray (5, n, 3)
+        Receives the state's mean over the substeps (trapezoidal rule on their ends; σ_j its end
+        value if it switched sets).
+
+    Returns
+    -------
+    status, j, k, distance : int, int, int, float
+        (OK, 0, 0, 0.0), or (TOO_CLOSE, j, k, distance in m) after the first substep that brings a
+        pair below ``c.min_distance``, or (COILS_OVERLAP, j, k, distance) below a_j + a_k in the
+        near-field model.
     """
     k1, k2, k3, k4, Y = (np.empty_like(X), np.empty_like(X), np.empty_like(X), np.empty_like(X),
                          np.empty_like(X))
@@ -194,31 +229,31 @@ def rk4(t0, X, c, u, B_stages, h, X_mean):
         xm[e] = 0.5 * x[e]
     switched = np.zeros(X.shape[1], dtype=np.bool_)
     for i in range(N):
-        t = t0 + i * h
+        t = t0 + i * dt
         rates(t, X, c, u, B_stages[i, 0], k1)
-        _stage(Y, X, 0.5 * h, k1)
-        rates(t + 0.5 * h, Y, c, u, B_stages[i, 1], k2)
-        _stage(Y, X, 0.5 * h, k2)
-        rates(t + 0.5 * h, Y, c, u, B_stages[i, 1], k3)
-        _stage(Y, X, h, k3)
-        rates(t + h, Y, c, u, B_stages[i, 2], k4)
+        _stage(Y, X, 0.5 * dt, k1)
+        rates(t + 0.5 * dt, Y, c, u, B_stages[i, 1], k2)
+        _stage(Y, X, 0.5 * dt, k2)
+        rates(t + 0.5 * dt, Y, c, u, B_stages[i, 1], k3)
+        _stage(Y, X, dt, k3)
+        rates(t + dt, Y, c, u, B_stages[i, 2], k4)
         for e in range(x.shape[0]):
-            x[e] += (h / 6.0) * (d1[e] + 2.0 * d2[e] + 2.0 * d3[e] + d4[e])
+            x[e] += (dt / 6.0) * (d1[e] + 2.0 * d2[e] + 2.0 * d3[e] + d4[e])
         for j in range(X.shape[1]):
-            s = X[2, j]
-            s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+            sigma_BI = X[SIGMA, j]
+            s2 = sigma_BI[0] * sigma_BI[0] + sigma_BI[1] * sigma_BI[1] + sigma_BI[2] * sigma_BI[2]
             if s2 > 1.0:
                 switched[j] = True
                 for m in range(3):
-                    s[m] = -s[m] / s2
+                    sigma_BI[m] = -sigma_BI[m] / s2
         weight = 0.5 if i == N - 1 else 1.0
         for e in range(x.shape[0]):
             xm[e] += weight * x[e]
-        dist, j, k = closest_pair(X[0])
+        dist, j, k = closest_pair(X[R])
         if dist < c.min_distance:
             return TOO_CLOSE, j, k, dist
         if c.em_mode == NEAR_FIELD:
-            dist, j, k = overlapping_pair(X[0], c.coil_radius)
+            dist, j, k = overlapping_pair(X[R], c.coil_radius)
             if dist >= 0.0:
                 return COILS_OVERLAP, j, k, dist
     for e in range(x.shape[0]):
@@ -226,57 +261,96 @@ def rk4(t0, X, c, u, B_stages, h, X_mean):
     for j in range(X.shape[1]):
         if switched[j]:
             for m in range(3):
-                X_mean[2, j, m] = X[2, j, m]
+                X_mean[SIGMA, j, m] = X[SIGMA, j, m]
     return OK, 0, 0, 0.0
 
 
 @jit
-def _angular_momentum(X, mass, inertia):
-    """``L = Σ_j [m_j r_j × ṙ_j + C^{I/B_j} (J_j ω_j + h_j)]`` (paper eq. 3-3), frame I."""
-    L = np.zeros(3)
-    C = np.empty((3, 3))
-    b = np.empty(3)
+def angular_momentum_loop(X, mass, inertia):
+    """``L = Σ_j [m_j r_j × ṙ_j + C^{I/B_j} (J_j ω_j + h_j)]`` (paper eq. 3-3).
+
+    Parameters
+    ----------
+    X : ndarray (5, n, 3)
+        State (module docstring).
+    mass, inertia : ndarray (n,), (n, 3, 3)
+        m_j, kg; J_j, kg·m², body frames.
+
+    Returns
+    -------
+    L_I : ndarray (3,)
+        N·m·s, frame I.
+    """
+    L_I = np.zeros(3)
+    C_BI = np.empty((3, 3))
+    H_B = np.empty(3)
     for j in range(X.shape[1]):
-        r, v, w, h = X[0, j], X[1, j], X[3, j], X[4, j]
-        L[0] += mass[j] * (r[1] * v[2] - r[2] * v[1])
-        L[1] += mass[j] * (r[2] * v[0] - r[0] * v[2])
-        L[2] += mass[j] * (r[0] * v[1] - r[1] * v[0])
-        dcm_from_mrp1(X[2, j], C)
+        r_I, v_I, omega_B, h_B = X[R, j], X[V, j], X[OMEGA, j], X[H, j]
+        L_I[0] += mass[j] * (r_I[1] * v_I[2] - r_I[2] * v_I[1])
+        L_I[1] += mass[j] * (r_I[2] * v_I[0] - r_I[0] * v_I[2])
+        L_I[2] += mass[j] * (r_I[0] * v_I[1] - r_I[1] * v_I[0])
+        dcm_from_mrp1(X[SIGMA, j], C_BI)
         J = inertia[j]
         for i in range(3):
-            b[i] = J[i, 0] * w[0] + J[i, 1] * w[1] + J[i, 2] * w[2] + h[i]
+            H_B[i] = J[i, 0] * omega_B[0] + J[i, 1] * omega_B[1] + J[i, 2] * omega_B[2] + h_B[i]
         for i in range(3):
-            L[i] += C[0, i] * b[0] + C[1, i] * b[1] + C[2, i] * b[2]
-    return L
+            L_I[i] += C_BI[0, i] * H_B[0] + C_BI[1, i] * H_B[1] + C_BI[2, i] * H_B[2]
+    return L_I
 
 
 @jit
-def _plant_outputs(X, c, u, L, P, f, tau):
-    """The plant's published quantities, in place: L (:func:`_angular_momentum`), P = Σ m_j ṙ_j and
-    the cycle-averaged EM force and torque f, tau (n, 3), frame I."""
-    L[:] = _angular_momentum(X, c.mass, c.inertia)
-    P[:] = 0.0
+def published_outputs_loop(X, c, u, L_I, P_I, f_I, tau_I):
+    """The plant's published quantities at the state X (5, n, 3), in place.
+
+    Parameters
+    ----------
+    X : ndarray (5, n, 3)
+        State (module docstring).
+    c, u : PlantConstants, Actuation
+        The plant's parameters; the inputs whose cycle-averaged EM force and torque are published.
+    L_I, P_I : ndarray (3,)
+        Receive :func:`angular_momentum_loop` (N·m·s) and ``Σ m_j ṙ_j`` (kg·m/s), frame I.
+    f_I, tau_I : ndarray (n, 3)
+        Receive the cycle-averaged EM force (N) and torque (N·m), frame I.
+    """
+    L_I[:] = angular_momentum_loop(X, c.mass, c.inertia)
+    P_I[:] = 0.0
     for j in range(X.shape[1]):
         for i in range(3):
-            P[i] += c.mass[j] * X[1, j, i]
+            P_I[i] += c.mass[j] * X[V, j, i]
     n = X.shape[1]
     sets = np.empty((3, n, 3))
     weights = np.empty(3)
     dipole_sets(0.0, AVERAGED, 0.0, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
-    pair_force_torque(X[0], sets, sets, weights, f, tau)
+    pair_force_torque(X[R], sets, sets, weights, f_I, tau_I)
     if c.em_mode == NEAR_FIELD:
         for s in range(3):
             if weights[s] != 0.0:
-                add_corrections(X[0], u.coil_dcm, sets[s], weights[s], u.coil_correction, f, tau)
+                add_corrections(X[R], u.coil_dcm, sets[s], weights[s], u.coil_correction, f_I, tau_I)
 
 
 # -- numpy front end -----------------------------------------------------------------------------
 def derivative(t: float, X: np.ndarray, u: PlantInputs, p: PlantParams, ideal=None) -> np.ndarray:
-    """Time derivative of the state X (5, n, 3) at time t (paper eqs. 1, 3, 5).
+    """Time derivative of the state at time t (paper eqs. 1, 3, 5), by :func:`rates`.
 
-    The EM force and torque come from the dipole model of ``p.em_model``; ``ideal = (f_I, tau_I)``
-    (n, 3) each, N and N·m, frame I, applies those instead (ideal actuation). The modelled external
+    The EM force and torque come from the dipole model of ``p.em_model``; the modelled external
     torques are the gravity gradient (``p.gravity_gradient``) and ``μ × B_e`` (``p.geomagnetic_field``).
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    X : ndarray (5, n, 3)
+        State (module docstring).
+    u, p : PlantInputs, PlantParams
+        Dipoles (A·m², frame I) and wheel torques (N·m, body frames); the plant's parameters.
+    ideal : (f_I, tau_I), optional
+        (n, 3) each, N and N·m, frame I: applied instead of the dipole model (ideal actuation).
+
+    Returns
+    -------
+    dX : ndarray (5, n, 3)
+        ``dX/dt``, frames as X.
     """
     X = np.ascontiguousarray(X, dtype=float)
     B_I = p.orbit.earth_field(t) if p.geomagnetic_field else np.zeros(3)
@@ -285,24 +359,38 @@ def derivative(t: float, X: np.ndarray, u: PlantInputs, p: PlantParams, ideal=No
     return dX
 
 
-def substeps(duration: float, p: PlantParams, max_step: float, steps_per_ac_period: int) -> int:
-    """Number of equal RK4 substeps for a communication step; instantaneous mode resolves 2π/ω_f."""
-    return max(1, int(np.ceil(duration / longest_substep(p, max_step, steps_per_ac_period) - 1e-9)))
-
-
 def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration: float,
               max_step: float = IntegratorSettings.max_step,
               steps_per_ac_period: int = IntegratorSettings.steps_per_ac_period, ideal=None,
               mean: np.ndarray | None = None) -> np.ndarray:
-    """Integrate from t0 over ``duration`` with classical RK4 in equal substeps ≤ ``max_step``.
+    """Integrate from t0 over ``duration`` with classical RK4 in equal substeps, by :func:`rk4`.
 
-    ``ideal`` as in :func:`derivative`, held over the step. Substep i starts at ``t0 + i·h`` (no
-    accumulated time). MRPs switch to the shadow set after each substep. ``mean`` (5, n, 3), if
-    given, receives the state's mean over the step: the trapezoidal rule on the substeps' ends,
-    exact for the AC harmonics below ``steps_per_ac_period`` when the step is a whole number of AC
-    periods (σ_j its end value if it switched to the shadow set during the step). Raises
-    :class:`~orbit_plant.errors.SeparationError` if two satellites come closer than
-    ``p.min_distance``, and :class:`ModelInputError` if the state becomes non-finite.
+    Substep i starts at ``t0 + i·h`` (no accumulated time). MRPs switch to the shadow set after
+    each substep.
+
+    Parameters
+    ----------
+    t0, duration, max_step : float
+        Start time, duration and longest substep, s.
+    X : ndarray (5, n, 3)
+        State at t0 (module docstring); not modified.
+    u, p : PlantInputs, PlantParams
+        Inputs held over the step; the plant's parameters.
+    steps_per_ac_period : int
+        Substeps per AC period (instantaneous and near-field models).
+    ideal : (f_I, tau_I), optional
+        As in :func:`derivative`, held over the step.
+    mean : ndarray (5, n, 3), optional
+        Receives the state's mean over the step: the trapezoidal rule on the substeps' ends, exact
+        for the AC harmonics below ``steps_per_ac_period`` when the step is a whole number of AC
+        periods (σ_j its end value if it switched to the shadow set during the step).
+
+    Returns
+    -------
+    X : ndarray (5, n, 3)
+        State at ``t0 + duration``. Raises :class:`~orbit_plant.errors.SeparationError` if two
+        satellites come closer than ``p.min_distance`` (or their coils overlap), and
+        :class:`ModelInputError` if the state becomes non-finite.
     """
     N = substeps(duration, p, max_step, steps_per_ac_period)
     h = duration / N
@@ -324,7 +412,13 @@ def propagate(t0: float, X: np.ndarray, u: PlantInputs, p: PlantParams, duration
 
 
 def check_state(X: np.ndarray) -> None:
-    """Raise :class:`ModelInputError` naming the first non-finite state element."""
+    """Raise :class:`ModelInputError` naming the first non-finite state element.
+
+    Parameters
+    ----------
+    X : ndarray (5, n, 3)
+        State (module docstring).
+    """
     if np.isfinite(X).all():
         return
     for index, name in enumerate(("r", "v", "sigma", "omega", "h")):
@@ -332,33 +426,75 @@ def check_state(X: np.ndarray) -> None:
 
 
 def angular_momentum(X: np.ndarray, p) -> np.ndarray:
-    """``L = Σ_j [m_j r_j × ṙ_j + C^{I/B_j} (J_j ω_j + h_j)]`` (paper eq. 3-3), N·m·s, frame I.
+    """``L = Σ_j [m_j r_j × ṙ_j + C^{I/B_j} (J_j ω_j + h_j)]`` (paper eq. 3-3), by :func:`angular_momentum_loop`.
 
-    ``p`` has the formation's ``mass`` (n,) and ``inertia`` (n, 3, 3) (plant or controller parameters).
+    Parameters
+    ----------
+    X, p : ndarray (5, n, 3), PlantParams or ControllerParams
+        State (module docstring); the formation's ``mass`` (n,), kg, and ``inertia`` (n, 3, 3), kg·m², body frames.
+
+    Returns
+    -------
+    L_I : ndarray (3,)
+        N·m·s, frame I.
     """
-    return _angular_momentum(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(p.mass, dtype=float),
-                             np.ascontiguousarray(p.inertia, dtype=float))
+    return angular_momentum_loop(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(p.mass, dtype=float),
+                                 np.ascontiguousarray(p.inertia, dtype=float))
 
 
 def published_outputs(X: np.ndarray, u: PlantInputs, p: PlantParams, L: np.ndarray, P: np.ndarray,
                       f_em: np.ndarray, tau_em: np.ndarray) -> None:
-    """In place: L (:func:`angular_momentum`), P (:func:`linear_momentum`) and the cycle-averaged
-    EM force and torque (n, 3) of the inputs u at the state X, frame I (one compiled call)."""
+    """The plant's published L, P and cycle-averaged EM force and torque of the inputs u at the
+    state X, in place (one compiled call, :func:`published_outputs_loop`).
+
+    Parameters
+    ----------
+    X : ndarray (5, n, 3)
+        State (module docstring).
+    u, p : PlantInputs, PlantParams
+        The inputs, the plant's parameters.
+    L, P : ndarray (3,)
+        Receive the angular momentum (N·m·s) and the linear momentum (kg·m/s), frame I.
+    f_em, tau_em : ndarray (n, 3)
+        Receive the EM force (N) and torque (N·m), frame I.
+    """
     X = np.ascontiguousarray(X, dtype=float)
-    _plant_outputs(X, p.constants, _actuation(u, p, None, X), L, P, f_em, tau_em)
+    published_outputs_loop(X, p.constants, _actuation(u, p, None, X), L, P, f_em, tau_em)
 
 
 def linear_momentum(X: np.ndarray, p: PlantParams) -> np.ndarray:
-    """``P = Σ_j m_j ṙ_j`` (kg·m/s, frame I)."""
+    """``P = Σ_j m_j ṙ_j``.
+
+    Parameters
+    ----------
+    X, p : ndarray (5, n, 3), PlantParams
+        State (module docstring); the plant's ``mass`` (n,), kg.
+
+    Returns
+    -------
+    P_I : ndarray (3,)
+        kg·m/s, frame I.
+    """
     return (p.mass[:, None] * X[V]).sum(0)
 
 
 def kinetic_energy(X: np.ndarray, p: PlantParams) -> float:
-    """Translational plus body rotational kinetic energy ``Σ ½ m v² + ½ ωᵀ J ω`` (J).
+    """Translational plus body rotational kinetic energy ``Σ ½ m v² + ½ ωᵀ J ω``.
 
     The wheels' spin energy is not modelled (J excludes the spin inertia); it is constant while
     ḣ = 0, so this sum is conserved for a force- and torque-free formation with idle wheels.
+
+    Parameters
+    ----------
+    X, p : ndarray (5, n, 3), PlantParams
+        State (module docstring); the plant's ``mass`` (n,), kg, and ``inertia`` (n, 3, 3), kg·m², body frames.
+
+    Returns
+    -------
+    float
+        J.
     """
-    v, omega = X[V], X[OMEGA]
-    Jw = np.einsum("jkl,jl->jk", p.inertia, omega)
-    return float(0.5 * (p.mass * np.einsum("ji,ji->j", v, v)).sum() + 0.5 * np.einsum("ji,ji->", omega, Jw))
+    v_I, omega_B = X[V], X[OMEGA]
+    J_omega_B = np.einsum("jkl,jl->jk", p.inertia, omega_B)
+    return float(0.5 * (p.mass * np.einsum("ji,ji->j", v_I, v_I)).sum()
+                 + 0.5 * np.einsum("ji,ji->", omega_B, J_omega_B))

@@ -37,26 +37,51 @@ AVERAGED, INSTANTANEOUS, NEAR_FIELD = 0, 1, 2   # the plant's EM models (PlantPa
 
 # -- compiled loops ------------------------------------------------------------------------------
 @jit
-def pair_geometry(r, j, k):
-    """``r_jk = r_j − r_k`` as (R0, R1, R2) and its inverse powers 1/d², 1/d³, 1/d⁵."""
-    R0, R1, R2 = r[j, 0] - r[k, 0], r[j, 1] - r[k, 1], r[j, 2] - r[k, 2]
+def pair_geometry(r_I, j, k):
+    """The separation of satellites j and k.
+
+    Parameters
+    ----------
+    r_I : ndarray (n, 3)
+        Positions, m, frame I.
+    j, k : int
+        The pair.
+
+    Returns
+    -------
+    R0, R1, R2, i2, i3, i5 : float
+        ``r_jk = r_j − r_k`` (m, frame I) and its inverse powers 1/d², 1/d³, 1/d⁵.
+    """
+    R0, R1, R2 = r_I[j, 0] - r_I[k, 0], r_I[j, 1] - r_I[k, 1], r_I[j, 2] - r_I[k, 2]
     i2 = 1.0 / (R0 * R0 + R1 * R1 + R2 * R2)
     i3 = math.sqrt(i2) * i2
     return R0, R1, R2, i2, i3, i3 * i2
 
 
 @jit
-def pair_force_torque(r, mu_k, mu_j, weights, f, tau):
+def pair_force_torque(r_I, mu_k, mu_j, weights, f_I, tau_I):
     """Force and torque on each satellite j, ``Σ_s w_s Σ_{k≠j} F(μ_k^s, μ_j^s, r_jk)`` and
-    ``Σ_s w_s Σ_{k≠j} μ_j^s × B(μ_k^s, r_jk)``, for S dipole sets (S, n, 3); into f, tau (n, 3)."""
-    n = r.shape[0]
-    f[:] = 0.0
-    tau[:] = 0.0
+    ``Σ_s w_s Σ_{k≠j} μ_j^s × B(μ_k^s, r_jk)``.
+
+    Parameters
+    ----------
+    r_I : ndarray (n, 3)
+        Positions, m, frame I.
+    mu_k, mu_j : ndarray (S, n, 3)
+        Source dipoles and dipoles acted on, A·m², frame I (S sets).
+    weights : ndarray (S,)
+        w_s (0: the set is skipped).
+    f_I, tau_I : ndarray (n, 3)
+        Receive the force (N) and torque (N·m), frame I.
+    """
+    n = r_I.shape[0]
+    f_I[:] = 0.0
+    tau_I[:] = 0.0
     for j in range(n):
         for k in range(n):
             if k == j:
                 continue
-            R0, R1, R2, i2, i3, i5 = pair_geometry(r, j, k)
+            R0, R1, R2, i2, i3, i5 = pair_geometry(r_I, j, k)
             for s in range(mu_k.shape[0]):
                 w = weights[s]
                 if w == 0.0:
@@ -68,20 +93,28 @@ def pair_force_torque(r, mu_k, mu_j, weights, f, tau):
                 ab = a0 * b0 + a1 * b1 + a2 * b2
                 cf = w * 3.0 * MU0_OVER_4PI * i5
                 cr = ab - 5.0 * ar * br * i2
-                f[j, 0] += cf * (cr * R0 + ar * b0 + br * a0)
-                f[j, 1] += cf * (cr * R1 + ar * b1 + br * a1)
-                f[j, 2] += cf * (cr * R2 + ar * b2 + br * a2)
+                f_I[j, 0] += cf * (cr * R0 + ar * b0 + br * a0)
+                f_I[j, 1] += cf * (cr * R1 + ar * b1 + br * a1)
+                f_I[j, 2] += cf * (cr * R2 + ar * b2 + br * a2)
                 B0 = MU0_OVER_4PI * (3.0 * ar * i5 * R0 - i3 * a0)
                 B1 = MU0_OVER_4PI * (3.0 * ar * i5 * R1 - i3 * a1)
                 B2 = MU0_OVER_4PI * (3.0 * ar * i5 * R2 - i3 * a2)
-                tau[j, 0] += w * (b1 * B2 - b2 * B1)
-                tau[j, 1] += w * (b2 * B0 - b0 * B2)
-                tau[j, 2] += w * (b0 * B1 - b1 * B0)
+                tau_I[j, 0] += w * (b1 * B2 - b2 * B1)
+                tau_I[j, 1] += w * (b2 * B0 - b0 * B2)
+                tau_I[j, 2] += w * (b0 * B1 - b1 * B0)
 
 
 @jit
 def phi_matrix(R0, R1, R2, i3, i5, out):
-    """Φ(r) = (μ0/4π)(3 r rᵀ/d⁵ − E/d³) into out (3, 3): the field B = Φ(r) a."""
+    """Φ(r) = (μ0/4π)(3 r rᵀ/d⁵ − E/d³): the field B = Φ(r) a.
+
+    Parameters
+    ----------
+    R0, R1, R2, i3, i5 : float
+        r (m, frame I), 1/d³ and 1/d⁵ (:func:`pair_geometry`).
+    out : ndarray (3, 3)
+        Receives Φ, T/(A·m²), frame I.
+    """
     R = (R0, R1, R2)
     for i in range(3):
         for p in range(3):
@@ -91,8 +124,18 @@ def phi_matrix(R0, R1, R2, i3, i5, out):
 
 @jit
 def gamma_times(R0, R1, R2, i2, i5, b, out):
-    """Γ(r)[·, ·, b] into out (3, 3), Γ_ipq = (3μ0/4π)/d⁵ (r_i δ_pq + r_p δ_iq + r_q δ_ip
-    − 5 r_i r_p r_q/d²), fully symmetric, so that F(a, b, r) = Γ(r)[·, ·, b] a."""
+    """Γ(r)[·, ·, b], Γ_ipq = (3μ0/4π)/d⁵ (r_i δ_pq + r_p δ_iq + r_q δ_ip − 5 r_i r_p r_q/d²),
+    fully symmetric, so that F(a, b, r) = Γ(r)[·, ·, b] a.
+
+    Parameters
+    ----------
+    R0, R1, R2, i2, i5 : float
+        r (m, frame I), 1/d² and 1/d⁵ (:func:`pair_geometry`).
+    b : ndarray (3,)
+        A dipole, A·m², frame I.
+    out : ndarray (3, 3)
+        Receives Γ[·, ·, b], N/(A·m²), frame I.
+    """
     R = (R0, R1, R2)
     rb = R0 * b[0] + R1 * b[1] + R2 * b[2]
     c = 3.0 * MU0_OVER_4PI * i5
@@ -103,43 +146,91 @@ def gamma_times(R0, R1, R2, i2, i5, b, out):
 
 
 @jit
-def pair_force_torque_sets(r, mu_k, mu_j, f, tau):
-    """:func:`pair_force_torque` of each set separately: f, tau (S, n, 3)."""
+def pair_force_torque_sets(r_I, mu_k, mu_j, f_I, tau_I):
+    """:func:`pair_force_torque` of each set separately.
+
+    Parameters
+    ----------
+    r_I : ndarray (n, 3)
+        Positions, m, frame I.
+    mu_k, mu_j : ndarray (S, n, 3)
+        Source dipoles and dipoles acted on, A·m², frame I.
+    f_I, tau_I : ndarray (S, n, 3)
+        Receive each set's force (N) and torque (N·m), frame I.
+    """
     one = np.ones(1)
     for s in range(mu_k.shape[0]):
-        pair_force_torque(r, mu_k[s:s + 1], mu_j[s:s + 1], one, f[s], tau[s])
+        pair_force_torque(r_I, mu_k[s:s + 1], mu_j[s:s + 1], one, f_I[s], tau_I[s])
 
 
 @jit
-def closest_pair(r):
-    """(distance, j, k) of the closest pair, j < k."""
+def closest_pair(r_I):
+    """The closest pair of satellites.
+
+    Parameters
+    ----------
+    r_I : ndarray (n, 3)
+        Positions, m, frame I.
+
+    Returns
+    -------
+    distance, j, k : float, int, int
+        m; j < k.
+    """
     best, bj, bk = np.inf, 0, 1
-    n = r.shape[0]
+    n = r_I.shape[0]
     for j in range(n):
         for k in range(j + 1, n):
-            d = math.sqrt((r[j, 0] - r[k, 0]) ** 2 + (r[j, 1] - r[k, 1]) ** 2 + (r[j, 2] - r[k, 2]) ** 2)
+            d = math.sqrt((r_I[j, 0] - r_I[k, 0]) ** 2 + (r_I[j, 1] - r_I[k, 1]) ** 2 + (r_I[j, 2] - r_I[k, 2]) ** 2)
             if d < best:
                 best, bj, bk = d, j, k
     return best, bj, bk
 
 
 @jit
-def mean_separation(r):
-    """Mean distance between distinct satellites of positions r (n, 3), m."""
-    n = r.shape[0]
+def mean_separation(r_I):
+    """Mean distance between distinct satellites.
+
+    Parameters
+    ----------
+    r_I : ndarray (n, 3)
+        Positions, m, frame I.
+
+    Returns
+    -------
+    float
+        m.
+    """
+    n = r_I.shape[0]
     total = 0.0
     for j in range(n):
         for k in range(j + 1, n):
-            total += math.sqrt((r[j, 0] - r[k, 0]) ** 2 + (r[j, 1] - r[k, 1]) ** 2 + (r[j, 2] - r[k, 2]) ** 2)
+            total += math.sqrt((r_I[j, 0] - r_I[k, 0]) ** 2 + (r_I[j, 1] - r_I[k, 1]) ** 2 + (r_I[j, 2] - r_I[k, 2]) ** 2)
     return total / (n * (n - 1) // 2)
 
 
 @jit
 def dipole_sets(t, em_mode, omega_f, mu_sin, mu_cos, mu_dc, sets, weights):
-    """Dipole sets and weights of the EM model at time t; returns the dipoles acting on B_e.
+    """Dipole sets and weights of the EM model at time t.
 
     Averaged: sets (μs, μc, μdc) with weights (½, ½, 1); instantaneous and near-field: the single set
     ``μ(t) = μs sin ω_f t + μc cos ω_f t + μdc``. All-zero sets get weight 0 (skipped, exactly).
+
+    Parameters
+    ----------
+    t, omega_f : float
+        Time (s) and AC frequency ω_f (rad/s).
+    em_mode : int
+        AVERAGED, INSTANTANEOUS or NEAR_FIELD.
+    mu_sin, mu_cos, mu_dc : ndarray (n, 3)
+        The coils' dipoles, A·m², frame I.
+    sets, weights : ndarray (3, n, 3), (3,)
+        Receive the sets (A·m², frame I) and their weights.
+
+    Returns
+    -------
+    ndarray (n, 3)
+        The dipoles acting on B_e (a view of ``sets``), A·m², frame I.
     """
     if em_mode != AVERAGED:
         st, ct = math.sin(omega_f * t), math.cos(omega_f * t)
@@ -163,8 +254,16 @@ def dipole_sets(t, em_mode, omega_f, mu_sin, mu_cos, mu_dc, sets, weights):
 
 # -- numpy front end -----------------------------------------------------------------------------
 def check_separation(r_I: np.ndarray, min_distance: float) -> None:
-    """Raise :class:`SeparationError` naming the closest pair of positions ``r_I`` (n, 3), m, closer
-    than ``min_distance`` (1-based in the message)."""
+    """Raise :class:`SeparationError` naming the closest pair closer than ``min_distance``
+    (1-based in the message).
+
+    Parameters
+    ----------
+    r_I : array_like (n, 3)
+        Positions, m, frame I.
+    min_distance : float
+        m.
+    """
     d, j, k = closest_pair(np.ascontiguousarray(r_I, dtype=float))
     if d < min_distance:
         raise SeparationError(int(j), int(k), float(d), min_distance)
@@ -187,9 +286,16 @@ class PairGeometry:
     def force_torque(self, mu_k: np.ndarray, mu_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force and torque on each satellite j, ``Σ_k F(μ_k, μ'_j)`` and ``Σ_k μ'_j × B(μ_k)``.
 
-        ``mu_k`` supplies the source dipoles and ``mu_j`` the dipoles acted on, shape (..., n, 3),
-        A·m² (a leading axis evaluates several dipole sets in one call); for a physical dipole set
-        they are the same array. Returns (f_I, tau_I) of the same shape, N and N·m, frame I.
+        Parameters
+        ----------
+        mu_k, mu_j : array_like (..., n, 3)
+            Source dipoles and dipoles acted on, A·m², frame I (a leading axis evaluates several
+            dipole sets in one call); for a physical dipole set they are the same array.
+
+        Returns
+        -------
+        f_I, tau_I : ndarray (..., n, 3)
+            N and N·m, frame I.
         """
         mu_k, mu_j = np.broadcast_arrays(np.asarray(mu_k, dtype=float), np.asarray(mu_j, dtype=float))
         shape = mu_k.shape
@@ -202,10 +308,22 @@ class PairGeometry:
 
 def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np.ndarray,
                           mu_dc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First-order averaged force and torque (paper eqs. 13–15), N and N·m (n, 3), frame I.
+    """First-order averaged force and torque (paper eqs. 13–15).
 
     ``f_j = Σ_k [½ F(μs_k, μs_j) + ½ F(μc_k, μc_j) + F(μdc_k, μdc_j)]``; AC×DC and sin×cos
     products average to zero over a multiple of π/ω_f. Torque likewise.
+
+    Parameters
+    ----------
+    geometry : PairGeometry
+        The positions.
+    mu_sin, mu_cos, mu_dc : array_like (n, 3)
+        The coils' dipoles, A·m², frame I.
+
+    Returns
+    -------
+    f_I, tau_I : ndarray (n, 3)
+        N and N·m, frame I.
     """
     n = geometry.r_N.shape[0]
     sets, weights = np.empty((3, n, 3)), np.empty(3)
@@ -218,12 +336,38 @@ def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np
 
 def dipole_at(t: float, ac_frequency: float, mu_sin: np.ndarray, mu_cos: np.ndarray,
               mu_dc: np.ndarray) -> np.ndarray:
-    """Instantaneous dipoles ``μ_j(t) = μs_j sin(ω_f t) + μc_j cos(ω_f t) + μdc_j`` (n, 3), A·m², frame I."""
+    """Instantaneous dipoles ``μ_j(t) = μs_j sin(ω_f t) + μc_j cos(ω_f t) + μdc_j``.
+
+    Parameters
+    ----------
+    t, ac_frequency : float
+        Time (s) and ω_f (rad/s).
+    mu_sin, mu_cos, mu_dc : array_like (n, 3)
+        A·m², frame I.
+
+    Returns
+    -------
+    ndarray (n, 3)
+        A·m², frame I.
+    """
     mu = [np.ascontiguousarray(m, dtype=float) for m in (mu_sin, mu_cos, mu_dc)]
     sets, weights = np.empty((3,) + mu[0].shape), np.empty(3)
     return dipole_sets(float(t), INSTANTANEOUS, float(ac_frequency), *mu, sets, weights).copy()
 
 
 def instantaneous_force_torque(geometry: PairGeometry, mu_I: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Force and torque on each satellite for instantaneous dipoles ``mu_I`` (n, 3), frame I."""
+    """Force and torque on each satellite for instantaneous dipoles.
+
+    Parameters
+    ----------
+    geometry : PairGeometry
+        The positions.
+    mu_I : array_like (n, 3)
+        Dipoles, A·m², frame I.
+
+    Returns
+    -------
+    f_I, tau_I : ndarray (n, 3)
+        N and N·m, frame I.
+    """
     return geometry.force_torque(mu_I, mu_I)

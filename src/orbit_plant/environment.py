@@ -63,15 +63,35 @@ class EarthField(NamedTuple):
 
 # -- compiled loops ------------------------------------------------------------------------------
 @jit
-def radial_unit1(t, mean_motion, phase0, o):
-    """``ô(t) = [cos(n t + phase0), sin(n t + phase0), 0]`` into o (3,), frame I."""
+def radial_unit1(t, mean_motion, phase0, o_I):
+    """``ô(t) = [cos(n t + phase0), sin(n t + phase0), 0]``.
+
+    Parameters
+    ----------
+    t, mean_motion, phase0 : float
+        Time (s), mean motion n (rad/s), phase at t = 0 (rad).
+    o_I : ndarray (3,)
+        Receives ô, frame I.
+    """
     a = mean_motion * t + phase0
-    o[0], o[1], o[2] = math.cos(a), math.sin(a), 0.0
+    o_I[0], o_I[1], o_I[2] = math.cos(a), math.sin(a), 0.0
 
 
 @jit
 def gravity_gradient_torque1(o_B, J, mean_motion, out):
-    """``τ_g = 3 n² ô_b × (J ô_b)`` into out (3,), body frame."""
+    """``τ_g = 3 n² ô_B × (J ô_B)`` of one satellite.
+
+    Parameters
+    ----------
+    o_B : ndarray (3,)
+        The radial unit vector ô in the body frame.
+    J : ndarray (3, 3)
+        Inertia, kg·m², body frame.
+    mean_motion : float
+        n, rad/s.
+    out : ndarray (3,)
+        Receives τ_g, N·m, body frame.
+    """
     c = 3.0 * mean_motion * mean_motion
     Jo0 = J[0, 0] * o_B[0] + J[0, 1] * o_B[1] + J[0, 2] * o_B[2]
     Jo1 = J[1, 0] * o_B[0] + J[1, 1] * o_B[1] + J[1, 2] * o_B[2]
@@ -82,85 +102,161 @@ def gravity_gradient_torque1(o_B, J, mean_motion, out):
 
 
 @jit
-def magnetic_torque1(m, B, out):
-    """``τ_m = μ × B_e`` into out (3,), in the frame of μ and B_e."""
-    out[0] = m[1] * B[2] - m[2] * B[1]
-    out[1] = m[2] * B[0] - m[0] * B[2]
-    out[2] = m[0] * B[1] - m[1] * B[0]
+def magnetic_torque1(mu, B, out):
+    """``τ_m = μ × B_e`` of one dipole.
+
+    Parameters
+    ----------
+    mu, B : ndarray (3,)
+        Dipole (A·m²) and field (T), in one frame.
+    out : ndarray (3,)
+        Receives τ_m, N·m, in that frame.
+    """
+    out[0] = mu[1] * B[2] - mu[2] * B[1]
+    out[1] = mu[2] * B[0] - mu[0] * B[2]
+    out[2] = mu[0] * B[1] - mu[1] * B[0]
 
 
 @jit
-def tidal_acceleration1(r, o, mean_motion, out):
-    """``n² (3 ô ôᵀ − E) r`` into out (3,)."""
+def tidal_acceleration1(r_I, o_I, mean_motion, out):
+    """``n² (3 ô ôᵀ − E) r`` of one satellite (paper eq. 1).
+
+    Parameters
+    ----------
+    r_I, o_I : ndarray (3,)
+        Position (m) and radial unit vector, frame I.
+    mean_motion : float
+        n, rad/s.
+    out : ndarray (3,)
+        Receives the acceleration, m/s², frame I.
+    """
     n2 = mean_motion * mean_motion
-    ro = 3.0 * (r[0] * o[0] + r[1] * o[1] + r[2] * o[2])
+    ro = 3.0 * (r_I[0] * o_I[0] + r_I[1] * o_I[1] + r_I[2] * o_I[2])
     for i in range(3):
-        out[i] = n2 * (ro * o[i] - r[i])
+        out[i] = n2 * (ro * o_I[i] - r_I[i])
 
 
 @jit
-def orbit_position1(t, C_eci_I, radius, mean_motion, phase0, R):
-    """The formation centre's position ``R = radius · C^{ECI/I} ô(t)`` (m) into R (3,), ECI."""
+def orbit_position1(t, C_eci_I, radius, mean_motion, phase0, R_eci):
+    """The formation centre's position ``R = radius · C^{ECI/I} ô(t)``.
+
+    Parameters
+    ----------
+    t, radius, mean_motion, phase0 : float
+        Time (s), orbit radius (m), n (rad/s), phase at t = 0 (rad).
+    C_eci_I : ndarray (3, 3)
+        C^{ECI/I}.
+    R_eci : ndarray (3,)
+        Receives R, m, ECI.
+    """
     a = mean_motion * t + phase0
     ca, sa = math.cos(a), math.sin(a)
     for k in range(3):
-        R[k] = radius * (C_eci_I[k, 0] * ca + C_eci_I[k, 1] * sa)
+        R_eci[k] = radius * (C_eci_I[k, 0] * ca + C_eci_I[k, 1] * sa)
 
 
 @jit
-def eci_to_I1(C_eci_I, B, out):
-    """``C^{I/ECI} B = Cᵀ B`` of B (3,) in ECI into out (3,), frame I."""
+def eci_to_I1(C_eci_I, B_eci, out):
+    """``C^{I/ECI} B = Cᵀ B``.
+
+    Parameters
+    ----------
+    C_eci_I : ndarray (3, 3)
+        C^{ECI/I}.
+    B_eci : ndarray (3,)
+        A vector in ECI (any unit).
+    out : ndarray (3,)
+        Receives it in frame I.
+    """
     for k in range(3):
-        out[k] = C_eci_I[0, k] * B[0] + C_eci_I[1, k] * B[1] + C_eci_I[2, k] * B[2]
+        out[k] = C_eci_I[0, k] * B_eci[0] + C_eci_I[1, k] * B_eci[1] + C_eci_I[2, k] * B_eci[2]
 
 
 @jit
 def earth_field_at(times, C_eci_I, radius, mean_motion, phase0, greenwich0, dipole_longitude,
                    earth_dipole, tilt, omega_earth, out):
-    """Geomagnetic field of a tilted dipole rotating with the Earth at the centre of the
-    formation, frame I, for each time: ``B_e = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)`` (paper
-    eq. 6-2), R = radius · C ô(t) in ECI, m_e (A·m²) pointing south, ``tilt`` (rad) from the
-    rotation axis towards the east longitude ``dipole_longitude`` of the geomagnetic north pole;
-    into out (T, 3)."""
+    """Geomagnetic field of a tilted dipole rotating with the Earth at the centre of the formation:
+    ``B_e = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)`` (paper eq. 6-2), R = radius · C ô(t) in ECI,
+    m_e pointing south, ``tilt`` from the rotation axis towards the east longitude
+    ``dipole_longitude`` of the geomagnetic north pole.
+
+    Parameters
+    ----------
+    times : ndarray (T,)
+        s.
+    C_eci_I : ndarray (3, 3)
+        C^{ECI/I}.
+    radius, mean_motion, phase0 : float
+        Orbit radius (m), n (rad/s), phase at t = 0 (rad).
+    greenwich0, dipole_longitude, tilt : float
+        Greenwich angle at t = 0, the pole's east longitude, the dipole's tilt, rad.
+    earth_dipole, omega_earth : float
+        |m_e| (A·m²), the Earth's rotation rate (rad/s).
+    out : ndarray (T, 3)
+        Receives B_e, T, frame I.
+    """
     st, ct = math.sin(tilt), math.cos(tilt)
-    R = np.empty(3)
-    m = np.empty(3)
-    B = np.empty(3)
+    R_eci = np.empty(3)
+    m_eci = np.empty(3)
+    B_eci = np.empty(3)
     i3, i5 = 1.0 / radius ** 3, 1.0 / radius ** 5
     for i in range(times.shape[0]):
         t = times[i]
-        orbit_position1(t, C_eci_I, radius, mean_motion, phase0, R)
+        orbit_position1(t, C_eci_I, radius, mean_motion, phase0, R_eci)
         lon = greenwich0 + omega_earth * t + dipole_longitude
-        m[0], m[1], m[2] = -earth_dipole * st * math.cos(lon), -earth_dipole * st * math.sin(lon), -earth_dipole * ct
-        mR = m[0] * R[0] + m[1] * R[1] + m[2] * R[2]
+        m_eci[0] = -earth_dipole * st * math.cos(lon)
+        m_eci[1], m_eci[2] = -earth_dipole * st * math.sin(lon), -earth_dipole * ct
+        mR = m_eci[0] * R_eci[0] + m_eci[1] * R_eci[1] + m_eci[2] * R_eci[2]
         for k in range(3):
-            B[k] = MU0_OVER_4PI * (3.0 * R[k] * mR * i5 - m[k] * i3)
-        eci_to_I1(C_eci_I, B, out[i])
+            B_eci[k] = MU0_OVER_4PI * (3.0 * R_eci[k] * mR * i5 - m_eci[k] * i3)
+        eci_to_I1(C_eci_I, B_eci, out[i])
 
 
 @jit
 def igrf_field_at(times, C_eci_I, radius, mean_motion, phase0, greenwich0, omega_earth, g, h, out):
-    """The IGRF (:mod:`orbit_plant.igrf`, Gauss coefficients g, h in nT) at the centre of the
-    formation, frame I, for each time: R = radius · C ô(t) in ECI, turned into ECEF by the Greenwich
-    angle ``greenwich0 + ω_E t``, the ECEF field turned back; into out (T, 3)."""
+    """The IGRF (:mod:`orbit_plant.igrf`) at the centre of the formation: R = radius · C ô(t) in
+    ECI, turned into ECEF by the Greenwich angle ``greenwich0 + ω_E t``, the ECEF field turned back.
+
+    Parameters
+    ----------
+    times : ndarray (T,)
+        s.
+    C_eci_I : ndarray (3, 3)
+        C^{ECI/I}.
+    radius, mean_motion, phase0, greenwich0, omega_earth : float
+        Orbit radius (m), n (rad/s), phase at t = 0 (rad), Greenwich angle at t = 0 (rad), ω_E (rad/s).
+    g, h : ndarray (N+1, N+1)
+        Gauss coefficients, nT.
+    out : ndarray (T, 3)
+        Receives B_e, T, frame I.
+    """
     N = g.shape[0]
     P, dP, Q = np.empty((N, N)), np.empty((N, N)), np.empty((N, N))
-    R, x, B, B_eci = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    R_eci, x_ecef, B_ecef, B_eci = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     for i in range(times.shape[0]):
         t = times[i]
-        orbit_position1(t, C_eci_I, radius, mean_motion, phase0, R)
+        orbit_position1(t, C_eci_I, radius, mean_motion, phase0, R_eci)
         greenwich = greenwich0 + omega_earth * t
         c, s = math.cos(greenwich), math.sin(greenwich)
-        x[0], x[1], x[2] = c * R[0] + s * R[1], c * R[1] - s * R[0], R[2]        # ECEF
-        igrf_ecef1(x, g, h, P, dP, Q, B)
-        B_eci[0], B_eci[1], B_eci[2] = c * B[0] - s * B[1], s * B[0] + c * B[1], B[2]
+        x_ecef[0], x_ecef[1], x_ecef[2] = c * R_eci[0] + s * R_eci[1], c * R_eci[1] - s * R_eci[0], R_eci[2]
+        igrf_ecef1(x_ecef, g, h, P, dP, Q, B_ecef)
+        B_eci[0], B_eci[1], B_eci[2] = c * B_ecef[0] - s * B_ecef[1], s * B_ecef[0] + c * B_ecef[1], B_ecef[2]
         eci_to_I1(C_eci_I, B_eci, out[i])
 
 
 @jit
 def earth_field_into(times, field, out):
-    """The geomagnetic field (T, frame I) of the model ``field.model`` (an :class:`EarthField`) at
-    the centre of the formation at each of ``times`` (s), into out (T, 3)."""
+    """The geomagnetic field of the model ``field.model`` at the centre of the formation.
+
+    Parameters
+    ----------
+    times : ndarray (T,)
+        s.
+    field : EarthField
+        The field's parameters.
+    out : ndarray (T, 3)
+        Receives B_e, T, frame I.
+    """
     if field.model == IGRF:
         igrf_field_at(times, field.C_eci_I, field.radius, field.mean_motion, field.phase0, field.greenwich0,
                       OMEGA_EARTH, field.g, field.h, out)
@@ -176,7 +272,18 @@ def _gravity_gradient_torque_rows(o_B, inertia, mean_motion, out):
 
 
 @jit
-def _magnetic_torque_rows(mu, B, out):
+def magnetic_torque_rows(mu, B, out):
+    """:func:`magnetic_torque1` of each dipole.
+
+    Parameters
+    ----------
+    mu : ndarray (n, 3)
+        Dipoles, A·m².
+    B : ndarray (3,)
+        The field, T, in the dipoles' frame.
+    out : ndarray (n, 3)
+        Receives the torques, N·m, in that frame.
+    """
     for j in range(mu.shape[0]):
         magnetic_torque1(mu[j], B, out[j])
 
@@ -227,7 +334,18 @@ class Orbit:
         return 2.0 * np.pi / self.mean_motion
 
     def radial_unit(self, t: float) -> np.ndarray:
-        """ô(t) in frame I, :func:`radial_unit1`."""
+        """ô(t) by :func:`radial_unit1`.
+
+        Parameters
+        ----------
+        t : float
+            s.
+
+        Returns
+        -------
+        ndarray (3,)
+            ô, frame I.
+        """
         o = np.empty(3)
         radial_unit1(float(t), self.mean_motion, float(self.phase0), o)
         return o
@@ -260,8 +378,17 @@ class Orbit:
 
         ``earth_field_model`` 0: the tilted dipole ``B_e(R) = (μ0/4π) (3 R (m_e·R)/|R|⁵ − m_e/|R|³)``
         (paper eq. 6-2), m_e pointing to the southern hemisphere, ``earth_dipole_tilt`` from the
-        rotation axis, fixed in the Earth; 1: the IGRF at ``igrf_epoch``. ``t`` is a time (s) or an
-        array of times; the result has shape ``t.shape + (3,)``.
+        rotation axis, fixed in the Earth; 1: the IGRF at ``igrf_epoch``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s), s.
+
+        Returns
+        -------
+        ndarray (t.shape + (3,))
+            B_e, T, frame I.
         """
         t = np.asarray(t, dtype=float)
         times = np.ascontiguousarray(t.reshape(-1))
@@ -271,8 +398,22 @@ class Orbit:
 
 
 def tidal_acceleration(r_I: np.ndarray, o_hat: np.ndarray, mean_motion: float) -> np.ndarray:
-    """Gravity-gradient relative acceleration ``n² (3 ô ôᵀ − E) r_j`` (paper eq. 1), m/s² (n, 3),
-    frame I, of positions ``r_I`` (n, 3), m, with ô in frame I and n in rad/s."""
+    """Gravity-gradient relative acceleration ``n² (3 ô ôᵀ − E) r_j`` (paper eq. 1).
+
+    Parameters
+    ----------
+    r_I : array_like (n, 3)
+        Positions, m, frame I.
+    o_hat : array_like (3,)
+        ô, frame I.
+    mean_motion : float
+        n, rad/s.
+
+    Returns
+    -------
+    ndarray (n, 3)
+        m/s², frame I.
+    """
     r = np.ascontiguousarray(r_I, dtype=float)
     out = np.empty(r.shape)
     _tidal_acceleration_rows(r, np.ascontiguousarray(o_hat, dtype=float), float(mean_motion), out)
@@ -280,8 +421,22 @@ def tidal_acceleration(r_I: np.ndarray, o_hat: np.ndarray, mean_motion: float) -
 
 
 def gravity_gradient_torque(o_hat_B: np.ndarray, inertia: np.ndarray, mean_motion: float) -> np.ndarray:
-    """``τ_g = 3 n² ô_b × (J ô_b)`` per satellite, N·m, body frames; ``o_hat_B`` (n, 3), inertia
-    (n, 3, 3) kg·m², n in rad/s."""
+    """``τ_g = 3 n² ô_B × (J ô_B)`` per satellite.
+
+    Parameters
+    ----------
+    o_hat_B : array_like (n, 3)
+        ô in each body frame.
+    inertia : array_like (n, 3, 3)
+        kg·m², body frames.
+    mean_motion : float
+        n, rad/s.
+
+    Returns
+    -------
+    ndarray (n, 3)
+        N·m, body frames.
+    """
     o = np.ascontiguousarray(o_hat_B, dtype=float)
     out = np.empty(o.shape)
     _gravity_gradient_torque_rows(o, np.ascontiguousarray(inertia, dtype=float), float(mean_motion), out)
@@ -289,8 +444,21 @@ def gravity_gradient_torque(o_hat_B: np.ndarray, inertia: np.ndarray, mean_motio
 
 
 def magnetic_torque(mu_I: np.ndarray, B_I: np.ndarray) -> np.ndarray:
-    """``τ_m = μ × B_e`` of dipoles ``mu_I`` (n, 3), A·m², in the field ``B_I`` (3,), T; N·m, frame I."""
+    """``τ_m = μ × B_e`` of each dipole.
+
+    Parameters
+    ----------
+    mu_I : array_like (n, 3)
+        Dipoles, A·m², frame I.
+    B_I : array_like (3,)
+        The field, T, frame I.
+
+    Returns
+    -------
+    ndarray (n, 3)
+        N·m, frame I.
+    """
     mu = np.ascontiguousarray(mu_I, dtype=float)
     out = np.empty(mu.shape)
-    _magnetic_torque_rows(mu, np.ascontiguousarray(B_I, dtype=float), out)
+    magnetic_torque_rows(mu, np.ascontiguousarray(B_I, dtype=float), out)
     return out

@@ -17,9 +17,18 @@ DEFAULT_COIL_RADIUS = 1.0                            # m, the near-field model's
 
 
 def paper_targets(case: str = "maintenance") -> np.ndarray:
-    """Target positions r_d (5, 3) in frame I, metres; ``case`` is "maintenance" or "unloading".
+    """The paper's target positions; the unloading case swaps the z targets of satellites 2 and 3.
+    The centre of mass is the origin.
 
-    The unloading case swaps the z targets of satellites 2 and 3. The centre of mass is the origin.
+    Parameters
+    ----------
+    case : str
+        "maintenance" or "unloading".
+
+    Returns
+    -------
+    r_d : ndarray (5, 3)
+        m, frame I.
     """
     a = np.radians([105.0, 165.0, 285.0, -15.0])
     z = {"maintenance": [-2.0, 2.0, -2.0, 2.0], "unloading": [-2.0, -2.0, 2.0, 2.0]}[case]
@@ -29,7 +38,18 @@ def paper_targets(case: str = "maintenance") -> np.ndarray:
 
 
 def default_positions(n: int) -> np.ndarray:
-    """Default formation (n, 3) in frame I: the paper's for n = PAPER_SATELLITES, else a 10 m ring, centred."""
+    """Default formation: the paper's for n = PAPER_SATELLITES, else a 10 m ring, centred.
+
+    Parameters
+    ----------
+    n : int
+        Number of satellites.
+
+    Returns
+    -------
+    ndarray (n, 3)
+        m, frame I.
+    """
     if n == PAPER_SATELLITES:
         return paper_targets()
     r = np.zeros((n, 3))

@@ -29,7 +29,13 @@ NANOTESLA = 1e-9               # T per nT
 
 
 def check_epoch(epoch: float) -> None:
-    """Raise :class:`ModelInputError` unless the decimal year ``epoch`` lies in IGRF_EPOCHS."""
+    """Raise :class:`ModelInputError` unless the epoch lies in IGRF_EPOCHS.
+
+    Parameters
+    ----------
+    epoch : float
+        Decimal year.
+    """
     first, last = IGRF_EPOCHS
     if not first <= epoch <= last:
         raise ModelInputError(f"igrf_epoch = {epoch!r} must lie in {first:g}..{last:g} (the IGRF-14 coefficients)")
@@ -37,10 +43,20 @@ def check_epoch(epoch: float) -> None:
 
 @functools.lru_cache(maxsize=16)
 def igrf_coefficients(epoch: float) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss coefficients (g, h), nT, as arrays (14, 14) indexed [n, m] (zero outside 1 ≤ n ≤ 13,
-    m ≤ n), at the decimal year ``epoch``, interpolated as ``ppigrf.igrf_gc`` does; read-only.
-    Raises :class:`ModelInputError` naming ``igrf_epoch`` outside IGRF_EPOCHS, or
-    ``earth_field_model`` if ppigrf is not installed."""
+    """Gauss coefficients at an epoch, interpolated as ``ppigrf.igrf_gc`` does. Raises
+    :class:`ModelInputError` naming ``igrf_epoch`` outside IGRF_EPOCHS, or ``earth_field_model`` if
+    ppigrf is not installed.
+
+    Parameters
+    ----------
+    epoch : float
+        Decimal year.
+
+    Returns
+    -------
+    g, h : ndarray (14, 14)
+        nT, indexed [n, m] (zero outside 1 ≤ n ≤ 13, m ≤ n); read-only.
+    """
     check_epoch(epoch)
     try:   # pandas: slow to import, only for the IGRF
         from ppigrf.ppigrf import read_shc, yearfrac_to_datetime
@@ -65,9 +81,16 @@ def igrf_coefficients(epoch: float) -> tuple[np.ndarray, np.ndarray]:
 # -- compiled loops ------------------------------------------------------------------------------
 @jit
 def legendre1(ct, st, P, dP, Q):
-    """Schmidt semi-normalised P_n^m(cos θ) into P, dP_n^m/dθ into dP and P_n^m / sin θ (m ≥ 1, the
-    limit at the poles) into Q, each (N+1, N+1) indexed [n, m], for cos θ = ct, sin θ = st ≥ 0.
-    Wertz's recursion on the unnormalised functions (as ``ppigrf.get_legendre``), then scaled."""
+    """Schmidt semi-normalised Legendre functions: Wertz's recursion on the unnormalised functions
+    (as ``ppigrf.get_legendre``), then scaled.
+
+    Parameters
+    ----------
+    ct, st : float
+        cos θ and sin θ ≥ 0 of the colatitude θ.
+    P, dP, Q : ndarray (N+1, N+1)
+        Receive P_n^m(cos θ), dP_n^m/dθ and P_n^m / sin θ (m ≥ 1, the limit at the poles), indexed [n, m].
+    """
     N = P.shape[0] - 1
     P[:, :], dP[:, :], Q[:, :] = 0.0, 0.0, 0.0
     P[0, 0] = 1.0
@@ -96,8 +119,21 @@ def legendre1(ct, st, P, dP, Q):
 
 @jit
 def igrf_spherical1(r, ct, st, phi, g, h, P, dP, Q, out):
-    """(B_r, B_θ, B_φ) into out (3,), in the unit of g, h (nT), at radius r (m), cos θ = ct,
-    sin θ = st ≥ 0, east longitude φ (rad); P, dP, Q (N+1, N+1) work arrays of :func:`legendre1`."""
+    """The field's spherical components.
+
+    Parameters
+    ----------
+    r : float
+        Radius, m.
+    ct, st, phi : float
+        cos θ, sin θ ≥ 0 of the colatitude, east longitude φ (rad).
+    g, h : ndarray (N+1, N+1)
+        Gauss coefficients, nT.
+    P, dP, Q : ndarray (N+1, N+1)
+        Work arrays of :func:`legendre1`.
+    out : ndarray (3,)
+        Receives (B_r, B_θ, B_φ), nT.
+    """
     legendre1(ct, st, P, dP, Q)
     N = g.shape[0] - 1
     cm, sm = np.empty(N + 1), np.empty(N + 1)    # cos mφ, sin mφ
@@ -122,8 +158,17 @@ def igrf_spherical1(r, ct, st, phi, g, h, P, dP, Q, out):
 
 @jit
 def igrf_ecef1(x, g, h, P, dP, Q, out):
-    """The field (T) into out (3,), ECEF, at the ECEF position x (3,), m; g, h in nT; work arrays as
-    :func:`igrf_spherical1`."""
+    """The field at an Earth-fixed position.
+
+    Parameters
+    ----------
+    x : ndarray (3,)
+        Position, m, ECEF.
+    g, h, P, dP, Q : ndarray (N+1, N+1)
+        As in :func:`igrf_spherical1`.
+    out : ndarray (3,)
+        Receives B, T, ECEF.
+    """
     rho = math.hypot(x[0], x[1])
     r = math.hypot(rho, x[2])
     ct, st, phi = x[2] / r, rho / r, math.atan2(x[1], x[0])

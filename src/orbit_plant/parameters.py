@@ -24,7 +24,18 @@ from .igrf import check_epoch
 
 
 def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> None:
-    """Counts, masses, inertias and wheel count of a formation, as every FMU checks them."""
+    """Raise :class:`ModelInputError` for unusable counts, masses, inertias or wheel count of a
+    formation, as every FMU checks them.
+
+    Parameters
+    ----------
+    mass : ndarray (n,)
+        kg.
+    inertia : ndarray (n, 3, 3)
+        kg·m², body frames.
+    rw_count : int
+        Wheel-carrying satellites 1..rw_count.
+    """
     n = int(mass.shape[0])
     if mass.shape != (n,) or inertia.shape != (n, 3, 3):
         raise ModelInputError(f"inconsistent counts: mass has shape {mass.shape}, "
@@ -47,8 +58,15 @@ def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> 
 
 
 def check_coils_apart(r_I: np.ndarray, coil_radius: np.ndarray) -> None:
-    """Raise :class:`SeparationError` for the first pair of positions ``r_I`` (n, 3), m, at most
-    a_j + a_k apart (coil radii ``coil_radius`` (n,), m)."""
+    """Raise :class:`SeparationError` for the first pair at most a_j + a_k apart.
+
+    Parameters
+    ----------
+    r_I : array_like (n, 3)
+        Positions, m, frame I.
+    coil_radius : array_like (n,)
+        m.
+    """
     d, j, k = overlapping_pair(np.ascontiguousarray(r_I, dtype=float), np.ascontiguousarray(coil_radius, dtype=float))
     if d >= 0.0:
         a_j, a_k = float(coil_radius[j]), float(coil_radius[k])
@@ -56,7 +74,13 @@ def check_coils_apart(r_I: np.ndarray, coil_radius: np.ndarray) -> None:
 
 
 def check_ac_frequency(value: float) -> None:
-    """Raise :class:`ModelInputError` unless the AC frequency ``value`` (rad/s) is finite and positive."""
+    """Raise :class:`ModelInputError` unless the AC frequency is finite and positive.
+
+    Parameters
+    ----------
+    value : float
+        ω_f, rad/s.
+    """
     if not (np.isfinite(value) and value > 0.0):
         raise ModelInputError(f"ac_frequency = {value!r} rad/s must be finite and positive")
 
@@ -66,9 +90,15 @@ MAX_SUBSTEPS = 10 ** 6   # RK4 substeps in one communication step (about 5 s of 
 
 
 def validate_orbit(o: Orbit) -> None:
-    """Finite orbit and field parameters, an altitude in (0, MAX_ALTITUDE], a known field model, a
-    non-negative dipole moment (0: no field) and an IGRF epoch inside IGRF_EPOCHS, as every FMU
-    checks them."""
+    """Raise :class:`ModelInputError` unless the orbit and field parameters are finite, the altitude
+    in (0, MAX_ALTITUDE], the field model known, the dipole moment non-negative (0: no field) and
+    the IGRF epoch inside IGRF_EPOCHS, as every FMU checks them.
+
+    Parameters
+    ----------
+    o : Orbit
+        The orbit (SI units, angles in rad).
+    """
     for name in ("altitude", "inclination", "raan", "arg_latitude0", "phase0", "greenwich0", "dipole_longitude",
                  "earth_dipole_moment", "earth_dipole_tilt", "igrf_epoch"):
         if not np.isfinite(getattr(o, name)):
@@ -196,11 +226,46 @@ class IntegratorSettings:
 
 
 def longest_substep(p: PlantParams, max_step: float, steps_per_ac_period: int) -> float:
-    """Longest RK4 substep (s): ``max_step``, in the instantaneous and near-field models also
-    2π/ω_f/``steps_per_ac_period``."""
+    """Longest RK4 substep: ``max_step``, in the instantaneous and near-field models also
+    2π/ω_f/``steps_per_ac_period``.
+
+    Parameters
+    ----------
+    p : PlantParams
+        The plant's parameters (EM model, ω_f).
+    max_step : float
+        s.
+    steps_per_ac_period : int
+        Substeps per AC period.
+
+    Returns
+    -------
+    float
+        s.
+    """
     if p.em_model != AVERAGED:
         return min(max_step, 2.0 * np.pi / p.ac_frequency / steps_per_ac_period)
     return max_step
+
+
+def substeps(duration: float, p: PlantParams, max_step: float, steps_per_ac_period: int) -> int:
+    """Number of equal RK4 substeps for a communication step; instantaneous mode resolves 2π/ω_f.
+
+    Parameters
+    ----------
+    duration, max_step : float
+        The communication step and the longest substep, s.
+    p : PlantParams
+        The plant's parameters (EM model, ω_f).
+    steps_per_ac_period : int
+        Substeps per AC period 2π/ω_f (instantaneous and near-field models).
+
+    Returns
+    -------
+    int
+        At least 1.
+    """
+    return max(1, int(np.ceil(duration / longest_substep(p, max_step, steps_per_ac_period) - 1e-9)))
 
 
 @dataclass(frozen=True, kw_only=True)
