@@ -38,18 +38,60 @@ class MinNorm:
     regularisation = 0.0   # (objective 1's ε; none here)
 
     def command_scale(self, g: PairGeometry, f_cmd, tau_cmd) -> float:
-        """Size of the constrained command (N·m), :func:`~dipole_allocator.formulas.command_scale`."""
+        """Size of the constrained command, :func:`~dipole_allocator.formulas.command_scale`.
+
+        Parameters
+        ----------
+        g : PairGeometry
+            The positions (frame I).
+        f_cmd, tau_cmd : ndarray (n, 3)
+            Commanded forces (N) and torques (N·m), frame I.
+
+        Returns
+        -------
+        float
+            N·m.
+        """
         return float(command_scale(self.code, g.mean_separation, f_cmd, tau_cmd))
 
     def metric(self, g: PairGeometry, f, t, f_cmd, tau_cmd) -> float:
-        """Relative residual of averaged force ``f`` and torque ``t`` (n, 3), satellites 2..n
-        (:func:`~dipole_allocator.formulas.relative_residual`)."""
+        """Relative residual over satellites 2..n (:func:`~dipole_allocator.formulas.relative_residual`).
+
+        Parameters
+        ----------
+        g : PairGeometry
+            The positions (frame I).
+        f, t, f_cmd, tau_cmd : array_like (n, 3)
+            Averaged and commanded forces (N) and torques (N·m), frame I.
+
+        Returns
+        -------
+        float
+            Dimensionless.
+        """
         return float(relative_residual(self.code, g.mean_separation, *(np.ascontiguousarray(a, dtype=float)
                                                                        for a in (f, t, f_cmd, tau_cmd))))
 
     def solve_from(self, problem: Problem, x0: np.ndarray, nu0: np.ndarray | None, warm: bool) -> Attempt:
-        """From ``x0`` (6n, A·m²): ``warm`` (continuing the previous minimum, multipliers ``nu0``),
-        Newton first; else, or if that fails, SLSQP on the minimum norm then :meth:`refine`."""
+        """A solve from a start point: ``warm`` (continuing the previous minimum), Newton first; else,
+        or if that fails, SLSQP on the minimum norm then :meth:`refine`.
+
+        Parameters
+        ----------
+        problem : Problem
+            The allocation (frame I).
+        x0 : ndarray (6n,)
+            Start ``[μs; μc]``, A·m², frame I.
+        nu0 : ndarray (constraints,) or None
+            Its multipliers (warm).
+        warm : bool
+            Continuing the previous minimum.
+
+        Returns
+        -------
+        Attempt
+            Sets (n, 3), A·m², frame I.
+        """
         if warm:  # fast path: Newton on the KKT conditions from the previous minimum
             attempt = newton_kkt(problem, x0, nu0, tracking=True)
             if attempt.ok:
