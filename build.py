@@ -369,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     if n != PAPER_SATELLITES:
         print(f"no SSPs and no scenario FMUs: the scenarios are the paper's, for {PAPER_SATELLITES} satellites")
         return done(ok, began)
-    from emff_system.ssp.write import validate_ssp, write_all
+    from cosim.ssp.write import validate_ssp, write_all
 
     say(f"writing the SSPs into {args.ssp_dest}")
     for path in write_all(args.dest, args.ssp_dest):

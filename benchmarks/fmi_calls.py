@@ -163,7 +163,7 @@ def closed_loop_leg(leg: str, ssp: Path, scenario_fmu: Path, steps: int, warm_up
         run_steps(warm_up)
         return run_steps(steps) / steps * 1e6
     if leg.startswith(LOOP_LEGS[1]):
-        from emff_system.master import Master
+        from cosim.algorithm.master import Master
         with Master(ssp, log_level=3) as m:
             walls = []
             for count in (warm_up, steps):

@@ -20,7 +20,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from emff_system.master import Master  # noqa: E402
+from cosim.algorithm.master import Master  # noqa: E402
 from emff_system.metrics import SERIES, from_recording, summary  # noqa: E402
 from emff_system.scenarios import scenarios  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402

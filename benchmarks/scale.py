@@ -77,7 +77,7 @@ def breakdown(n: int, seconds: float) -> dict[str, float]:
 def master_ssp(n: int, folder: Path) -> Path:
     """The SSP of the proposed system for n satellites (component FMUs built into ``folder``)."""
     import build
-    from emff_system.ssp.write import write_ssp
+    from cosim.ssp.write import write_ssp
 
     args = ["--satellites", str(n), "--dest", str(folder)] + [a for c in COMPONENTS for a in ("--only", c)]
     if build.main(args) != 0:
@@ -88,7 +88,7 @@ def master_ssp(n: int, folder: Path) -> Path:
 def through_master(ssp: Path, seconds: float) -> float:
     """Wall time of ``seconds`` simulated through the master, loading and instantiating the FMUs
     included (after a 1 s run that loads the FMUs' compiled kernels once)."""
-    from emff_system.master import Master
+    from cosim.algorithm.master import Master
 
     def work(stop):
         with Master(ssp) as m:

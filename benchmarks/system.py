@@ -28,7 +28,7 @@ from fmpy import simulate_fmu  # noqa: E402
 
 from dipole_allocator.allocation import DipoleAllocator  # noqa: E402
 from emff_system import limit_loop, reference_loop  # noqa: E402
-from emff_system.master import Master  # noqa: E402
+from cosim.algorithm.master import Master  # noqa: E402
 from emff_system.scenarios import scenarios  # noqa: E402
 from emff_system.systems import SYSTEMS  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from emff_system import cli, progress
+from cosim.observer import progress
+from emff_system import cli
 from emff_system.report import EXIT_FAILED, EXIT_OK, verdict
 from emff_system.scenarios import scenarios
 

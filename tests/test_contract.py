@@ -24,10 +24,10 @@ from emff_fmus.formation import COMMANDS, SIGNALS, STATE
 from emff_system import cli
 from emff_system.complete import complete_fmu
 from emff_system.contract import ROLE, contract
-from emff_system.errors import MasterError
-from emff_system.master import Master
-from emff_system.ssp.names import NS, SSD
-from emff_system.ssp.write import validate_ssp
+from cosim.errors import MasterError
+from cosim.algorithm.master import Master
+from cosim.ssp.names import NS, SSD
+from cosim.ssp.write import validate_ssp
 from emff_system.swap import replaced, swap_ssp
 
 N = 5

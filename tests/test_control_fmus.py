@@ -6,10 +6,10 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from emff_system.master import Master
+from cosim.algorithm.master import Master
 from emff_system.reference_loop import steps
 from emff_system.scenarios import scenarios
-from emff_system.ssp.write import connections
+from cosim.ssp.write import connections
 from emff_system.systems import SYSTEMS, models
 from fmu_driver import Driver
 from orbit_plant.formation import paper_targets

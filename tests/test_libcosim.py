@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from emff_system.master import Master
+from cosim.algorithm.master import Master
 from emff_system.scenarios import DEFAULT_SCENARIO
 from orbit_plant.formation import paper_targets
 

@@ -25,9 +25,9 @@ from xml.etree import ElementTree as ET
 import pytest
 
 from emff_system import cli
-from emff_system.errors import MasterError
-from emff_system.master import Master
-from emff_system.ssp.names import NS, SSD, q
+from cosim.errors import MasterError
+from cosim.algorithm.master import Master
+from cosim.ssp.names import NS, SSD, q
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANT_SSV = "resources/maintenance/plant.ssv"
@@ -508,7 +508,7 @@ def _emff(args, tmp: Path, **kwargs):
 
 DRIVER = """
 import signal, sys
-from emff_system.master import Master
+from cosim.algorithm.master import Master
 
 stopped = []
 signal.signal(signal.SIGTERM, lambda signum, frame: stopped.append(signum))   # acted on between steps

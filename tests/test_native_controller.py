@@ -16,7 +16,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from ecos_tools import install_ecos, moving, simulate
-from emff_system.master import Master
+from cosim.algorithm.master import Master
 from emff_system.scenarios import DEFAULT_SCENARIO
 from emff_system.swap import swap_ssp
 from fmu_driver import Driver

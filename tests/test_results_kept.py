@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from emff_system.recording import PARTIAL
+from cosim.observer.recording import PARTIAL
 from emff_system.report import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,11 +13,11 @@ from fmpy.validation import validate_fmu
 from emff_controller.kinematics import ControllerParams, control
 from emff_system import reference_loop
 from emff_system.cli import main as cli_main, run_case
-from emff_system.errors import MasterError
-from emff_system.master import Master
-from emff_system.recording import Recording
+from cosim.errors import MasterError
+from cosim.algorithm.master import Master
+from cosim.observer.recording import Recording
 from emff_system.scenarios import reconfiguration_start, scenarios
-from emff_system.ssp.write import validate_ssp
+from cosim.ssp.write import validate_ssp
 from emff_system.systems import SYSTEMS
 from fmu_driver import Driver
 from orbit_plant.environment import Orbit
@@ -111,7 +111,7 @@ def test_master_transfers_once_per_component_and_step(ssp_dir, jacobi):
 
 
 def test_runs_of_copies_consecutive_positions_at_once():
-    from emff_system.master import _runs_of
+    from cosim.algorithm.master import _runs_of
 
     assert _runs_of([4, 5, 6, 0, 1, 9], to=1000, from_=2000, size=8) == [
         (1000, 2032, 24), (1024, 2000, 16), (1040, 2072, 8)]

@@ -33,10 +33,10 @@ from . import metrics, plots
 from .arguments import positive, step_argument
 from .campaign.command import EXIT_STATUS_CAMPAIGN, add_parser as add_campaign_parser
 from .complete import complete_fmu
-from .errors import MasterError
-from .master import Master, remove_folders
-from .progress import Progress, echo
-from .recording import PARTIAL
+from cosim.errors import MasterError
+from cosim.algorithm.master import Master, remove_folders
+from cosim.observer.progress import Progress, echo
+from cosim.observer.recording import PARTIAL
 from .report import (EXIT_ERROR, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_STATUS, EXIT_TERMINATED, EXIT_USAGE,
                      UNITS, table, verdict)
 from .scenarios import DEFAULT_SCENARIO, ac_phase_drift, scenarios

@@ -28,8 +28,8 @@ from fmpy.validation import validate_fmu
 from fmi_adapter.variables import UNITS, add_units, write_model_structure
 
 from .contract import ROLE, contract
-from .errors import MasterError
-from .ssp.write import split
+from cosim.errors import MasterError
+from cosim.ssp.write import split
 
 MODEL_DESCRIPTION = "modelDescription.xml"
 

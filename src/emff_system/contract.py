@@ -26,7 +26,7 @@ from xml.etree import ElementTree as ET
 from fmpy import read_model_description
 
 from .docs import variable_rows
-from .ssp.write import split
+from cosim.ssp.write import split
 from .systems import SYSTEMS
 
 ROLE = "controller"

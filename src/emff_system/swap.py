@@ -1,6 +1,6 @@
 """``python -m emff_system swap SSP COMPONENT=FMU [COMPONENT=FMU …] -o OUT.ssp``: an SSP with other
 FMUs in some of its components, checked and rewritten the way the project's SSP writer
-(:mod:`emff_system.ssp.write`) would have written it.
+(:mod:`cosim.ssp.write`) would have written it.
 
 For each replacement the new FMU is checked against the component's role: the controller contract
 (:mod:`emff_system.contract`: required variables present, every contract variable it has with the
@@ -25,12 +25,12 @@ from xml.etree import ElementTree as ET
 from fmpy import read_model_description
 
 from .contract import contract, span
-from .errors import MasterError
-from .instance import typed
-from .master import Master
-from .ssp.names import NS, SSD, q
-from .ssp.read import member_name, open_archive, parse, read_member, read_structure, scenario_names
-from .ssp.write import connectors, parameter_set, split, validate_ssp
+from cosim.errors import MasterError
+from cosim.fmi.instance import typed
+from cosim.algorithm.master import Master
+from cosim.ssp.names import NS, SSD, q
+from cosim.ssp.read import member_name, open_archive, parse, read_member, read_structure, scenario_names
+from cosim.ssp.write import connectors, parameter_set, split, validate_ssp
 
 
 def _model_description(fmu: Path):
@@ -95,7 +95,7 @@ def contract_problems(role: str, md, n: int | None, needed: dict[str, str]) -> l
 
 
 def _typed(value: str, old: str, new: str):
-    """The SSV value ``value`` of type ``old`` as a value of type ``new`` (:func:`~emff_system.instance.typed`,
+    """The SSV value ``value`` of type ``old`` as a value of type ``new`` (:func:`~cosim.fmi.instance.typed`,
     the master's rule), or None if that would change it."""
     try:
         return typed(new, (value == "true") if old == "Boolean" else float(value))

@@ -1,7 +1,7 @@
-"""Whole-system FMU of one scenario: the project's Gauss-Seidel master (:mod:`emff_system.master`)
+"""Whole-system FMU of one scenario: the project's Gauss-Seidel master (:mod:`cosim.algorithm.master`)
 running the component FMUs of an SSP shipped in ``resources/``, in-process: the master calls the
 components' Python slaves (the adapters and cores the component FMUs are made of) directly
-instead of through their binaries (:class:`~emff_system.instance.PythonSlave`), with the same
+instead of through their binaries (:class:`~cosim.fmi.instance.PythonSlave`), with the same
 results, statuses, messages and FMU states as through FMI.
 
 ``build.py`` builds one per scenario (``fmus/Maintenance.fmu``, …), so that
@@ -33,8 +33,8 @@ import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from emff_system.errors import MasterError
-from emff_system.master import Master
+from cosim.errors import MasterError
+from cosim.algorithm.master import Master
 from emff_fmus.formation import SIGNALS
 from emff_system.scenarios import ac_phase_drift
 from fmi_adapter.fmu_state import state_fields, state_list, state_number

@@ -2,7 +2,7 @@
 the formation parameters the instances share.
 
 ``build.py`` builds every model named here, writes one SSP per system
-(:mod:`emff_system.ssp.write`) and builds the system's scenario FMUs; the master reads the
+(:mod:`cosim.ssp.write`) and builds the system's scenario FMUs; the master reads the
 stepping order and the shared-parameter names back from the SSP's ``org.emff-fmi.master``
 annotation. A connection names variables by
 their base name, ``("plant.r", "controller.r")``; the SSP writer expands it per element

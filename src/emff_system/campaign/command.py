@@ -22,8 +22,8 @@ import numpy as np
 from orbit_plant.environment import Orbit
 
 from ..arguments import positive, step_argument
-from ..errors import MasterError
-from ..master import Master
+from cosim.errors import MasterError
+from cosim.algorithm.master import Master
 from ..report import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, EXIT_USAGE
 from ..scenarios import DEFAULT_SCENARIO, scenarios
 from .progress import CampaignProgress

@@ -20,7 +20,7 @@ from distributed import Client, LocalCluster, as_completed
 from distributed.client import FutureCancelledError
 from distributed.scheduler import KilledWorker
 
-from ..errors import one_line
+from cosim.errors import one_line
 from .progress import CampaignProgress
 from .spec import Nominal, Spec, draw, seed_of
 from .store import Store

@@ -1,8 +1,8 @@
 """A campaign's progress on stderr: samples done of those to run, failed and diverged counts, the
-wall time elapsed and the time left (the bar or plain lines of :class:`~emff_system.progress.Progress`)."""
+wall time elapsed and the time left (the bar or plain lines of :class:`~cosim.observer.progress.Progress`)."""
 from __future__ import annotations
 
-from ..progress import BAR_WIDTH, Progress, clock
+from cosim.observer.progress import BAR_WIDTH, Progress, clock
 
 
 class CampaignProgress(Progress):

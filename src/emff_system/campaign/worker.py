@@ -26,8 +26,8 @@ import numpy as np
 from fmi_adapter.blas import limit_blas_threads
 
 from .. import metrics
-from ..errors import MasterError, one_line
-from ..master import Master
+from cosim.errors import MasterError, one_line
+from cosim.algorithm.master import Master
 from .spec import reachable
 
 # row figures besides the sample's identity and dispersed values (units in docs/campaigns.md)

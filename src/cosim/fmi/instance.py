@@ -1,5 +1,5 @@
 """One FMU instance of the master: an FMPy ``FMU2Slave`` with its variables, its log and the
-checks that turn a failed FMI call into a :class:`~emff_system.errors.MasterError` naming the
+checks that turn a failed FMI call into a :class:`~cosim.errors.MasterError` naming the
 component, the call, the time and the FMU's own message.
 
 A message printed from the log is printed once: the same message again, but for its numbers (e.g. an
@@ -24,8 +24,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
 
-from .errors import MasterError
-from .progress import echo
+from ..errors import MasterError
+from ..observer.progress import echo
 
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 

@@ -3,7 +3,7 @@ against the SSP 1.0 schema), the ``org.emff-fmi.master`` annotation, and each co
 values for a scenario (``resources/<scenario>/<component>.ssv`` in place of the default
 scenario's).
 
-What the master cannot run is refused with one :class:`~emff_system.errors.MasterError` line
+What the master cannot run is refused with one :class:`~cosim.errors.MasterError` line
 naming the archive and the element: a file that is no zip, no ``SystemStructure.ssd``, bad XML,
 schema errors, elements other than FMU components (sub-systems, signal dictionaries), duplicate
 component names, a component ``source`` outside the archive (absolute, ``../``, a URI with a

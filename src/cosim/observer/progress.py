@@ -1,4 +1,4 @@
-"""Progress of a run on stderr, for the master's :meth:`~emff_system.master.Master.run`.
+"""Progress of a run on stderr, for the master's :meth:`~cosim.algorithm.master.Master.run`.
 
 On a terminal one line redrawn in place (at most 5 times a second): a bar, the fraction done,
 the simulated time, the wall time elapsed and the estimated time left. Elsewhere (a pipe, a log

@@ -16,8 +16,8 @@ from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 
-from ..scenarios import DEFAULT_SCENARIO, Scenario, scenarios
-from ..systems import SYSTEMS, System
+from emff_system.scenarios import DEFAULT_SCENARIO, Scenario, scenarios
+from emff_system.systems import SYSTEMS, System
 from .names import MASTER_ANNOTATION, NS, SSD, q
 
 for prefix, uri in NS.items():

@@ -7,8 +7,8 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import MasterError
-from .instance import Instance
+from ..errors import MasterError
+from ..fmi.instance import Instance
 
 
 class Probe:

@@ -1,9 +1,9 @@
 """A fixed-step co-simulation master for SSP 1.0 systems, built on FMPy's ``FMU2Slave``.
 
-* reads the ``.ssp`` (:mod:`emff_system.ssp.read`), loads the FMUs (:mod:`emff_system.instance`),
+* reads the ``.ssp`` (:mod:`cosim.ssp.read`), loads the FMUs (:mod:`cosim.fmi.instance`),
   applies each component's parameter values for the chosen scenario;
 * checks what it is given before anything runs, each problem one :class:`MasterError` line naming
-  the archive and the element: the archive itself (:mod:`emff_system.ssp.read`), then against the
+  the archive and the element: the archive itself (:mod:`cosim.ssp.read`), then against the
   FMUs the SSD's connectors, connections (output → input, same type, same unit where both ends
   give one, each input fed once) and bound values (parameters only, of their type and unit); the
   inputs left unconnected keep their start values with one info line per component, except
@@ -19,7 +19,7 @@
   one-step delay per link); per step one ``fmi2GetReal`` per source of its connected outputs
   (when a later component needs them) and one ``fmi2SetReal`` per target of all its connected
   inputs, the unconnected ones never read nor set;
-* records named variables at every output interval (:mod:`emff_system.recording`), and reports
+* records named variables at every output interval (:mod:`cosim.observer.recording`), and reports
   an FMU error with the component's name, the call, the time and the FMU's own log message.
 
 Time is ``start_time + k·h`` from a step count; :meth:`Master.rebase` restarts the count (a caller
@@ -46,11 +46,11 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2Real, fmi2True, fmi2ValueReference
 
-from .errors import MasterError, one_line
-from .instance import Instance, PythonSlave, unit
-from .progress import Progress
-from .recording import Probe, Recording
-from .ssp.read import UNREADABLE, Binding, check_order, extract, read_ssp
+from ..errors import MasterError, one_line
+from ..fmi.instance import Instance, PythonSlave, unit
+from ..observer.progress import Progress
+from ..observer.recording import Probe, Recording
+from ..ssp.read import UNREADABLE, Binding, check_order, extract, read_ssp
 
 # Extraction folders still on disk. A component's FMU, once instantiated, has its Python package
 # imported into this interpreter (one sys.modules, kept after the master closes): its folder must
@@ -82,8 +82,8 @@ def _a(word: str) -> str:
 def _runs(names: list[str], chosen: list[str]) -> list[str]:
     """The ``chosen`` of ``names`` (element names in model-description order) as spans of
     consecutive elements of one array (``mu_dc[1,1]..[5,3]``)."""
-    from .contract import span
-    from .ssp.write import split
+    from emff_system.contract import span
+    from ..ssp.write import split
 
     picked, runs, run = set(chosen), [], []
     for name in names + [None]:
@@ -208,7 +208,7 @@ class Master:
         """``logger_proxy=False`` leaves FMPy's process-global logger proxy alone (for a master
         inside an FMU whose host uses it); the components must then pass formatted messages, as
         the project's FMUs do. ``in_process=True`` runs the components' Python slaves directly
-        (:class:`~emff_system.instance.PythonSlave`: the project's FMUs, whose packages this
+        (:class:`~cosim.fmi.instance.PythonSlave`: the project's FMUs, whose packages this
         Python can import) instead of through their binaries, with the same results. ``unshared``
         names shared parameters the components may hold different values of (a campaign's plant
         truth against the controller's model). The master's own info lines (:attr:`notes`) also go
@@ -319,8 +319,8 @@ class Master:
 
     def _report(self, lacking: dict[tuple[str, str], list[str]], ends: dict[tuple[str, str], set[str]]) -> None:
         """Info lines for the optional variables of ``lacking``; a MasterError for the others."""
-        from .contract import ROLE, is_optional, span   # the contract builds the project's variable tables
-        from .ssp.write import split
+        from emff_system.contract import ROLE, is_optional, span   # the contract builds the project's variable tables
+        from ..ssp.write import split
 
         missing, notes = [], []
         for (name, what), variables in lacking.items():
@@ -397,8 +397,8 @@ class Master:
     def _unconnected(self, fed: set[tuple[str, str]]) -> None:
         """An error for the unconnected inputs a contract requires, an info line per component
         for the others."""
-        from .contract import required_inputs
-        from .ssp.write import split
+        from emff_system.contract import required_inputs
+        from ..ssp.write import split
 
         lines = []
         for name, inst in self.components.items():
@@ -623,8 +623,8 @@ class Master:
             start_time: float = 0.0, overrides: dict | None = None, progress: Progress | None = None,
             csv: Path | None = None, stop: Callable[[], str | None] | None = None) -> Recording:
         """Initialise, step to ``stop_time`` and return the recording of ``record``
-        (:class:`~emff_system.recording.Recording`, streamed to ``csv`` as it goes when given),
-        drawing ``progress`` (:mod:`emff_system.progress`) as it goes; then print how often each
+        (:class:`~cosim.observer.recording.Recording`, streamed to ``csv`` as it goes when given),
+        drawing ``progress`` (:mod:`cosim.observer.progress`) as it goes; then print how often each
         component's printed log messages repeated.
 
         ``stop``, asked before every step, returns why the run must stop there (e.g. a signal

@@ -1,0 +1,1 @@
+"""What watches a run: recordings of named variables, progress on stderr."""
