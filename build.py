@@ -369,7 +369,8 @@ def main(argv: list[str] | None = None) -> int:
     if n != PAPER_SATELLITES:
         print(f"no SSPs and no scenario FMUs: the scenarios are the paper's, for {PAPER_SATELLITES} satellites")
         return done(ok, began)
-    from cosim.ssp.write import validate_ssp, write_all
+    from cosim.ssp.write import validate_ssp
+    from emff_system.archives import write_all
 
     say(f"writing the SSPs into {args.ssp_dest}")
     for path in write_all(args.dest, args.ssp_dest):

@@ -37,6 +37,8 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2True, fmi2ValueReference
 
+from modelbase.names import base_name
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -67,8 +69,8 @@ def fmu_calls(fmu: Path, calls: int, repeats: int) -> dict[str, float]:
     def refs(names):
         return (fmi2ValueReference * len(names))(*[vr[n] for n in names])
 
-    state = [n for n in vr if n.split("[")[0] in ("r", "v", "sigma", "omega", "h")]   # 75
-    inputs = [n for n in vr if n.split("[")[0] in ("mu_sin", "mu_cos", "hdot_cmd")]    # 45
+    state = [n for n in vr if base_name(n) in ("r", "v", "sigma", "omega", "h")]   # 75
+    inputs = [n for n in vr if base_name(n) in ("mu_sin", "mu_cos", "hdot_cmd")]    # 45
     one_out, one_in = refs(["r[1,1]"]), refs(["mu_sin[1,1]"])
     many_out, many_in = refs(state), refs(inputs)
     out1, out_k = (fmi2Real * 1)(), (fmi2Real * len(state))()
@@ -104,8 +106,8 @@ def adapter_calls(calls: int, repeats: int) -> dict[str, float]:
     plant.enter_initialization_mode()
     plant.exit_initialization_mode()
     by_name = {var.name: vr for vr, var in plant.vars.items()}
-    state = [by_name[n] for n in by_name if n.split("[")[0] in ("r", "v", "sigma", "omega", "h")]
-    inputs = [by_name[n] for n in by_name if n.split("[")[0] in ("mu_sin", "mu_cos", "hdot_cmd")]
+    state = [by_name[n] for n in by_name if base_name(n) in ("r", "v", "sigma", "omega", "h")]
+    inputs = [by_name[n] for n in by_name if base_name(n) in ("mu_sin", "mu_cos", "hdot_cmd")]
     zeros = [0.0] * len(inputs)
     clock = {"t": 0.0}
 

@@ -77,7 +77,7 @@ def breakdown(n: int, seconds: float) -> dict[str, float]:
 def master_ssp(n: int, folder: Path) -> Path:
     """The SSP of the proposed system for n satellites (component FMUs built into ``folder``)."""
     import build
-    from cosim.ssp.write import write_ssp
+    from emff_system.archives import write_ssp
 
     args = ["--satellites", str(n), "--dest", str(folder)] + [a for c in COMPONENTS for a in ("--only", c)]
     if build.main(args) != 0:

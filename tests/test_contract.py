@@ -20,14 +20,14 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from cosim.algorithm.master import Master
+from cosim.errors import MasterError
+from cosim.ssp.names import NS, SSD
+from cosim.ssp.write import validate_ssp
 from emff_fmus.formation import COMMANDS, SIGNALS, STATE
 from emff_system import cli
 from emff_system.complete import complete_fmu
-from emff_system.contract import ROLE, contract
-from cosim.errors import MasterError
-from cosim.algorithm.master import Master
-from cosim.ssp.names import NS, SSD
-from cosim.ssp.write import validate_ssp
+from emff_system.contract import ROLE, contract, role_contracts
 from emff_system.swap import replaced, swap_ssp
 
 N = 5
@@ -183,8 +183,8 @@ def test_swap_in_a_pythonfmu_controller_and_run_it(user_fmu, ssp_dir, tmp_path):
     assert any(note.startswith("controller (MyPD) has no parameter r_d[1,1]..[5,3]") for note in notes)
     assert any("rw_count" in note for note in notes)
     assert "rw_count" not in ssv(out, "resources/unloading/controller.ssv")
-    with Master(out) as master:
-        assert not [note for note in master.notes if note.startswith("controller")]   # nothing left to skip
+    with Master(out, contracts=role_contracts()) as master:
+        assert not [note for note in master.notes + master.warnings if note.startswith("controller")]   # nothing left to skip
         recording = master.run(stop_time=20.0, record=["controller.f_cmd", "allocator.failures", "plant.v"])
     assert recording.column("allocator.failures")[-1] == 0
     assert np.abs(recording.column("controller.f_cmd[2,1]")).max() > 0.0
@@ -278,7 +278,7 @@ def archive_with_controller(ssp: Path, fmu: Path, out: Path) -> Path:
 
 def test_master_skips_optional_variables_the_controller_lacks(user_fmu, ssp_dir, tmp_path, capsys):
     ssp = archive_with_controller(ssp_dir / "EmffUnloading.ssp", user_fmu, tmp_path / "Hand.ssp")
-    with Master(ssp) as master:
+    with Master(ssp, contracts=role_contracts()) as master:
         notes = master.notes
     err = capsys.readouterr().err
     for expected in ("controller (MyPD) has no input B_earth[1]..[3]: not connected",
@@ -292,7 +292,7 @@ def test_master_lists_every_missing_required_variable(ssp_dir, tmp_path):
     complete_fmu(fmu)
     ssp = archive_with_controller(ssp_dir / "EmffProposed.ssp", fmu, tmp_path / "Hand.ssp")
     with pytest.raises(MasterError) as error:
-        Master(ssp)
+        Master(ssp, contracts=role_contracts())
     message = str(error.value)
     assert "controller (NoState) has no input r[1,1]..[5,3], connected from plant" in message
     assert "no output hdot_cmd[1,1]..[5,3], connected to plant" in message

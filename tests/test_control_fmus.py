@@ -7,11 +7,12 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from cosim.algorithm.master import Master
+from emff_system.archives import connections
 from emff_system.reference_loop import steps
 from emff_system.scenarios import scenarios
-from cosim.ssp.write import connections
 from emff_system.systems import SYSTEMS, models
 from fmu_driver import Driver
+from modelbase.names import base_name
 from orbit_plant.formation import paper_targets
 
 @pytest.mark.parametrize("name", models())
@@ -67,8 +68,8 @@ def test_every_connection_joins_an_output_to_an_input_of_the_same_name_and_unit(
         assert a.unit == b.unit, (output, a.unit, b.unit)
     for source, target in SYSTEMS[system].connections:
         element, base = target.split(".")
-        assert sum(name.split("[")[0] == base for name in variables[element]) == \
-            sum(end == element and name.split("[")[0] == base for _, _, end, name in expanded)
+        assert sum(base_name(name) == base for name in variables[element]) == \
+            sum(end == element and base_name(name) == base for _, _, end, name in expanded)
 
 
 def test_closed_loop_through_fmus_holds_the_formation_with_uniform_wheels(ssp_dir):

@@ -21,8 +21,10 @@ def test_core_imports_no_fmi_package():
 
 
 # Each package may import only the packages of lower layers (and itself); the physics core none.
-LAYERS = {"orbit_plant": 0, "emff_controller": 1, "dipole_allocator": 1, "fmi_adapter": 1, "emff_fmus": 2,
-          "emff_system": 3}
+LAYERS = {"modelbase": 0, "orbit_plant": 0, "cosim": 1, "emff_controller": 1, "dipole_allocator": 1,
+          "fmi_adapter": 1, "emff_fmus": 2, "emff_system": 3}
+# The generic packages import no EMFF package, whatever their layer: of the project's, only these.
+GENERIC = {"modelbase": set(), "cosim": {"modelbase"}}
 
 
 def project_imports(path: Path) -> set[str]:
@@ -35,13 +37,20 @@ def project_imports(path: Path) -> set[str]:
     return found
 
 
+def forbidden(package: str, imported: str) -> bool:
+    """Whether ``package`` may not import the project package ``imported``."""
+    if package in GENERIC:
+        return imported not in GENERIC[package]
+    return LAYERS[imported] >= LAYERS[package]
+
+
 def test_packages_import_only_lower_layers():
+    assert forbidden("cosim", "orbit_plant") and forbidden("cosim", "emff_system") and not forbidden("cosim", "modelbase")
     assert {p.name for p in SRC.iterdir() if p.is_dir() and any(p.glob("*.py"))} == set(LAYERS)
     upward = [f"{path.relative_to(SRC)} imports {package}"
               for path in sorted(SRC.rglob("*.py"))
               for package in project_imports(path)
-              if package != path.relative_to(SRC).parts[0]
-              and LAYERS[package] >= LAYERS[path.relative_to(SRC).parts[0]]]
+              if package != path.relative_to(SRC).parts[0] and forbidden(path.relative_to(SRC).parts[0], package)]
     assert upward == []
 
 

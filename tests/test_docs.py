@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from emff_system import docs
+from emff_system import docs, variable_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 # Spelled in pieces so that this file does not match itself.
@@ -49,12 +49,12 @@ def test_every_fmu_page_has_a_table(fmu_dir):
 
 def test_array_rows_are_generalised():
     descriptions = {(j, k): f"position of satellite {j}, {'xyz'[k - 1]}, frame I" for j in (1, 2) for k in (1, 2, 3)}
-    assert docs.generalise(descriptions) == ("position of satellite j, component k, frame I", ("j", "k"))
+    assert variable_rows.generalise(descriptions) == ("position of satellite j, component k, frame I", ("j", "k"))
     inertia = {(j, k, l): f"inertia of satellite {j}, element ({k},{l}), body frame B_{j}"
                for j in (1, 2) for k in (1, 2) for l in (1, 2)}
-    assert docs.generalise(inertia)[0] == "inertia of satellite j, element (k,l), body frame B_j"
-    assert docs.generalise({(1,): "mass of satellite 1", (2,): "mass of satellite 2"}) == ("mass of satellite j", ("j",))
-    assert docs.generalise({(k,): "system angular momentum, , frame I" for k in (1, 2, 3)})[0] == \
+    assert variable_rows.generalise(inertia)[0] == "inertia of satellite j, element (k,l), body frame B_j"
+    assert variable_rows.generalise({(1,): "mass of satellite 1", (2,): "mass of satellite 2"}) == ("mass of satellite j", ("j",))
+    assert variable_rows.generalise({(k,): "system angular momentum, , frame I" for k in (1, 2, 3)})[0] == \
         "system angular momentum, frame I"
 
 

@@ -20,6 +20,7 @@ from fmpy import read_model_description
 
 import build
 from emff_system import docs
+from emff_system.variable_rows import variable_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 INDEX = "documentation/index.html"
@@ -37,7 +38,7 @@ def test_every_fmu_documents_its_own_variables_and_runtime(fmu_dir):
     for fmu in fmus:
         md = read_model_description(str(fmu))
         page = documentation(fmu)
-        assert page.count(docs.html_table(docs.variable_rows(md))) == 1, fmu.name
+        assert page.count(docs.html_table(variable_rows(md))) == 1, fmu.name
         assert "also has" not in page, fmu.name   # the other scenario FMUs' tables are not this one's
         assert "<h2>Runtime requirements</h2>" in page and f"CPython {sys.version_info.major}.{sys.version_info.minor}" in page
         assert "docs/runtime.md" in page and f"fmpy simulate {md.modelName}.fmu" in page

@@ -19,6 +19,7 @@ import pytest
 
 from cosim.algorithm.master import Master
 from emff_system.scenarios import DEFAULT_SCENARIO
+from modelbase.names import base_name
 from orbit_plant.formation import paper_targets
 
 HERE = Path(__file__).resolve().parent
@@ -62,7 +63,7 @@ def test_libcosim_runs_the_ssp_like_our_jacobi_master(ssp_dir, tmp_path, scenari
     finally:
         master.close()
     for base, scale in (("r", 10.0), ("sigma", 1e-6), ("omega", 1e-6), ("h", 1.0), ("L", 1.0), ("v", 1e-4)):
-        keys = [k for k in theirs if k.split("[")[0] == base]
+        keys = [k for k in theirs if base_name(k) == base]
         a, b = np.array([theirs[k] for k in keys]), np.array([ours[k] for k in keys])
         assert np.abs(a - b).max() <= TOLERANCE[scenario] * max(scale, np.abs(b).max()), base
     moved = max(abs(theirs[f"r[{j},{k}]"] - paper_targets()[j - 1, k - 1]) for j in range(1, 6) for k in range(1, 4))

@@ -24,10 +24,11 @@ from xml.etree import ElementTree as ET
 
 import pytest
 
-from emff_system import cli
-from cosim.errors import MasterError
 from cosim.algorithm.master import Master
+from cosim.errors import MasterError
 from cosim.ssp.names import NS, SSD, q
+from emff_system import cli
+from emff_system.contract import role_contracts
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANT_SSV = "resources/maintenance/plant.ssv"
@@ -291,7 +292,8 @@ CASES = {
     "FMU model exchange only": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_FMU: fmu_with(
                                 base, PLANT_FMU, {"modelDescription.xml": _model_exchange(base)})}),
                                 r"component plant: resources/OrbitPlant\.fmu: OrbitPlant is not a co-simulation FMU"),
-    "FMU zip slip": (_zip_slip_ssp, r"member '\.\./\.\./evil\.txt' would be written outside the extraction folder"),
+    "FMU zip slip": (_zip_slip_ssp, r"h\.ssp: component plant: resources/OrbitPlant\.fmu: member '\.\./\.\./evil\.txt' "
+                                    r"would be written outside the extraction folder$"),
     "FMU symlink member": (lambda tmp, base: rewrite(base, tmp / "h.ssp", members={PLANT_FMU: fmu_with(
                            base, PLANT_FMU, {symlink("resources/link", "/etc/passwd"): b"/etc/passwd"})}),
                            r"member 'resources/link' is a symbolic link"),
@@ -337,6 +339,8 @@ CASES = {
                       r"stepSize = 'fast' is not a finite positive number"),
     "order unknown": (lambda tmp, base: rewrite(base, tmp / "h.ssp", annotation(order="controller allocator plant2")),
                       r"order 'controller allocator plant2' names no component 'plant2' and leaves out plant"),
+    "open input of no component": (lambda tmp, base: rewrite(base, tmp / "h.ssp", annotation(openInputs="plant.mu_dc pump.x")),
+                                   r"openInputs names 'pump\.x', not component\.input of a component \(controller, "),
     "order twice": (lambda tmp, base: rewrite(base, tmp / "h.ssp", annotation(order="plant allocator plant")),
                     r"order 'plant allocator plant' names plant more than once and leaves out controller"),
     # parameter bindings
@@ -427,10 +431,10 @@ def test_hostile_ssp_gives_one_clear_line(case, ssp_dir, tmp_path, private_tmp, 
     build, pattern = CASES[case]
     hostile = build(tmp_path, ssp_dir / "EmffProposed.ssp")
     with pytest.raises(MasterError) as error:
-        Master(hostile)
+        Master(hostile, contracts=role_contracts())
     message = str(error.value)
     assert "\n" not in message and re.search(pattern, message), message
-    assert message.startswith(str(hostile)), message          # names the archive
+    assert message.startswith(str(hostile)) and message.count(str(hostile)) == 1, message   # names the archive once
     assert leftovers(private_tmp) == []                        # the failed constructor removed its folder
     assert not list(tmp_path.rglob("evil.txt"))                # nothing written outside it
     capsys.readouterr()
@@ -453,22 +457,44 @@ def test_swap_reads_with_the_same_checks(ssp_dir, tmp_path, private_tmp):
     assert leftovers(private_tmp) == []
 
 
-def test_unconnected_inputs_give_one_info_line_per_component(ssp_dir, tmp_path, private_tmp, capsys):
-    with Master(ssp_dir / "EmffProposed.ssp") as master:
-        notes = master.notes
-    assert notes == [
-        "controller (EmffController) inputs mu_dc[1,1]..[5,3] are not connected: they keep their start values",
-        "plant (OrbitPlant) inputs mu_dc[1,1]..[5,3] are not connected: they keep their start values"]
-    err = capsys.readouterr().err
-    assert all(f"info: {line}" in err for line in notes)
+def test_only_inputs_not_declared_open_warn_when_unconnected(ssp_dir, tmp_path, private_tmp, capsys):
+    """The stock systems declare the inputs meant to stay unconnected (the SSP annotation's
+    openInputs): nothing printed. An input left unconnected that is not declared open is one
+    warning line per component."""
+    for system in ("EmffProposed", "EmffConventional", "EmffUnloading"):
+        with Master(ssp_dir / f"{system}.ssp", contracts=role_contracts()) as master:
+            assert master.notes == [] and master.warnings == [], system
+    assert capsys.readouterr().err == ""
     hostile = rewrite(ssp_dir / "EmffProposed.ssp", tmp_path / "h.ssp", _unconnect("plant", "hdot_cmd[2,"))
+    with Master(hostile) as master:
+        assert master.warnings == ["plant (OrbitPlant) inputs hdot_cmd[2,1]..[2,3] are not connected: they keep "
+                                   "their start values"]
+    assert capsys.readouterr().err.splitlines() == [f"warning: {master.warnings[0]}"]
     with Master(hostile, log_level=5) as master:   # above warnings: kept, not printed
-        assert master.notes[1] == ("plant (OrbitPlant) inputs mu_dc[1,1]..[5,3], hdot_cmd[2,1]..[2,3] are not "
-                                      "connected: they keep their start values")
-    assert "info" not in capsys.readouterr().err
-    with Master(ssp_dir / "EmffUnloading.ssp") as master:
-        assert master.notes == []
+        assert len(master.warnings) == 1
+    assert capsys.readouterr().err == ""
+    undeclared = rewrite(ssp_dir / "EmffProposed.ssp", tmp_path / "u.ssp", annotation(openInputs="plant.mu_dc[1,1]"))
+    with Master(undeclared) as master:
+        assert master.warnings == [
+            "controller (EmffController) inputs mu_dc[1,1]..[5,3] are not connected: they keep their start values",
+            "plant (OrbitPlant) inputs mu_dc[1,2]..[5,3] are not connected: they keep their start values"]
     assert leftovers(private_tmp) == []             # closed without running: removed at once
+
+
+def test_a_shared_parameter_that_is_not_finite_is_refused_before_the_first_step(ssp_dir, tmp_path):
+    """NaN set on one component (and so on every one that shares it) or bound in one SSV: the
+    value is said to be not finite, before the first step."""
+    with Master(ssp_dir / "EmffProposed.ssp") as master:
+        with pytest.raises(MasterError, match=r"^parameter mass\[1\] is not finite: controller = nan, plant = nan$"):
+            master.initialise(overrides={"plant": {"mass[1]": float("nan")}})
+        assert all(not inst.initialised for inst in master.components.values())
+    with zipfile.ZipFile(ssp_dir / "EmffProposed.ssp") as src:
+        text = src.read(PLANT_SSV).decode()
+    bound = re.sub(r'(<ssv:Parameter name="inertia\[2,1,1\]">\s*<ssv:Real value=")[^"]+', r"\1NaN", text)
+    assert bound != text
+    with Master(rewrite(ssp_dir / "EmffProposed.ssp", tmp_path / "nan.ssp", members={PLANT_SSV: bound.encode()})) as master:
+        with pytest.raises(MasterError, match=r"^parameter inertia\[2,1,1\] is not finite: plant = nan$"):
+            master.initialise()
 
 
 def test_overrides_are_checked_like_bindings(ssp_dir, private_tmp):

@@ -15,11 +15,12 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from ecos_tools import install_ecos, moving, simulate
 from cosim.algorithm.master import Master
+from ecos_tools import install_ecos, moving, simulate
 from emff_system.scenarios import DEFAULT_SCENARIO
 from emff_system.swap import swap_ssp
 from fmu_driver import Driver
+from modelbase.names import base_name
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "native_controller"
@@ -232,7 +233,7 @@ def assert_same_run(theirs: dict[str, float], ours: dict[str, float], tolerance:
     """Every plant output of ``ours`` within ``tolerance`` of ``theirs``, relative to each quantity's
     largest magnitude; the wheels must have moved (the controller acted)."""
     for base in PLANT_OUTPUTS:
-        keys = [k for k in ours if k.split("[")[0] == base]
+        keys = [k for k in ours if base_name(k) == base]
         a, b = np.array([theirs[k] for k in keys]), np.array([ours[k] for k in keys])
         assert np.abs(a - b).max() <= tolerance * np.abs(b).max(), base
     assert abs(ours["h[1,3]"]) > 0.1

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.observer.recording import PARTIAL
+from cosim.observer.recording import PARTIAL, Recording
 from emff_system.report import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -170,3 +170,34 @@ def test_paper_interrupted_keeps_the_run_under_way(ssp_dir, tmp_path):
     case = summary["cases"][-1]
     assert case["complete"] is False and len(rows_of(folder / case["csv"])) == case["rows"] >= 3
     assert not list(folder.glob("*.png")) and not list(folder.glob(f"*{PARTIAL}"))
+
+
+class _Constant:
+    """A probe of one variable, always 1.0 at t = 0 s."""
+    names = ["x"]
+
+    @staticmethod
+    def clock() -> float:
+        return 0.0
+
+    def read(self) -> np.ndarray:
+        return np.array([1.0])
+
+
+def test_the_partial_csv_is_renamed_whenever_it_is_left(tmp_path):
+    """:meth:`Recording.keep` renames ``<stem>.csv.partial`` to ``<stem>.csv`` whenever it is still
+    there (here: an end cut short before its rename, as by a second signal), and is safe to call again."""
+    csv = tmp_path / "run.csv"
+    recording = Recording(_Constant(), csv)
+    recording.sample()
+    recording.complete, recording.reason = False, "interrupted (SIGINT)"   # ended, the rename not reached
+    recording.close()
+    assert not csv.exists() and csv.with_name(csv.name + PARTIAL).exists()
+    recording.keep()
+    recording.keep()
+    assert csv.read_text() == '"time","x"\n0,1\n' and not csv.with_name(csv.name + PARTIAL).exists()
+    done = Recording(_Constant(), tmp_path / "done.csv")
+    done.close()
+    done.keep()
+    assert (tmp_path / "done.csv").exists()
+    Recording(_Constant()).keep()   # no CSV: nothing to do

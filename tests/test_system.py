@@ -10,16 +10,17 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.ssp.ssd import read_ssd
 from fmpy.validation import validate_fmu
 
+from cosim.algorithm.master import Master
+from cosim.errors import MasterError
+from cosim.observer.recording import Recording
+from cosim.ssp.write import validate_ssp
 from emff_controller.kinematics import ControllerParams, control
 from emff_system import reference_loop
 from emff_system.cli import main as cli_main, run_case
-from cosim.errors import MasterError
-from cosim.algorithm.master import Master
-from cosim.observer.recording import Recording
 from emff_system.scenarios import reconfiguration_start, scenarios
-from cosim.ssp.write import validate_ssp
 from emff_system.systems import SYSTEMS
 from fmu_driver import Driver
+from modelbase.names import base_name
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
@@ -104,14 +105,14 @@ def test_master_transfers_once_per_component_and_step(ssp_dir, jacobi):
                          {"controller": ["plant"], "allocator": ["controller"], "plant": ["allocator"]})
         plant = master.components["plant"]
         names = {v.valueReference: v.name for v in plant.md.modelVariables}
-        assert sorted({names[vr].partition("[")[0] for vr in master.inputs["plant"].vrs}) == ["hdot_cmd", "mu_cos",
+        assert sorted({base_name(names[vr]) for vr in master.inputs["plant"].vrs}) == ["hdot_cmd", "mu_cos",
                                                                                              "mu_sin"]
         for outputs in master.outputs.values():
             assert len(set(outputs.vrs)) == len(outputs.vrs)
 
 
 def test_runs_of_copies_consecutive_positions_at_once():
-    from cosim.algorithm.master import _runs_of
+    from cosim.algorithm.links import _runs_of
 
     assert _runs_of([4, 5, 6, 0, 1, 9], to=1000, from_=2000, size=8) == [
         (1000, 2032, 24), (1024, 2000, 16), (1040, 2072, 8)]

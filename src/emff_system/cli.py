@@ -27,16 +27,17 @@ import sys
 import time
 from pathlib import Path
 
+from cosim.algorithm.master import Master, remove_folders
+from cosim.errors import MasterError
+from cosim.observer.progress import Progress, echo
+from cosim.observer.recording import PARTIAL
 from orbit_plant.environment import Orbit
 
 from . import metrics, plots
 from .arguments import positive, step_argument
 from .campaign.command import EXIT_STATUS_CAMPAIGN, add_parser as add_campaign_parser
 from .complete import complete_fmu
-from cosim.errors import MasterError
-from cosim.algorithm.master import Master, remove_folders
-from cosim.observer.progress import Progress, echo
-from cosim.observer.recording import PARTIAL
+from .contract import role_contracts
 from .report import (EXIT_ERROR, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_STATUS, EXIT_TERMINATED, EXIT_USAGE,
                      UNITS, table, verdict)
 from .scenarios import DEFAULT_SCENARIO, ac_phase_drift, scenarios
@@ -133,7 +134,7 @@ def run_case(ssp: Path, scenario: str | None, results: Path, orbits=None, stop_t
              "step_size": step_size, "step_mean": step_mean, "csv": f"{stem}.csv"}
     results.mkdir(parents=True, exist_ok=True)
     error = None
-    with Master(ssp, scenario=scenario, jacobi=jacobi) as master:
+    with Master(ssp, scenario=scenario, jacobi=jacobi, contracts=role_contracts()) as master:
         values = {"plant": {"em_model": em_model, "step_mean_outputs": step_mean}}
         for component, parameters in _overrides(master, overrides).items():
             values.setdefault(component, {}).update(parameters)

@@ -25,11 +25,11 @@ from xml.etree import ElementTree as ET
 
 from fmpy.validation import validate_fmu
 
+from cosim.errors import MasterError
 from fmi_adapter.variables import UNITS, add_units, write_model_structure
+from modelbase.names import parse_name
 
 from .contract import ROLE, contract
-from cosim.errors import MasterError
-from cosim.ssp.write import split
 
 MODEL_DESCRIPTION = "modelDescription.xml"
 
@@ -67,9 +67,9 @@ def contract_units(root: ET.Element) -> dict[str, str]:
 def _matching_term(terms: dict, name: str, causality: str | None):
     """The contract term of the variable ``name``: same base name and number of indices, a signal
     (input or output) for a signal, a parameter for a parameter; else None."""
-    base, index = split(name)
+    base, index = parse_name(name)
     term = terms.get(base)
-    if term is None or len(term.shape) != (index.count(",") + 1 if index else 0):
+    if term is None or len(term.shape) != len(index):
         return None
     signals = {"input", "output"}
     return term if term.kind == causality or (term.kind in signals and causality in signals) else None

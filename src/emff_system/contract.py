@@ -20,14 +20,16 @@ import io
 import re
 import zipfile
 from dataclasses import dataclass, replace
-from functools import cache
+from functools import cache, partial
 from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 
-from .docs import variable_rows
-from cosim.ssp.write import split
+from cosim.algorithm.contracts import Contract
+from modelbase.names import base_name, element_names
+
 from .systems import SYSTEMS
+from .variable_rows import variable_rows
 
 ROLE = "controller"
 N = "n"   # the number of satellites in a shape
@@ -50,13 +52,7 @@ class Term:
 
     def elements(self, n: int) -> list[str]:
         """The structured names of every element for ``n`` satellites, in FMI order."""
-        sizes = [n if size == N else size for size in self.shape]
-        if not sizes:
-            return [self.name]
-        names = [()]
-        for size in sizes:
-            names = [index + (i,) for index in names for i in range(1, size + 1)]
-        return [f"{self.name}[{','.join(map(str, index))}]" for index in names]
+        return element_names(self.name, [n if size == N else size for size in self.shape])
 
 
 def _adapter(model: str) -> type:
@@ -86,11 +82,10 @@ def _terms(model: str, kinds: tuple[str, ...]) -> dict[str, Term]:
     for row in variable_rows(md):
         if row.causality not in kinds:
             continue
-        base = row.name.split("[")[0]
-        letters = row.name[len(base) + 1:-1].split(",") if "[" in row.name else []
         sizes = [int(size) for size in row.shape.split("×")] if row.shape else []
-        shape = tuple(N if letter == "j" and size == n else size for letter, size in zip(letters, sizes))
-        terms[base] = Term(base, row.name, row.causality, False, row.type, row.unit, shape, row.description, (model,))
+        shape = tuple(N if letter == "j" and size == n else size for letter, size in zip(row.letters, sizes))
+        terms[row.base] = Term(row.base, row.name, row.causality, False, row.type, row.unit, shape, row.description,
+                               (model,))
     return terms
 
 
@@ -143,13 +138,13 @@ def required_inputs(role: str) -> tuple[str, ...]:
 
 def is_optional(role: str, name: str) -> bool:
     """Whether the variable ``name`` (element or base name) is optional for a component in ``role``."""
-    term = contract(role).get(split(name)[0])
+    term = contract(role).get(base_name(name))
     return term is not None and not term.required
 
 
-def span(names: list[str]) -> str:
-    """Elements of one array as ``r[1,1]..[5,3]`` (first..last), a single name as itself."""
-    if len(names) == 1:
-        return names[0]
-    base, first = split(names[0])
-    return f"{base}{first}..{split(names[-1])[1]}"
+def role_contracts() -> dict[str, Contract]:
+    """The contracts the master checks, by component name (a role is a component's name in the
+    project's SSPs): the controller's. Its optional variables are looked up (and the contract's
+    tables built) only when a controller lacks one."""
+    return {ROLE: Contract(required_inputs=required_inputs(ROLE), optional=partial(is_optional, ROLE),
+                           reference="the controller contract, docs/ControllerContract.md")}

@@ -17,7 +17,7 @@ RECORD = list(SERIES.values()) + ["allocator.residual", "allocator.status", "all
 
 
 def from_recording(recording, n: int = 5) -> dict[str, np.ndarray]:
-    """Arrays of a :class:`~cosim.algorithm.master.Recording` made with :data:`SERIES` recorded."""
+    """Arrays of a :class:`~cosim.observer.recording.Recording` made with :data:`SERIES` recorded."""
     data = recording.array()
     index = {name: i for i, name in enumerate(recording.names)}
     out = {"t": data[:, 0]}

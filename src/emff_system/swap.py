@@ -24,13 +24,15 @@ from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 
-from .contract import contract, span
+from cosim.algorithm.master import Master
 from cosim.errors import MasterError
 from cosim.fmi.instance import typed
-from cosim.algorithm.master import Master
 from cosim.ssp.names import NS, SSD, q
 from cosim.ssp.read import member_name, open_archive, parse, read_member, read_structure, scenario_names
-from cosim.ssp.write import connectors, parameter_set, split, validate_ssp
+from cosim.ssp.write import connectors, parameter_set, validate_ssp
+from modelbase.names import base_name, parse_name, span
+
+from .contract import contract, role_contracts
 
 
 def _model_description(fmu: Path):
@@ -44,17 +46,17 @@ def _model_description(fmu: Path):
 
 
 def _grouped(names: list[str]) -> list[str]:
-    """Element names grouped by base name, each group as a :func:`~emff_system.contract.span`."""
+    """Element names grouped by base name, each group as a :func:`~modelbase.names.span`."""
     groups: dict[str, list[str]] = {}
     for name in names:
-        groups.setdefault(split(name)[0], []).append(name)
+        groups.setdefault(base_name(name), []).append(name)
     return [span(group) for group in groups.values()]
 
 
 def satellites(root: ET.Element) -> int | None:
     """The formation's number of satellites: the largest j of a connector ``r[j,k]`` in the SSD."""
-    found = [int(index[1:-1].split(",")[0]) for c in root.iterfind(".//ssd:Connector", NS)
-             for base, index in [split(c.get("name"))] if base == "r" and index.count(",") == 1]
+    found = [index[0] for c in root.iterfind(".//ssd:Connector", NS)
+             for base, index in [parse_name(c.get("name"))] if base == "r" and len(index) == 2]
     return max(found) if found else None
 
 
@@ -66,7 +68,7 @@ def contract_problems(role: str, md, n: int | None, needed: dict[str, str]) -> l
     problems, sizes = [], {}
     terms = contract(role)
     for term in terms.values():
-        present = [name for name in variables if split(name)[0] == term.name]
+        present = [name for name in variables if base_name(name) == term.name]
         if not present:
             if term.required:
                 problems.append(f"no {term.kind} {span(term.elements(n or 1))} ({term.unit or term.type}): "
@@ -255,7 +257,7 @@ def _objective_note(archive: _Archive, replacements: dict[str, object]) -> list[
     conventional law does) but the allocator minimises the dipole norm."""
     notes = []
     for name, md in replacements.items():
-        if not contract(name) or not any(split(v.name)[0] == "tau_em" and v.causality == "input"
+        if not contract(name) or not any(base_name(v.name) == "tau_em" and v.causality == "input"
                                          for v in md.modelVariables):
             continue
         for key, component in archive.components.items():
@@ -307,7 +309,7 @@ def _validate(path: Path, name: Path) -> None:
     problems = validate_ssp(path)
     if problems:
         raise MasterError(f"{name}: the swapped SSP fails the SSP 1.0 schema: " + "; ".join(problems))
-    Master(path).close()
+    Master(path, contracts=role_contracts()).close()
 
 
 @contextlib.contextmanager

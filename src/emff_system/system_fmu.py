@@ -33,9 +33,10 @@ import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from cosim.errors import MasterError
 from cosim.algorithm.master import Master
+from cosim.errors import MasterError
 from emff_fmus.formation import SIGNALS
+from emff_system.contract import role_contracts
 from emff_system.scenarios import ac_phase_drift
 from fmi_adapter.fmu_state import state_fields, state_list, state_number
 from fmi_adapter.slave import EmffSlave
@@ -113,7 +114,8 @@ class EmffSystemFmu(EmffSlave):
             return
         self.master = Master(Path(self.resources) / self.ssp_file, scenario=self.scenario, log_level=5,
                              logger_proxy=False,   # the host's FMPy may use the proxy for this FMU
-                             in_process=True)      # the components' slaves, of this FMU's package
+                             in_process=True,      # the components' slaves, of this FMU's package
+                             contracts=role_contracts())
         self._outputs = self.master.probe([f"{component}.{base}" for component, base in self.values]
                                           + ["allocator.residual", "allocator.status", "allocator.failures"])
 

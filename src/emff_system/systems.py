@@ -2,9 +2,9 @@
 the formation parameters the instances share.
 
 ``build.py`` builds every model named here, writes one SSP per system
-(:mod:`cosim.ssp.write`) and builds the system's scenario FMUs; the master reads the
-stepping order and the shared-parameter names back from the SSP's ``org.emff-fmi.master``
-annotation. A connection names variables by
+(:mod:`emff_system.archives`) and builds the system's scenario FMUs; the master reads the
+stepping order, the shared-parameter names and the inputs meant to stay unconnected back from the
+SSP's ``org.emff-fmi.master`` annotation. A connection names variables by
 their base name, ``("plant.r", "controller.r")``; the SSP writer expands it per element
 (``r[1,1]`` … ``r[n,3]``).
 """
@@ -36,6 +36,7 @@ class System:
     parameters: dict[str, dict[str, float]] = field(default_factory=dict)   # per instance, in every scenario
     shared_parameters: tuple[str, ...] = FORMATION   # base names all instances that have them must agree on
     scenario_fmus: dict[str, str] = field(default_factory=dict)   # whole-system FMU name → scenario it runs
+    open_inputs: tuple[str, ...] = ()   # "instance.base": inputs meant to stay unconnected (keep their start values)
 
     def __post_init__(self):
         if sorted(self.order) != sorted(self.instances):
@@ -48,6 +49,9 @@ class System:
         doubled = sorted({target for target in targets if targets.count(target) > 1})
         if doubled:
             raise ValueError(f"system {self.name}: inputs fed twice: {doubled}")
+        strays = [end for end in self.open_inputs if end.partition(".")[0] not in self.instances]
+        if strays:
+            raise ValueError(f"system {self.name}: open inputs of no instance: {strays}")
         unknown = set(self.parameters) - set(self.instances)
         if unknown:
             raise ValueError(f"system {self.name}: parameters for no instance: {sorted(unknown)}")
@@ -65,12 +69,13 @@ SYSTEMS = {system.name: system for system in (
            instances=_PROPOSED, connections=_PROPOSED_LOOP, order=("controller", "allocator", "plant"),
            parameters={"allocator": {"objective": 0}},
            scenario_fmus={"Maintenance": "maintenance", "Reconfiguration": "reconfiguration",
-                          "UnloadingOff": "unloading"}),
+                          "UnloadingOff": "unloading"},
+           open_inputs=("controller.mu_dc", "plant.mu_dc")),   # no unloader: no DC dipole
     System(name="EmffConventional", title="Conventional comparison law with minimum-torque dipole allocation",
            instances={**_PROPOSED, "controller": "ConventionalController"},
            connections=wire("plant", "controller", *STATE, "tau_em") + _ACTUATION,
            order=("controller", "allocator", "plant"), parameters={"allocator": {"objective": 1}},
-           scenario_fmus={"MaintenanceConventional": "maintenance"}),
+           scenario_fmus={"MaintenanceConventional": "maintenance"}, open_inputs=("plant.mu_dc",)),
     # the unloader first, so that the controller feeds forward the DC dipole that will act
     System(name="EmffUnloading", title="Null-space controller, minimum-norm allocation and the chief's unloading",
            instances={"unloader": "MomentumUnloader", **_PROPOSED},

@@ -18,6 +18,7 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial
 
+from modelbase.names import element_name
 from orbit_plant.declared import declarations, default_for, shape_for
 from orbit_plant.errors import check_finite
 
@@ -55,7 +56,7 @@ CAUSALITY = {
 def element_names(name: str, shape: tuple[int, ...]):
     """Yield (index tuple, structured name) for every element, e.g. ``("r[2,1]", (1, 0))``."""
     for index in itertools.product(*(range(s) for s in shape)):
-        yield index, f"{name}[{','.join(str(i + 1) for i in index)}]"
+        yield index, element_name(name, [i + 1 for i in index])
 
 
 class VariableTable:

@@ -52,7 +52,7 @@ class Recording:
     """Samples of a :class:`Probe`, the time (s) in the first column, kept in memory and, with
     ``csv``, streamed to disk as they come: the header and each row go to ``<csv>.partial`` in one
     unbuffered write each (on disk even if the process dies next); :meth:`close` syncs it and renames
-    it to ``csv`` atomically, also when the run stopped early (then :attr:`complete` is False and
+    it to ``csv`` atomically (:meth:`keep`), also when the run stopped early (then :attr:`complete` is False and
     :attr:`reason` says why). The CSV: a header of quoted names, then one row per sample (``%.17g``)."""
 
     def __init__(self, probe: Probe, csv: Path | None = None):
@@ -91,20 +91,32 @@ class Recording:
 
     def close(self, reason: str | None = None) -> None:
         """End the recording, complete unless ``reason`` says why it stopped early; the CSV (every
-        row so far) is synced and renamed to its name. A second call changes nothing."""
+        row so far) is synced and renamed to its name (:meth:`keep`). A second call changes nothing."""
         if self.complete is not None:
             return
         self.complete, self.reason = reason is None, reason
         if self._file is not None:
             os.fsync(self._file.fileno())
             self._file.close()
-            os.replace(self.partial, self.csv)
+            self.keep()
 
     def abandon(self, reason: str) -> None:
         """End the recording at once, from a signal handler while a step or a write may be under way:
-        the CSV as written so far (whole rows) renamed to its name, incomplete, without syncing."""
+        the CSV as written so far (whole rows) renamed to its name (:meth:`keep`), incomplete,
+        without syncing."""
         if self.complete is not None:
             return
         self.complete, self.reason = False, reason
-        if self._file is not None:
+        self.keep()
+
+    def keep(self) -> None:
+        """Rename ``<csv>.partial`` to the CSV's name if it is still there: at every end of a run
+        (normal, failed, interrupted by signals however close together), so that the rows written
+        end up under the name the messages give. Idempotent: call it again (e.g. in a ``finally``)
+        safely."""
+        if self._file is None:
+            return
+        try:
             os.replace(self.partial, self.csv)
+        except FileNotFoundError:   # renamed already
+            pass

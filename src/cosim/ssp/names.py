@@ -6,9 +6,10 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
-# <ssc:Annotation type=MASTER_ANNOTATION><Master stepSize order defaultScenario sharedParameters/>:
+# <ssc:Annotation type=MASTER_ANNOTATION><Master stepSize order defaultScenario sharedParameters openInputs/>:
 # the communication step (s), the Gauss-Seidel order and the shared parameters' base names
-# (space-separated), the scenario the SSD binds
+# (space-separated), the scenario the SSD binds, and the inputs meant to stay unconnected
+# (space-separated component.base; optional)
 MASTER_ANNOTATION = "org.emff-fmi.master"
 SSD = "SystemStructure.ssd"   # the archive's system structure
 

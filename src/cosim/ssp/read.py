@@ -79,13 +79,14 @@ class Connection:
 @dataclass(frozen=True)
 class SspSystem:
     """What the master needs of an SSP; without the annotation: a 0.1 s step, the components'
-    order, no shared parameters."""
+    order, no shared parameters, no inputs declared open."""
 
     components: tuple[Component, ...]
     connections: tuple[Connection, ...]
     step_size: float                    # s
     order: tuple[str, ...]              # stepping order
     shared_parameters: tuple[str, ...]  # base names of the parameters the components must agree on
+    open_inputs: tuple[str, ...]        # "component.base": inputs meant to stay unconnected
     scenario: str | None                # the one bound
     stop_time: float | None             # s, the default experiment's
 
@@ -267,6 +268,7 @@ def read_ssp(path: Path, scenario: str | None, folder: Path) -> SspSystem:
         step_size=_number(path, settings, "stepSize", f"annotation {MASTER_ANNOTATION}", 0.1, positive=True),
         order=order,
         shared_parameters=tuple(settings.get("sharedParameters", "").split()),
+        open_inputs=_open_inputs(path, settings, names),
         scenario=scenario,
         stop_time=_stop_time(path, root))
 
@@ -282,6 +284,17 @@ def check_order(order, names, what: str) -> None:
                     + [f"leaves out {', '.join(missing)}"] * bool(missing))
         raise MasterError(f"{what} {' '.join(order)!r} " + " and ".join(problems)
                           + f" (the components: {', '.join(names)})")
+
+
+def _open_inputs(path: Path, settings: dict, names: list[str]) -> tuple[str, ...]:
+    """The annotation's ``openInputs``: ``component.input`` (an array's base name or one element)
+    of the components ``names``."""
+    found = tuple(settings.get("openInputs", "").split())
+    wrong = [entry for entry in found if entry.partition(".")[0] not in names or not entry.partition(".")[2]]
+    if wrong:
+        raise MasterError(f"{path}: annotation {MASTER_ANNOTATION}: openInputs names {', '.join(map(repr, wrong))}, "
+                          f"not component.input of a component ({', '.join(names)})")
+    return found
 
 
 def _annotation(path: Path, root: ET.Element) -> dict:

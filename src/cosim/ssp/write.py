@@ -1,23 +1,19 @@
-"""SSP 1.0 archives of the systems of :mod:`emff_system.systems`, written from the built FMUs (so
-names cannot drift).
+"""Writing SSP 1.0 archives for the master: the SSD (components, connectors, connections per
+element, default experiment and the master's annotation, :class:`MasterSettings`), the SSV
+parameter sets, the archive itself, and FMPy's schema validation of what was written.
 
-Each archive holds ``SystemStructure.ssd`` (components, connectors, connections expanded per
-element, default experiment, and the master's step size, stepping order and shared parameters as
-an annotation), the FMUs in ``resources/`` and one parameter set per scenario and component,
-``resources/<scenario>/<component>.ssv``. The SSD binds the default scenario; a master selects
-another by swapping the ``.ssv`` sources.
+An archive holds ``SystemStructure.ssd``, the FMUs as ``resources/<model name>.fmu`` and one
+parameter set per scenario and component, ``resources/<scenario>/<component>.ssv``; the SSD binds
+the default scenario's and a master selects another by swapping the ``.ssv`` sources
+(:mod:`cosim.ssp.read`).
 """
 from __future__ import annotations
 
-import re
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from fmpy import read_model_description
-
-from emff_system.scenarios import DEFAULT_SCENARIO, Scenario, scenarios
-from emff_system.systems import SYSTEMS, System
 from .names import MASTER_ANNOTATION, NS, SSD, q
 
 for prefix, uri in NS.items():
@@ -27,35 +23,15 @@ TYPE_TAG = {"Real": "ssc:Real", "Integer": "ssc:Integer", "Boolean": "ssc:Boolea
 KIND = ("input", "output", "parameter")
 
 
-def split(name: str) -> tuple[str, str]:
-    """``"r[2,3]"`` → ``("r", "[2,3]")``; a scalar's index is ``""``."""
-    match = re.fullmatch(r"(.*?)(\[[\d,]+\])?", name)
-    return match[1], match[2] or ""
+@dataclass(frozen=True)
+class MasterSettings:
+    """The master's annotation of an SSD (see :data:`~cosim.ssp.names.MASTER_ANNOTATION`)."""
 
-
-def connections(system: System, descriptions: dict) -> list[tuple[str, str, str, str]]:
-    """(start element, start connector, end element, end connector) of every element of every
-    connection, in the order of the targets' inputs."""
-    sources = {tuple(target.split(".")): tuple(source.split(".")) for source, target in system.connections}
-    outputs = {element: {v.name for v in md.modelVariables if v.causality == "output"}
-               for element, md in descriptions.items()}
-    used, result = set(), []
-    for element, md in descriptions.items():
-        for v in md.modelVariables:
-            base, index = split(v.name)
-            if v.causality != "input" or (element, base) not in sources:
-                continue
-            start, start_base = sources[(element, base)]
-            if start_base + index not in outputs[start]:
-                raise ValueError(f"system {system.name}: {start} ({descriptions[start].modelName}) has no output "
-                                 f"{start_base + index!r} for input {element}.{v.name}")
-            result.append((start, start_base + index, element, v.name))
-            used.add((element, base))
-    unused = set(sources) - used
-    if unused:
-        raise ValueError(f"system {system.name}: connections to no input: "
-                         f"{sorted('.'.join(end) for end in unused)}")
-    return result
+    step_size: float                        # s, the communication step
+    order: tuple[str, ...]                  # Gauss-Seidel stepping order
+    default_scenario: str                   # the scenario whose parameter sets the SSD binds
+    shared_parameters: tuple[str, ...] = ()   # base names the components must agree on
+    open_inputs: tuple[str, ...] = ()         # "component.base": inputs meant to stay unconnected
 
 
 def connectors(md) -> ET.Element:
@@ -85,61 +61,48 @@ def parameter_set(name: str, md, values: dict) -> bytes:
     return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
 
 
-def parameter_values(system: System, case: Scenario, element: str, md) -> dict:
-    """The values of one component in one scenario: the scenario's formation parameters that the
-    FMU declares, the system's values for the instance, the scenario's."""
-    unshared = set(case.formation) - set(system.shared_parameters)
-    if unshared:
-        raise ValueError(f"scenario {case.name}: formation parameters {sorted(unshared)} are not shared "
-                         f"parameters of system {system.name}")
-    declared = {split(v.name)[0] for v in md.modelVariables if v.causality == "parameter"}
-    return {**{k: v for k, v in case.formation.items() if k in declared}, **system.parameters.get(element, {}),
-            **case.values(element)}
-
-
-def system_structure(system: System, descriptions: dict, stop_time: float, step_size: float) -> bytes:
-    root = ET.Element(q("ssd:SystemStructureDescription"), version="1.0", name=system.name,
-                      description=system.title, generationTool="EMFF-FMI build.py")
-    sys_el = ET.SubElement(root, q("ssd:System"), name=system.name, description=system.title)
+def system_structure(name: str, title: str, tool: str, descriptions: dict, connections: list[tuple[str, str, str, str]],
+                     stop_time: float, master: MasterSettings) -> bytes:
+    """The SSD of system ``name``: one component per element of ``descriptions`` (element → FMPy
+    model description) running ``resources/<model name>.fmu`` and binding the default scenario's
+    parameter set, the ``connections`` (start element, start connector, end element, end
+    connector), a default experiment to ``stop_time`` (s) and the master's annotation."""
+    root = ET.Element(q("ssd:SystemStructureDescription"), version="1.0", name=name,
+                      description=title, generationTool=tool)
+    sys_el = ET.SubElement(root, q("ssd:System"), name=name, description=title)
     elements = ET.SubElement(sys_el, q("ssd:Elements"))
     for element, md in descriptions.items():
         comp = ET.SubElement(elements, q("ssd:Component"), name=element, type="application/x-fmu-sharedlibrary",
                              source=f"resources/{md.modelName}.fmu")
         comp.append(connectors(md))
         bindings = ET.SubElement(comp, q("ssd:ParameterBindings"))
-        ET.SubElement(bindings, q("ssd:ParameterBinding"), source=f"resources/{DEFAULT_SCENARIO}/{element}.ssv")
+        ET.SubElement(bindings, q("ssd:ParameterBinding"), source=f"resources/{master.default_scenario}/{element}.ssv")
     conns = ET.SubElement(sys_el, q("ssd:Connections"))
-    for a, ac, b, bc in connections(system, descriptions):
+    for a, ac, b, bc in connections:
         ET.SubElement(conns, q("ssd:Connection"), startElement=a, startConnector=ac, endElement=b, endConnector=bc)
     ET.SubElement(root, q("ssd:DefaultExperiment"), startTime="0", stopTime=repr(stop_time))
     notes = ET.SubElement(root, q("ssd:Annotations"))
     note = ET.SubElement(notes, q("ssc:Annotation"), type=MASTER_ANNOTATION)
-    ET.SubElement(note, "Master", stepSize=repr(step_size), order=" ".join(system.order),
-                  defaultScenario=DEFAULT_SCENARIO, sharedParameters=" ".join(system.shared_parameters))
+    attributes = {"stepSize": repr(master.step_size), "order": " ".join(master.order),
+                  "defaultScenario": master.default_scenario, "sharedParameters": " ".join(master.shared_parameters)}
+    if master.open_inputs:
+        attributes["openInputs"] = " ".join(master.open_inputs)
+    ET.SubElement(note, "Master", attributes)
     ET.indent(root)
     return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
 
 
-def write_ssp(system: System, fmu_dir: Path, dest: Path, cases: dict[str, Scenario] | None = None) -> Path:
-    """Write ``dest/<system.name>.ssp`` from the FMUs in ``fmu_dir`` with a parameter set per case of
-    ``cases`` (default the paper's :func:`~emff_system.scenarios.scenarios`; it must hold
-    DEFAULT_SCENARIO)."""
-    descriptions = {element: read_model_description(str(fmu_dir / f"{model}.fmu"))
-                    for element, model in system.instances.items()}
-    cases = scenarios() if cases is None else cases
-    default = cases[DEFAULT_SCENARIO]
-    path = dest / f"{system.name}.ssp"
-    dest.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(path.name + ".partial")   # replaced whole, never left half-written
+def write_archive(path: Path, ssd: bytes, fmus: dict[str, Path], members: dict[str, bytes]) -> Path:
+    """Write the SSP ``path``: the SSD ``ssd``, the FMU files ``fmus`` (member name → file) and
+    ``members`` (member name → bytes), replaced whole, never left half-written."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
     with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr(SSD,
-                         system_structure(system, descriptions, default.stop_time, default.step_size))
-        for model in sorted(set(system.instances.values())):
-            archive.write(fmu_dir / f"{model}.fmu", f"resources/{model}.fmu")
-        for case in cases.values():
-            for element, md in descriptions.items():
-                archive.writestr(f"resources/{case.name}/{element}.ssv",
-                                 parameter_set(case.name, md, parameter_values(system, case, element, md)))
+        archive.writestr(SSD, ssd)
+        for member, file in fmus.items():
+            archive.write(file, member)
+        for member, data in members.items():
+            archive.writestr(member, data)
     partial.replace(path)
     return path
 
@@ -160,7 +123,3 @@ def validate_ssp(path: Path) -> list[str]:
                 except Exception as exc:  # fmpy raises a plain Exception listing the schema errors
                     problems.append(f"{path.name}/{name}: {exc}")
     return problems
-
-
-def write_all(fmu_dir: Path, dest: Path) -> list[Path]:
-    return [write_ssp(system, fmu_dir, dest) for system in SYSTEMS.values()]

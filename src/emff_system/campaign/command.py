@@ -19,11 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.algorithm.master import Master
+from cosim.errors import MasterError
+from modelbase.names import base_name
 from orbit_plant.environment import Orbit
 
 from ..arguments import positive, step_argument
-from cosim.errors import MasterError
-from cosim.algorithm.master import Master
+from ..contract import role_contracts
 from ..report import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, EXIT_USAGE
 from ..scenarios import DEFAULT_SCENARIO, scenarios
 from .progress import CampaignProgress
@@ -171,7 +173,7 @@ def _check_parameters(master: Master, spec: Spec) -> None:
         if component not in master.components:
             raise CampaignError(f"{name}: {master.ssp.name} has no component {component!r}; its components: "
                                 f"{', '.join(master.components)}")
-        base = variable.partition("[")[0]
+        base = base_name(variable)
         if base in ("mass", "inertia"):
             raise CampaignError(f"{kind} {name}: {base} is a formation parameter every component must agree on; "
                                 f"the plant's mass and inertia take --mass-error and --inertia-error")
@@ -193,7 +195,7 @@ def prepare(spec: Spec, digest: str) -> tuple[Job, Nominal]:
     what the draws are about."""
     case = scenarios()[spec.scenario]
     ssp = Path(spec.ssp)
-    with Master(ssp, scenario=spec.scenario, log_level=2) as master:
+    with Master(ssp, scenario=spec.scenario, log_level=2, contracts=role_contracts()) as master:
         _check_parameters(master, spec)
         n = len(case.targets)
 

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from modelbase.names import base_name, element_name
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:   # pragma: no cover
@@ -172,7 +174,7 @@ def check(spec: Spec) -> None:
     for name in names:
         component, _, variable = name.partition(".")
         for dispersion in active:
-            if component == "plant" and variable.partition("[")[0] in WRITES[dispersion]:
+            if component == "plant" and base_name(variable) in WRITES[dispersion]:
                 raise SpecError(f"{name}: the {dispersion} dispersion sets it; leave out one of the two")
 
 
@@ -355,4 +357,4 @@ def draw(spec: Spec, nominal: Nominal, sample: int) -> dict[str, dict[str, float
 
 def _expand(put, name: str, array: np.ndarray) -> None:
     for (j, k), value in np.ndenumerate(array):
-        put(f"{name}[{j + 1},{k + 1}]", float(value))
+        put(element_name(name, (j + 1, k + 1)), float(value))

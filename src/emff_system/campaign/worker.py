@@ -23,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.algorithm.master import Master
+from cosim.errors import MasterError, one_line
 from fmi_adapter.blas import limit_blas_threads
 
 from .. import metrics
-from cosim.errors import MasterError, one_line
-from cosim.algorithm.master import Master
+from ..contract import role_contracts
 from .spec import reachable
 
 # row figures besides the sample's identity and dispersed values (units in docs/campaigns.md)
@@ -86,7 +87,8 @@ def master_for(job: Job, ssp: bytes) -> Master:
         staged.write_bytes(ssp)
         os.replace(staged, path)   # whole: another thread never reads a part
         atexit.register(shutil.rmtree, folder, True)
-    master = Master(path, scenario=job.scenario, log_level=SILENT, unshared=job.relaxed)
+    master = Master(path, scenario=job.scenario, log_level=SILENT, unshared=job.relaxed,
+                    contracts=role_contracts())
     _local.loaded = (key, master)
     return master
 
