@@ -490,10 +490,10 @@ def test_a_shared_parameter_that_is_not_finite_is_refused_before_the_first_step(
         assert all(not inst.initialised for inst in master.components.values())
     with zipfile.ZipFile(ssp_dir / "EmffProposed.ssp") as src:
         text = src.read(PLANT_SSV).decode()
-    bound = re.sub(r'(<ssv:Parameter name="inertia\[2,1,1\]">\s*<ssv:Real value=")[^"]+', r"\1NaN", text)
-    assert bound != text
+    bound = re.sub(r'(<ssv:Parameter name="ac_frequency">\s*<ssv:Real value=")[^"]+', r"\1NaN", text)
+    assert bound != text   # the allocator's stays finite
     with Master(rewrite(ssp_dir / "EmffProposed.ssp", tmp_path / "nan.ssp", members={PLANT_SSV: bound.encode()})) as master:
-        with pytest.raises(MasterError, match=r"^parameter inertia\[2,1,1\] is not finite: plant = nan$"):
+        with pytest.raises(MasterError, match=r"^parameter ac_frequency is not finite: plant = nan$"):
             master.initialise()
 
 
