@@ -24,8 +24,10 @@ def test_core_imports_no_fmi_package():
 
 
 # Each package may import only the packages of lower layers (and itself); modelbase none.
-LAYERS = {"modelbase": 0, "orbit_plant": 1, "fmi_adapter": 1, "emff_controller": 2, "dipole_allocator": 2,
-          "emff_fmus": 3, "emff_system": 4}
+LAYERS = {"modelbase": 0, "orbit_plant": 1, "fmi_adapter": 1, "cosim": 1, "emff_controller": 2,
+          "dipole_allocator": 2, "emff_fmus": 3, "emff_system": 4}
+# The generic packages import no EMFF package, whatever their layer: of the project's, only these.
+GENERIC = {"modelbase": set(), "cosim": {"modelbase"}, "fmi_adapter": {"modelbase"}}
 
 
 def project_imports(path: Path) -> set[str]:
@@ -38,13 +40,20 @@ def project_imports(path: Path) -> set[str]:
     return found
 
 
+def forbidden(package: str, imported: str) -> bool:
+    """Whether ``package`` may not import the project package ``imported``."""
+    if package in GENERIC:
+        return imported not in GENERIC[package]
+    return LAYERS[imported] >= LAYERS[package]
+
+
 def test_packages_import_only_lower_layers():
+    assert forbidden("cosim", "orbit_plant") and forbidden("cosim", "emff_system") and not forbidden("cosim", "modelbase")
     assert {p.name for p in SRC.iterdir() if p.is_dir() and any(p.glob("*.py"))} == set(LAYERS)
     upward = [f"{path.relative_to(SRC)} imports {package}"
               for path in sorted(SRC.rglob("*.py"))
               for package in project_imports(path)
-              if package != path.relative_to(SRC).parts[0]
-              and LAYERS[package] >= LAYERS[path.relative_to(SRC).parts[0]]]
+              if package != path.relative_to(SRC).parts[0] and forbidden(path.relative_to(SRC).parts[0], package)]
     assert upward == []
 
 

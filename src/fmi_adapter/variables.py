@@ -20,6 +20,7 @@ from pythonfmu.enums import Fmi2Initial
 
 from modelbase.declared import declarations, default_for, shape_for
 from modelbase.errors import check_finite
+from modelbase.names import element_name
 
 AXES = "xyz"
 
@@ -55,7 +56,7 @@ CAUSALITY = {
 def element_names(name: str, shape: tuple[int, ...]):
     """Yield (index tuple, structured name) for every element, e.g. ``("r[2,1]", (1, 0))``."""
     for index in itertools.product(*(range(s) for s in shape)):
-        yield index, f"{name}[{','.join(str(i + 1) for i in index)}]"
+        yield index, element_name(name, [i + 1 for i in index])
 
 
 class VariableTable:
