@@ -127,18 +127,29 @@ RUNTIME_PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "threadpoolctl", "pyt
 FMPY_IMPORT = re.compile(rb"^\s*(from|import) fmpy\b", re.M)   # the scenario FMUs' master also needs fmpy
 
 
+SHIM_SOURCES = ("shim_fmi2.c", "shim_runtime.c", "shim_table.c")   # in src/fmi_adapter; see their headers
+
+
 def compile_shim(model_identifier: str, out: Path) -> None:
-    """Compile src/fmi_adapter/fmi2_shim.c against this interpreter's headers (see that file)."""
+    """Compile the shim (:data:`SHIM_SOURCES`) into the library ``out`` against this interpreter's
+    headers, with ``shim_spec.h`` generated into a temporary folder
+    (:func:`fmi_adapter.shim_table.spec_header`: the FMI 2.0 state machine of
+    src/modelbase/fmi2_states.py, the serialized FMU state's header)."""
     import fmpy
+    from fmi_adapter import shim_table
 
     if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
         raise SystemExit("build.py: the FMUs need a Python built with --enable-shared (libpython), "
                          "as Debian's and pyenv's defaults are")
     headers = Path(fmpy.__file__).parent / "c-code"
-    command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-Wall", f"-I{headers}",
-               f"-I{sysconfig.get_paths()['include']}", f'-DSHIM_INNER="{model_identifier}{INNER_SUFFIX}"',
-               str(SRC / "fmi_adapter" / "fmi2_shim.c"), "-o", str(out), "-ldl"]
-    subprocess.run(command, check=True)
+    with tempfile.TemporaryDirectory(prefix="emff_shim_spec_") as generated:
+        (Path(generated) / shim_table.SPEC_HEADER).write_text(shim_table.spec_header())
+        # hidden: only the fmi2 functions are exported (each FMU's shim keeps its own tables and pool)
+        command = [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden",
+                   f"-I{generated}", f"-I{headers}", f"-I{sysconfig.get_paths()['include']}",
+                   f'-DSHIM_INNER="{model_identifier}{INNER_SUFFIX}"',
+                   *(str(SRC / "fmi_adapter" / name) for name in SHIM_SOURCES), "-o", str(out), "-ldl", "-lpthread"]
+        subprocess.run(command, check=True)
 
 
 def requirements(needs_fmpy: bool) -> str:

@@ -263,7 +263,8 @@ BAD_STATES = [   # (case, slave class, change of a good state after one step, me
     ("X of strings", OrbitPlant, _internal("X", [["1.0"] * 3] * 5), "X has not numbers"),
     ("ragged X", OrbitPlant, _internal("X", [[1.0], [1.0, 2.0]]), "X has not numbers"),
     ("non-finite X", OrbitPlant, _internal("X", np.full((5, 5, 3), np.inf).tolist()), "X is not finite"),
-    ("extra internal key", OrbitPlant, _internal("extra", 1), "internal state has ['X', 'extra', 'state_out']"),
+    ("extra internal key", OrbitPlant, _internal("extra", 1),
+     "internal part has the fields ['X', 'extra', 'state_out'], expected ['X', 'state_out']"),
     ("extra attribute (was setattr on the slave)", OrbitPlant, lambda s: _set(s, "n", 7), "unknown n"),
     ("missing variable", OrbitPlant, lambda s: s.pop("mass[1]"), "missing mass[1]"),
     ("Real of wrong type", OrbitPlant, lambda s: _set(s, "mass[1]", "200"), "mass[1] = '200' is not of type Real"),
@@ -274,7 +275,7 @@ BAD_STATES = [   # (case, slave class, change of a good state after one step, me
     ("other n", OrbitPlant, _identity("n", 3), "n = 3 satellites"),
     ("other build", OrbitPlant, _identity("guid", "{other}"), None),   # in-process: no GUID to compare
     ("other version", OrbitPlant, _identity("version", STATE_VERSION - 1), "layout version 1"),
-    ("no identity", OrbitPlant, lambda s: s[LIFECYCLE].pop("identity"), "the lifecycle part has"),
+    ("no identity", OrbitPlant, lambda s: s[LIFECYCLE].pop("identity"), "lifecycle part has the fields"),
     ("no lifecycle", OrbitPlant, lambda s: s.pop(LIFECYCLE), "no lifecycle part"),
     ("bad clock", OrbitPlant, lambda s: s[LIFECYCLE].__setitem__("clock", [0.0, -1, 0.1]), "clock [0.0, -1, 0.1]"),
     ("nan clock", OrbitPlant, lambda s: s[LIFECYCLE].__setitem__("clock", [math.nan, 1, 0.1]), "clock"),

@@ -24,6 +24,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
 
+from modelbase.fmi2_states import ERROR_STATE_ALLOWS, allowed_after_error
+
 from .errors import MasterError
 from .progress import echo
 
@@ -77,10 +79,11 @@ class PythonSlave:
     """A component FMU of the project run in-process: its Python slave object (the class the FMU's
     ``resources/slavemodule.txt`` names, the same adapter code, the same cores) called directly,
     with the subset of FMPy's ``FMU2Slave`` the master uses and the statuses pythonfmu and the
-    shim (:mod:`fmi_adapter`'s ``fmi2_shim.c``) would return: a call during which the slave logged
+    shim (:mod:`fmi_adapter`'s ``shim_fmi2.c``) would return: a call during which the slave logged
     an error returns fmi2Error, an exception fmi2Fatal (after which every call is refused), a
-    failed call leaves the instance in the error state in which ``doStep`` and the sets are refused
-    until an FMU state is set or the instance is reset; the shim's ``doStep`` argument checks.
+    failed call leaves the instance in the error state in which the calls FMI 2.0 forbids there
+    (:mod:`modelbase.fmi2_states`) are refused until an FMU state is set or the instance is reset;
+    the shim's ``doStep`` argument checks.
     Messages reach the instance's logger as the shim passes them (OK-status ones dropped:
     the master instantiates with logging off). For a master inside the same Python process as
     the FMU's package (the scenario FMUs), which thus saves pythonfmu's C++/Python bridge and
@@ -96,21 +99,20 @@ class PythonSlave:
         self.fatal = False
 
     # -- calls as FMPy's wrappers make them: raise FMICallException above fmi2Warning ------------
-    def _call(self, what: str, work, *, refused_in_error: bool = False):
-        status, result = self.status(what, work, refused_in_error=refused_in_error)
+    def _call(self, what: str, work):
+        status, result = self.status(what, work)
         if status > 1:
             raise FMICallException(what, status)
         return result
 
-    def status(self, what: str, work, *, refused_in_error: bool = False) -> tuple[int, object]:
+    def status(self, what: str, work) -> tuple[int, object]:
         """``work()`` as the FMI call ``what``: (status, result)."""
         if self.fatal:
             self.log(3, f"{what}: refused: the instance had a fatal error; only fmi2FreeInstance is allowed".encode())
             return 3, None
-        if refused_in_error and self.failed is not None:
+        if self.failed is not None and not allowed_after_error(what):
             return self._refuse(what, f"refused: the instance is in the error state since \"{self.failed}\"; only "
-                                      f"get calls, FMU states, fmi2Terminate, fmi2Reset and fmi2FreeInstance are "
-                                      f"allowed"), None
+                                      f"{ERROR_STATE_ALLOWS} are allowed"), None
         try:
             result = work()
         except Exception as exc:
@@ -192,13 +194,13 @@ class PythonSlave:
         return self._call("fmi2GetBoolean", lambda: self.slave.get_boolean(list(vr)))
 
     def setReal(self, vr, value):
-        self._call("fmi2SetReal", lambda: self.slave.set_real(list(vr), list(value)), refused_in_error=True)
+        self._call("fmi2SetReal", lambda: self.slave.set_real(list(vr), list(value)))
 
     def setInteger(self, vr, value):
-        self._call("fmi2SetInteger", lambda: self.slave.set_integer(list(vr), list(value)), refused_in_error=True)
+        self._call("fmi2SetInteger", lambda: self.slave.set_integer(list(vr), list(value)))
 
     def setBoolean(self, vr, value):
-        self._call("fmi2SetBoolean", lambda: self.slave.set_boolean(list(vr), list(value)), refused_in_error=True)
+        self._call("fmi2SetBoolean", lambda: self.slave.set_boolean(list(vr), list(value)))
 
     def getFMUstate(self):
         return self._call("fmi2GetFMUstate", self.slave._get_fmu_state)
@@ -223,7 +225,7 @@ class PythonSlave:
         """``fmi2DoStep`` (the shim's argument checks first); the FMI status."""
         if self.failed is not None or self.fatal or not (math.isfinite(t) and math.isfinite(h) and h > 0.0
                                                            and math.isfinite(t + h) and t + h != t):
-            return self.status("fmi2DoStep", lambda: self._refused_step(t, h), refused_in_error=True)[0]
+            return self.status("fmi2DoStep", lambda: self._refused_step(t, h))[0]
         return self._fast("fmi2DoStep", self.slave.do_step, t, h)
 
     def _fast(self, what: str, method, *args) -> int:
@@ -252,7 +254,7 @@ class PythonSlave:
     def set_from(self, vrs: list[int], values: np.ndarray) -> int:
         """``fmi2SetReal`` of ``vrs`` to ``values``; the FMI status."""
         if self.fatal or self.failed is not None:
-            return self.status("fmi2SetReal", lambda: None, refused_in_error=True)[0]
+            return self.status("fmi2SetReal", lambda: None)[0]
         return self._fast("fmi2SetReal", self.slave.set_real, vrs, values)
 
 

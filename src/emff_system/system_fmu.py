@@ -197,7 +197,7 @@ class EmffSystemFmu(EmffSlave):
                 master, self.master = self.master, None
                 master.close()
 
-        self.guard.run("terminate", close, after_failure=True)
+        self.guard.run("terminate", close)
 
 
 @contextmanager

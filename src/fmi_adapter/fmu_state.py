@@ -1,8 +1,18 @@
-"""Checks of an FMU state read back from a host (``fmi2SetFMUstate``, deserialized bytes): its
-layout, the model identity, every variable's type, and the helpers subclasses use for their
-internal part. Every failure is a :class:`~orbit_plant.errors.ModelInputError` naming what is wrong."""
+"""FMU states: their serialized form (a fixed header, then the state as JSON) and the checks of a
+state read back from a host (``fmi2SetFMUstate``, deserialized bytes): its layout, the model
+identity, every variable's type, and the helpers subclasses use for their internal part. Every
+failure is a :class:`~orbit_plant.errors.ModelInputError` naming what is wrong.
+
+The header, 37 ASCII bytes, is ``EMFF-FMU-STATE VV M LLLLLLLLLLLLLLLL\n``: :data:`MAGIC`, the
+header's version :data:`HEADER_VERSION` (2 digits), the lifecycle mode the state was taken in
+(:data:`MODE_STEP` after a successful ``exitInitializationMode``, else :data:`MODE_BEFORE`) and
+the length of the JSON payload after it in bytes (16 digits). The C shim reads the mode from it
+(which state ``fmi2SetFMUstate`` restores) and refuses bytes without a valid one; it is compiled
+with these constants (:func:`fmi_adapter.shim_table.spec_header`).
+"""
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -14,6 +24,53 @@ STATE_VERSION = 2   # of the FMU state's layout; states of another version are r
 LIFECYCLE = "_lifecycle"   # the key of the FMU state's non-variable part
 UNREADABLE = "_unreadable"  # the key of what _fmu_state_from_bytes returns for bytes it cannot read
 INT32 = (-2 ** 31, 2 ** 31 - 1)   # range of an FMI Integer
+MAGIC = "EMFF-FMU-STATE"   # the first bytes of a serialized FMU state
+HEADER_VERSION = 1   # of the serialized state's header
+MODE_STEP, MODE_BEFORE = "S", "I"   # taken after a successful exitInitializationMode, or before
+HEADER_SIZE = len(f"{MAGIC} 00 {MODE_STEP} {0:016d}\n")
+
+
+def state_to_bytes(state: dict) -> bytes:
+    """The serialized form of the FMU state ``state`` (its header, then its JSON)."""
+    payload = json.dumps(state).encode("utf-8")
+    mode = MODE_STEP if state[LIFECYCLE]["initialised"] else MODE_BEFORE
+    return f"{MAGIC} {HEADER_VERSION:02d} {mode} {len(payload):016d}\n".encode("ascii") + payload
+
+
+def state_from_bytes(blob: bytes) -> dict:
+    """The FMU state serialized as ``blob``, or ``{UNREADABLE: reason}`` that :func:`check_state`
+    refuses (never an exception: pythonfmu calls this outside any instance, where one is fatal)."""
+    mode, reason = _read_header(blob)
+    if reason is None:
+        try:
+            state = json.loads(blob[HEADER_SIZE:].decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError, MemoryError) as exc:
+            return {UNREADABLE: f"{type(exc).__name__}: {str(exc)[:200]}"}
+        lifecycle = state.get(LIFECYCLE) if isinstance(state, dict) else None
+        if not isinstance(lifecycle, dict) or lifecycle.get("initialised") in (None, mode == MODE_STEP):
+            return state   # anything else wrong: check_state says what
+        reason = f"its header's mode {mode} disagrees with its lifecycle part"
+    return {UNREADABLE: reason}
+
+
+def _read_header(blob: bytes) -> tuple[str | None, str | None]:
+    """The mode of ``blob``'s header, and why it is not a valid one for ``blob`` (None if it is),
+    in the shim's words."""
+    if len(blob) < HEADER_SIZE or not blob.startswith(f"{MAGIC} ".encode("ascii")):
+        return None, f"no {MAGIC} header"
+    fields = blob[len(MAGIC) + 1:HEADER_SIZE].decode("ascii", "replace").split(" ")
+    version, mode, length = fields if len(fields) == 3 else ("", "", "")
+    if not (version.isdigit() and mode in (MODE_STEP, MODE_BEFORE) and length.endswith("\n")
+            and length[:-1].isdigit()):
+        return None, f"its {MAGIC} header is malformed"
+    if int(version) != HEADER_VERSION:
+        return mode, (f"header version {int(version)}: this FMU reads version {HEADER_VERSION}, another version "
+                      f"of the FMU saved it")
+    announced, found = int(length[:-1]), len(blob) - HEADER_SIZE
+    if announced != found:
+        return mode, (f"{'truncated' if announced > found else 'too long'}: its header announces {announced} "
+                      f"bytes after it, {found} follow")
+    return mode, None
 
 
 def check_state(state, variables, here: dict) -> dict:
@@ -26,7 +83,7 @@ def check_state(state, variables, here: dict) -> dict:
     lifecycle = state.get(LIFECYCLE)
     if not isinstance(lifecycle, dict):
         raise ModelInputError("this FMU state was not saved by this FMU (no lifecycle part)")
-    state_fields(lifecycle, ("clock", "error", "initialised", "internal", "identity"), "the lifecycle part")
+    state_fields(lifecycle, ("clock", "error", "initialised", "internal", "identity"), "lifecycle part")
     identity = lifecycle["identity"]
     if not isinstance(identity, dict) or identity.keys() != here.keys():
         raise ModelInputError("this FMU state was not saved by this FMU (no model identity)")
@@ -78,11 +135,14 @@ def _check_value(var, value) -> None:
         raise ModelInputError(f"this FMU state's {var.name} = {value!r} is not of type {type(var).__name__}")
 
 
-def state_fields(state, keys, what: str = "the internal state") -> None:
-    """Raise :class:`ModelInputError` unless ``state`` is a dict with exactly ``keys``."""
-    if not isinstance(state, dict) or state.keys() != set(keys):
-        found = sorted(state) if isinstance(state, dict) else type(state).__name__
-        raise ModelInputError(f"this FMU state's {what} has {found}, expected {sorted(keys)}")
+def state_fields(state, keys, what: str = "internal part") -> None:
+    """Raise :class:`ModelInputError` unless ``state`` is a dict with exactly ``keys``; ``what``
+    names it in the message ("this FMU state's internal part has the fields ...")."""
+    if not isinstance(state, dict):
+        raise ModelInputError(f"this FMU state's {what} is a {type(state).__name__}, not an object with the fields "
+                              f"{sorted(keys)}")
+    if state.keys() != set(keys):
+        raise ModelInputError(f"this FMU state's {what} has the fields {sorted(state)}, expected {sorted(keys)}")
 
 
 def state_array(value, name: str, shape: tuple[int, ...]) -> np.ndarray:

@@ -15,6 +15,7 @@ import numpy as np
 from pythonfmu import Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Status
 
+from modelbase.fmi2_states import allowed_after_error
 from orbit_plant.errors import ModelError, ModelInputError
 
 
@@ -25,10 +26,12 @@ class Guard:
         self.slave = slave
         self.error: str | None = None
 
-    def run(self, what: str, work: Callable[[], None], *, after_failure: bool = False) -> bool:
-        """Run ``work``; on failure log ``what: reason`` as fmi2Error and return False. After an
-        earlier failure the work is refused, unless ``after_failure`` (reading the FMU state)."""
-        if self.error is not None and not after_failure:
+    def run(self, what: str, work: Callable[[], None]) -> bool:
+        """Run ``work`` for the FMI call ``what`` (pythonfmu's name: ``doStep`` for ``fmi2DoStep``);
+        on failure log ``what: reason`` as fmi2Error and return False. After an earlier failure the
+        work is refused unless the FMI 2.0 state machine allows the call in the error state
+        (:func:`modelbase.fmi2_states.allowed_after_error`: reading the FMU state, terminating)."""
+        if self.error is not None and not allowed_after_error(f"fmi2{what[:1].upper()}{what[1:]}"):
             self.slave.log(f"{what}: refused, the instance failed earlier: {self.error}", Fmi2Status.error)
             return False
         try:

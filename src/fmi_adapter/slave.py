@@ -32,7 +32,7 @@ Outputs are never non-finite with status OK: after every ``_initialise()`` and `
 output is checked (:class:`~fmi_adapter.lifecycle.OutputCheck`); a non-finite one is an error
 naming it, and the outputs go back to their last good values.
 
-FMU states (``fmi2GetFMUstate`` and its serialized form, JSON) hold every variable by name, the
+FMU states (``fmi2GetFMUstate`` and its serialized form: a fixed header, then JSON) hold every variable by name, the
 parameters in effect (those of the last successful initialisation, whatever a host set since), the
 lifecycle and the subclass's internal state, with the model's identity (model name, GUID, n) and
 :data:`STATE_VERSION`. ``fmi2SetFMUstate`` checks the identity, the variables (names, types) and the
@@ -43,7 +43,6 @@ good state is set.
 """
 from __future__ import annotations
 
-import json
 import re
 import traceback
 from pathlib import Path
@@ -56,7 +55,7 @@ from orbit_plant.errors import ModelError, ModelInputError
 
 from .blas import limit_blas_threads
 from .build_config import read_build_config
-from .fmu_state import LIFECYCLE, STATE_VERSION, UNREADABLE, check_state
+from .fmu_state import LIFECYCLE, STATE_VERSION, check_state, state_from_bytes, state_to_bytes
 from .lifecycle import Guard, OutputCheck, StepClock
 from .variables import VariableTable
 
@@ -251,19 +250,21 @@ class EmffSlave(Fmi2Slave):
         if self.initialised:   # the parameters in effect, not values a host set since
             state.update(self._applied)
         internal = []   # stays empty if reading it failed (logged as fmi2Error)
-        self.guard.run("getFMUstate", lambda: internal.append(self._internal_state()), after_failure=True)
+        self.guard.run("getFMUstate", lambda: internal.append(self._internal_state()))
         state[LIFECYCLE] = {"clock": self.clock.state(), "error": self.guard.error, "initialised": self.initialised,
                             "internal": internal[0] if internal else None, "identity": self._identity()}
         return state
 
     @staticmethod
+    def _fmu_state_to_bytes(state: dict) -> bytes:
+        """The serialized state: a fixed header, then JSON (:func:`~fmi_adapter.fmu_state.state_to_bytes`)."""
+        return state_to_bytes(state)
+
+    @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict:
         """The state of serialized bytes, or ``{UNREADABLE: reason}`` that ``fmi2SetFMUstate`` refuses
         (pythonfmu calls this on the class, outside any instance, where an exception is fatal)."""
-        try:
-            return json.loads(state.decode("utf-8"))
-        except (UnicodeDecodeError, ValueError, RecursionError, MemoryError) as exc:
-            return {UNREADABLE: f"{type(exc).__name__}: {str(exc)[:200]}"}
+        return state_from_bytes(state)
 
     def _set_fmu_state(self, state):
         recorded = []
