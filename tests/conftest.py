@@ -29,7 +29,7 @@ TIERS = {
              "test_core_swap_ins", "test_metrics", "test_plots", "test_limit_loop", "test_campaign_spec"),
     "adapter": ("test_plant_adapter", "test_control_adapters", "test_robust_values"),
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
-            "test_fmu_docs", "test_relocation", "test_robust_fmus", "test_fmi_misuse", "test_fuzz"),
+            "test_fmu_docs", "test_relocation", "test_robust_fmus", "test_fmi_misuse", "test_fuzz", "test_fmi2_states"),
     "system": ("test_system", "test_libcosim", "test_paper_results", "test_contract", "test_cli",
                "test_native_controller", "test_template", "test_results_kept", "test_master_checks", "test_campaign"),
 }

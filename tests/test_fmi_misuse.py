@@ -1,4 +1,4 @@
-"""FMI misuse refused by the shim (src/fmi_adapter/fmi2_shim.c; docs/runtime.md, "What the shim
+"""FMI misuse refused by the shim (src/fmi_adapter/shim_*.c; docs/runtime.md, "What the shim
 refuses"): each crash-prone misuse case runs in a C host process of its own and must give
 fmi2Error with one message naming the call and the variable, and a clean exit. Also: a host that
 exits without fmi2FreeInstance exits cleanly, and instantiate/free cycles keep memory flat."""
@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import pytest
 
-from c_host.script_host import Fmu, compile_script_host, run
+from c_host.script_host import Fmu, compile_failing_allocator, compile_script_host, run
+from fmi_adapter.fmu_state import with_header
 
 START = ["instantiate", "setup 0", "enter", "exit"]
 
@@ -120,15 +121,56 @@ def test_call_in_the_wrong_state_or_with_bad_arguments(host, plant, script, line
     refused(r, line, *words)
 
 
-@pytest.mark.parametrize("line", ["deserialize_hex 7b2261223a", "deserialize_hex ff7b7d", "deserialize 1"])
-def test_bytes_that_are_no_serialized_state(host, plant, line):
-    """Refused by the model (fmi_adapter/slave.py reads the bytes without raising) with fmi2Error,
-    never fatal; the instance then refuses to step."""
-    r = run(host, plant, START + ["getstate", "serialize 0", line, "setstate 1", "step 0 1", "free"])
+@pytest.mark.parametrize("line, words", [
+    ("deserialize_hex 7b2261223a", ["these 5 bytes", "(no EMFF-FMU-STATE header)"]),
+    ("deserialize_hex ff7b7d", ["(no EMFF-FMU-STATE header)"]),
+    ("deserialize 1", ["(truncated: its header announces", "bytes after it,"]),
+    ("deserialize_hex " + with_header(b"{}", True).hex() + "00", ["(too long: its header announces 2 bytes"]),
+    ("deserialize_hex " + b"EMFF-FMU-STATE 99 S 0000000000000002\n{}".hex(), ["header version 99"]),
+])
+def test_bytes_that_are_no_serialized_state(host, plant, line, words):
+    """Bytes without a valid state header (fmi_adapter/fmu_state.py) are refused by the shim's
+    fmi2DeSerializeFMUstate with fmi2Error, never fatal; the instance then refuses to step."""
+    r = run(host, plant, START + ["getstate", "serialize 0", line, "step 0 1", "free"])
     assert r.clean, r.stderr
     assert "Fatal" not in [c.status for c in r.calls], [(c.line, c.status, c.errors()) for c in r.calls]
-    assert [c.status for c in r.calls if c.line in (line, "setstate 1")].count("Error") == 1
+    refused(r, line, "fmi2DeSerializeFMUstate: these", "bytes are not an FMU state serialized by this FMU", *words)
+    refused(r, "step 0 1", "fmi2DoStep", "error state")
+
+
+@pytest.mark.parametrize("payload, words", [(b"\xff{}", "UnicodeDecodeError"), (b'{"a":', "JSONDecodeError"),
+                                            (b"[1, 2]", "list")])
+def test_a_valid_header_before_bytes_that_are_no_state(host, plant, payload, words):
+    """Refused by the model when set (fmi_adapter/slave.py reads the bytes without raising) with
+    fmi2Error, never fatal; the instance then refuses to step."""
+    line = "deserialize_hex " + with_header(payload, True).hex()
+    r = run(host, plant, START + [line, "setstate 0", "step 0 1", "free"])
+    assert r.clean, r.stderr
+    assert [c.status for c in r.calls if c.line == line] == ["OK"]
+    refused(r, "setstate 0", "fmi2SetFMUstate", "these bytes are not an FMU state serialized by this FMU", words)
     refused(r, "step 0 1", "fmi2DoStep")
+
+
+def test_out_of_memory_in_the_shim_is_an_error_never_a_crash(host, plant, tmp_path):
+    """Each allocation of the shim failing in turn (tests/c_host/failing_alloc.c): the call that
+    needed it returns fmi2Error (fmi2Instantiate NULL) after one "out of memory" message naming it,
+    and the host exits cleanly."""
+    preload = compile_failing_allocator(tmp_path)
+    script = START + ["getstate", "serialize 0", "deserialize", "setstate 1", "step 0 1", "free"]
+    failed = []
+    for nth in range(1, 20):
+        r = run(host, plant, script, env={"LD_PRELOAD": str(preload), "FAIL_IN": "/binaries/linux64/OrbitPlant.so",
+                                          "FAIL_ALLOCATION": str(nth)})
+        assert r.clean, (nth, r.returncode, r.stderr[-2000:])
+        calls = [c for c in r.calls if "out of memory" in c.errors()]
+        if not calls:
+            break
+        assert len(calls) == 1 and calls[0].status in ("Error", "NULL"), (nth, calls)
+        failed.append(calls[0].errors().partition(":")[0])
+    else:
+        raise AssertionError("more allocations than expected")
+    assert all(c.status in ("OK", "ok", "done") for c in r.calls), [(c.line, c.status, c.errors()) for c in r.calls]
+    assert failed == ["fmi2Instantiate"] * 6 + ["fmi2GetFMUstate", "fmi2DeSerializeFMUstate"], failed
 
 
 def test_state_round_trip_through_a_fresh_instance(host, plant):

@@ -134,6 +134,7 @@ STATE_CASE = r"""
 import json, sys
 from fmpy.fmi1 import FMICallException
 from fmu_driver import Driver
+from fmi_adapter.fmu_state import HEADER_SIZE, with_header
 fmu, case = sys.argv[1], sys.argv[2]
 d = Driver(fmu, "robust")
 d.initialise()
@@ -141,9 +142,11 @@ d.slave.doStep(0.0, 0.1)
 state = d.slave.getFMUstate()
 blob = bytes(d.slave.serializeFMUstate(state))
 d.slave.freeFMUstate(state)
-values = json.loads(blob)
+values = json.loads(blob[HEADER_SIZE:])
 if case == "garbage":
-    blob = b"\xff not json"
+    blob = with_header(b"\xff not json", True)
+elif case == "no header":
+    blob = blob[HEADER_SIZE:]
 elif case == "wrong-shape X":
     values["_lifecycle"]["internal"]["X"] = [[0.0, 0.0, 0.0]]
 elif case == "extra attribute":
@@ -152,8 +155,8 @@ elif case == "other build":
     values["_lifecycle"]["identity"]["guid"] = "{00000000-0000-0000-0000-000000000000}"
 elif case == "good":
     pass
-if case != "garbage":
-    blob = json.dumps(values).encode()
+if case not in ("garbage", "no header"):
+    blob = with_header(json.dumps(values).encode(), True)
 status = "ok"
 try:
     restored = d.slave.deSerializeFMUstate(blob)
@@ -173,6 +176,7 @@ print(json.dumps({"set": status, "step": step, "errors": d.errors()}))
 
 @pytest.mark.parametrize("case, message", [
     ("garbage", "these bytes are not an FMU state serialized by this FMU (UnicodeDecodeError"),
+    ("no header", "bytes are not an FMU state serialized by this FMU (no EMFF-FMU-STATE header)"),
     ("wrong-shape X", "X has shape (1, 3), expected numbers of shape (5, 5, 3)"),
     ("extra attribute", "this FMU state does not hold this FMU's variables: unknown n"),
     ("other build", "this FMU state was saved by another build of OrbitPlant"),

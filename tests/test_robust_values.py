@@ -17,7 +17,7 @@ from emff_fmus.emff_controller_fmu import EmffController
 from emff_fmus.momentum_unloader_fmu import MomentumUnloader
 from emff_fmus.orbit_plant_fmu import OrbitPlant
 from fmi_adapter.build_config import FILE_NAME
-from fmi_adapter.fmu_state import LIFECYCLE, STATE_VERSION
+from fmi_adapter.fmu_state import LIFECYCLE, STATE_VERSION, with_header
 from fmi_adapter.slave import EmffSlave
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
@@ -326,8 +326,15 @@ def test_a_good_state_recovers_after_a_refused_one():
     assert slave.guard.error is None and slave.do_step(0.0, 0.1)
 
 
-@pytest.mark.parametrize("blob, reason", [(b"\xff\xfe", "UnicodeDecodeError"), (b"{not json", "JSONDecodeError"),
-                                          (b"[" * 100000 + b"]" * 100000, "RecursionError"), (b"[1, 2]", "list")])
+@pytest.mark.parametrize("blob, reason", [
+    (with_header(b"\xff\xfe", True), "UnicodeDecodeError"), (with_header(b"{not json", True), "JSONDecodeError"),
+    (with_header(b"[" * 100000 + b"]" * 100000, True), "RecursionError"), (with_header(b"[1, 2]", True), "list"),
+    (b"[1, 2]", "no EMFF-FMU-STATE header"), (with_header(b"[1, 2]", True)[:-1], "truncated: its header announces 6"),
+    (with_header(b"[1, 2]", True) + b" ", "too long: its header announces 6 bytes after it, 7 follow"),
+    (b"EMFF-FMU-STATE 02 S 0000000000000002\n{}", "header version 2: this FMU reads version 1"),
+    (b"EMFF-FMU-STATE 01 X 0000000000000002\n{}", "its EMFF-FMU-STATE header is malformed"),
+    (with_header(b'{"_lifecycle": {"initialised": true}}', False), "its header's mode I disagrees"),
+])
 def test_unreadable_serialized_bytes_are_refused_not_fatal(blob, reason):
     state = EmffSlave._fmu_state_from_bytes(blob)   # pythonfmu calls it outside any instance: must not raise
     slave = started(OrbitPlant)

@@ -32,8 +32,13 @@ HEADER_SIZE = len(f"{MAGIC} 00 {MODE_STEP} {0:016d}\n")
 
 def state_to_bytes(state: dict) -> bytes:
     """The serialized form of the FMU state ``state`` (its header, then its JSON)."""
-    payload = json.dumps(state).encode("utf-8")
-    mode = MODE_STEP if state[LIFECYCLE]["initialised"] else MODE_BEFORE
+    return with_header(json.dumps(state).encode("utf-8"), state[LIFECYCLE]["initialised"])
+
+
+def with_header(payload: bytes, initialised: bool) -> bytes:
+    """``payload`` after the header of a state taken after (``initialised``) or before a successful
+    ``exitInitializationMode``."""
+    mode = MODE_STEP if initialised else MODE_BEFORE
     return f"{MAGIC} {HEADER_VERSION:02d} {mode} {len(payload):016d}\n".encode("ascii") + payload
 
 

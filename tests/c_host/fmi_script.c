@@ -18,6 +18,11 @@
  *                          result line, the first failing call's)
  *   deserialize [CUT]      fmi2DeSerializeFMUstate of the last serialized bytes, less CUT bytes
  *   deserialize_hex HEX    fmi2DeSerializeFMUstate of these bytes
+ *   debug | cancel         fmi2SetDebugLogging(on, no categories) | fmi2CancelStep
+ *   status KIND            fmi2GetStatus (KIND s), fmi2GetRealStatus (r), ...Integer (i), ...Boolean (b),
+ *                          ...String (t), of fmi2DoStepStatus
+ *   dirder | setder | getder   fmi2GetDirectionalDerivative | fmi2SetRealInputDerivatives |
+ *                          fmi2GetRealOutputDerivatives, of no variables
  *   rss                    prints "rss KB" (resident set size; no result line)
  *   cycles N               N times instantiate + free, silently (for the memory test)
  *   quit                   exit(0) at once, without fmi2FreeInstance (no result line)
@@ -88,6 +93,9 @@ int main(int argc, char **argv) {
     LOAD(fmi2SetReal) LOAD(fmi2SetInteger) LOAD(fmi2SetBoolean) LOAD(fmi2SetString)
     LOAD(fmi2GetFMUstate) LOAD(fmi2SetFMUstate) LOAD(fmi2FreeFMUstate)
     LOAD(fmi2SerializedFMUstateSize) LOAD(fmi2SerializeFMUstate) LOAD(fmi2DeSerializeFMUstate)
+    LOAD(fmi2SetDebugLogging) LOAD(fmi2CancelStep) LOAD(fmi2GetStatus) LOAD(fmi2GetRealStatus)
+    LOAD(fmi2GetIntegerStatus) LOAD(fmi2GetBooleanStatus) LOAD(fmi2GetStringStatus)
+    LOAD(fmi2GetDirectionalDerivative) LOAD(fmi2SetRealInputDerivatives) LOAD(fmi2GetRealOutputDerivatives)
     fmi2CallbackFunctions callbacks = {log_message, calloc, free, NULL, NULL};
     fmi2Component c = NULL;
     fmi2FMUstate states[MAX_STATES] = {0};
@@ -219,6 +227,28 @@ int main(int argc, char **argv) {
             RESULT(cmd, fmi2DeSerializeFMUstate(c, (fmi2Byte *)bytes, size, &state));
             if (state && n_states < MAX_STATES) states[n_states++] = state;
             free(bytes);
+        } else if (!strcmp(cmd, "debug")) {
+            RESULT(cmd, fmi2SetDebugLogging(c, fmi2True, 0, NULL));
+        } else if (!strcmp(cmd, "cancel")) {
+            RESULT(cmd, fmi2CancelStep(c));
+        } else if (!strcmp(cmd, "status") && n > 1) {
+            fmi2Status status = fmi2OK;
+            fmi2Real real = 0.0;
+            fmi2Integer integer = 0;
+            fmi2Boolean boolean = fmi2False;
+            fmi2String string = NULL;
+            char kind = words[1][0];
+            if (kind == 's') RESULT(cmd, fmi2GetStatus(c, fmi2DoStepStatus, &status));
+            else if (kind == 'r') RESULT(cmd, fmi2GetRealStatus(c, fmi2DoStepStatus, &real));
+            else if (kind == 'i') RESULT(cmd, fmi2GetIntegerStatus(c, fmi2DoStepStatus, &integer));
+            else if (kind == 'b') RESULT(cmd, fmi2GetBooleanStatus(c, fmi2DoStepStatus, &boolean));
+            else RESULT(cmd, fmi2GetStringStatus(c, fmi2DoStepStatus, &string));
+        } else if (!strcmp(cmd, "dirder")) {
+            RESULT(cmd, fmi2GetDirectionalDerivative(c, vr, 0, vr, 0, reals, reals));
+        } else if (!strcmp(cmd, "setder")) {
+            RESULT(cmd, fmi2SetRealInputDerivatives(c, vr, 0, ints, reals));
+        } else if (!strcmp(cmd, "getder")) {
+            RESULT(cmd, fmi2GetRealOutputDerivatives(c, vr, 0, ints, reals));
         } else {
             printf("= %s unknown\n", cmd);
         }

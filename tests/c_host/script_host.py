@@ -13,6 +13,7 @@ import fmpy
 from fmpy import read_model_description
 
 SOURCE = Path(__file__).with_name("fmi_script.c")
+FAILING_ALLOC = Path(__file__).with_name("failing_alloc.c")
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
 
@@ -25,6 +26,14 @@ def compile_script_host(folder: Path) -> Path:
     headers = Path(fmpy.__file__).parent / "c-code"
     subprocess.run([compiler, "-O1", f"-I{headers}", str(SOURCE), "-o", str(binary), "-ldl"], check=True)
     return binary
+
+
+def compile_failing_allocator(folder: Path) -> Path:
+    """tests/c_host/failing_alloc.c compiled into ``folder``: an LD_PRELOAD library (see there)."""
+    library = folder / "failing_alloc.so"
+    subprocess.run([shutil.which("cc") or "gcc", "-shared", "-fPIC", "-O1", str(FAILING_ALLOC), "-o", str(library),
+                    "-ldl"], check=True)
+    return library
 
 
 @dataclass(frozen=True)
@@ -83,12 +92,14 @@ class Run:
         return self.returncode == 0 and "corrupted" not in self.stderr and "double free" not in self.stderr
 
 
-def run(host: Path, fmu: Fmu, lines: list[str], timeout: float = 120.0) -> Run:
-    """Run the script ``lines`` (see fmi_script.c) on ``fmu`` in the C host; every call is bounded
-    by 10 s in the host (SIGALRM), the whole run by ``timeout``."""
+def run(host: Path, fmu: Fmu, lines: list[str], timeout: float = 120.0, env: dict | None = None) -> Run:
+    """Run the script ``lines`` (see fmi_script.c) on ``fmu`` in the C host, with only ``PATH`` and
+    ``env`` in its environment; every call is bounded by 10 s in the host (SIGALRM), the whole run
+    by ``timeout``."""
     try:
         done = subprocess.run([str(host), str(fmu.binary), fmu.resources, fmu.guid], input="\n".join(lines) + "\n",
-                              capture_output=True, text=True, timeout=timeout, env={"PATH": "/usr/bin:/bin"})
+                              capture_output=True, text=True, timeout=timeout,
+                              env={"PATH": "/usr/bin:/bin", **(env or {})})
         returncode, stdout, stderr = done.returncode, done.stdout, done.stderr
     except subprocess.TimeoutExpired as exc:
         returncode, stdout = -999, (exc.stdout or b"").decode() if isinstance(exc.stdout, bytes) else exc.stdout or ""
