@@ -20,9 +20,9 @@ def test_core_imports_no_fmi_package():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-# Each package may import only the packages of lower layers (and itself); the physics core none.
-LAYERS = {"orbit_plant": 0, "emff_controller": 1, "dipole_allocator": 1, "fmi_adapter": 1, "emff_fmus": 2,
-          "emff_system": 3}
+# Each package may import only the packages of lower layers (and itself); modelbase none.
+LAYERS = {"modelbase": 0, "orbit_plant": 1, "fmi_adapter": 1, "emff_controller": 2, "dipole_allocator": 2,
+          "emff_fmus": 3, "emff_system": 4}
 
 
 def project_imports(path: Path) -> set[str]:

@@ -1,7 +1,7 @@
 """The FMUs' Python runtime: what they need, and whether a Python interpreter provides it.
 
 Standard library only. Every FMU ships this file as ``resources/emff_runtime.py`` next to
-``resources/requirements.txt``. The FMU's C shim (fmi2_shim.c) runs it as a script with a candidate
+``resources/requirements.txt``. The FMU's C shim (shim_runtime.c) runs it as a script with a candidate
 interpreter, ``python -I emff_runtime.py REQUIREMENTS``, and reads its output: ``key=value`` lines
 (``libpython``, ``home``, ``prefix``, ``exec_prefix``, ``base_prefix``, ``base_exec_prefix``,
 ``executable``; one ``path`` line per module-search-path entry) when the interpreter is suitable,
