@@ -17,7 +17,7 @@ from emff_fmus.emff_controller_fmu import EmffController
 from emff_fmus.momentum_unloader_fmu import MomentumUnloader
 from emff_fmus.orbit_plant_fmu import OrbitPlant
 from fmi_adapter.build_config import FILE_NAME
-from fmi_adapter.fmu_state import LIFECYCLE, STATE_VERSION
+from fmi_adapter.fmu_state import LIFECYCLE, STATE_VERSION, with_header
 from fmi_adapter.slave import EmffSlave
 from orbit_plant.formation import PAPER_INERTIA, paper_targets
 
@@ -263,7 +263,8 @@ BAD_STATES = [   # (case, slave class, change of a good state after one step, me
     ("X of strings", OrbitPlant, _internal("X", [["1.0"] * 3] * 5), "X has not numbers"),
     ("ragged X", OrbitPlant, _internal("X", [[1.0], [1.0, 2.0]]), "X has not numbers"),
     ("non-finite X", OrbitPlant, _internal("X", np.full((5, 5, 3), np.inf).tolist()), "X is not finite"),
-    ("extra internal key", OrbitPlant, _internal("extra", 1), "internal state has ['X', 'extra', 'state_out']"),
+    ("extra internal key", OrbitPlant, _internal("extra", 1),
+     "internal part has the fields ['X', 'extra', 'state_out'], expected ['X', 'state_out']"),
     ("extra attribute (was setattr on the slave)", OrbitPlant, lambda s: _set(s, "n", 7), "unknown n"),
     ("missing variable", OrbitPlant, lambda s: s.pop("mass[1]"), "missing mass[1]"),
     ("Real of wrong type", OrbitPlant, lambda s: _set(s, "mass[1]", "200"), "mass[1] = '200' is not of type Real"),
@@ -274,7 +275,7 @@ BAD_STATES = [   # (case, slave class, change of a good state after one step, me
     ("other n", OrbitPlant, _identity("n", 3), "n = 3 satellites"),
     ("other build", OrbitPlant, _identity("guid", "{other}"), None),   # in-process: no GUID to compare
     ("other version", OrbitPlant, _identity("version", STATE_VERSION - 1), "layout version 1"),
-    ("no identity", OrbitPlant, lambda s: s[LIFECYCLE].pop("identity"), "the lifecycle part has"),
+    ("no identity", OrbitPlant, lambda s: s[LIFECYCLE].pop("identity"), "lifecycle part has the fields"),
     ("no lifecycle", OrbitPlant, lambda s: s.pop(LIFECYCLE), "no lifecycle part"),
     ("bad clock", OrbitPlant, lambda s: s[LIFECYCLE].__setitem__("clock", [0.0, -1, 0.1]), "clock [0.0, -1, 0.1]"),
     ("nan clock", OrbitPlant, lambda s: s[LIFECYCLE].__setitem__("clock", [math.nan, 1, 0.1]), "clock"),
@@ -325,8 +326,15 @@ def test_a_good_state_recovers_after_a_refused_one():
     assert slave.guard.error is None and slave.do_step(0.0, 0.1)
 
 
-@pytest.mark.parametrize("blob, reason", [(b"\xff\xfe", "UnicodeDecodeError"), (b"{not json", "JSONDecodeError"),
-                                          (b"[" * 100000 + b"]" * 100000, "RecursionError"), (b"[1, 2]", "list")])
+@pytest.mark.parametrize("blob, reason", [
+    (with_header(b"\xff\xfe", True), "UnicodeDecodeError"), (with_header(b"{not json", True), "JSONDecodeError"),
+    (with_header(b"[" * 100000 + b"]" * 100000, True), "RecursionError"), (with_header(b"[1, 2]", True), "list"),
+    (b"[1, 2]", "no EMFF-FMU-STATE header"), (with_header(b"[1, 2]", True)[:-1], "truncated: its header announces 6"),
+    (with_header(b"[1, 2]", True) + b" ", "too long: its header announces 6 bytes after it, 7 follow"),
+    (b"EMFF-FMU-STATE 02 S 0000000000000002\n{}", "header version 2: this FMU reads version 1"),
+    (b"EMFF-FMU-STATE 01 X 0000000000000002\n{}", "its EMFF-FMU-STATE header is malformed"),
+    (with_header(b'{"_lifecycle": {"initialised": true}}', False), "its header's mode I disagrees"),
+])
 def test_unreadable_serialized_bytes_are_refused_not_fatal(blob, reason):
     state = EmffSlave._fmu_state_from_bytes(blob)   # pythonfmu calls it outside any instance: must not raise
     slave = started(OrbitPlant)
