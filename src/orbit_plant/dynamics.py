@@ -102,7 +102,8 @@ def _actuation(u: PlantInputs, p: PlantParams, ideal, X: np.ndarray) -> Actuatio
 # -- compiled loops ------------------------------------------------------------------------------
 @jit
 def rates(t, X, c, u, B_I, dX):
-    """Time derivative of the state at t (paper eqs. 1, 3, 5; module docstring).
+    """Time derivative of the state at t (paper eqs. 1, 3, 5; module docstring). One loop over the
+    satellites, no helper calls: it runs four times per RK4 substep.
 
     Parameters
     ----------
@@ -116,7 +117,6 @@ def rates(t, X, c, u, B_I, dX):
         Geomagnetic field at t, T, frame I (used if ``c.geomagnetic``).
     """
     n = X.shape[1]
-    r_I = X[R]
     f_I, tau_I = np.empty((n, 3)), np.empty((n, 3))   # EM force (N) and torque (N·m)
     sets, weights = np.empty((3, n, 3)), np.empty(3)
     if u.ideal:
@@ -125,64 +125,48 @@ def rates(t, X, c, u, B_I, dX):
         mu_I = u.mu_dc
     else:
         mu_I = dipole_sets(t, c.em_mode, c.omega_f, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
-        pair_force_torque(r_I, sets, sets, weights, f_I, tau_I)
+        pair_force_torque(X[R], sets, sets, weights, f_I, tau_I)
         if c.em_mode == NEAR_FIELD:
-            add_corrections(r_I, u.coil_dcm, mu_I, 1.0, u.coil_correction, f_I, tau_I)
+            add_corrections(X[R], u.coil_dcm, mu_I, 1.0, u.coil_correction, f_I, tau_I)
+    mass, inertia, mean_motion = c.mass, c.inertia, c.mean_motion
     o_I = np.empty(3)
-    radial_unit1(t, c.mean_motion, c.phase0, o_I)
+    radial_unit1(t, mean_motion, c.phase0, o_I)
     C_BI = np.empty((3, 3))
-    work = np.empty((6, 3))     # 3-vectors of one satellite (_translation_rates, _rotation_rates)
+    work = np.empty((6, 3))   # 3-vectors of satellite j
+    a_g_I, H_B, tau_B, o_B, tau_g_B, tau_m_I = work[0], work[1], work[2], work[3], work[4], work[5]
     for j in range(n):
-        dcm_from_mrp1(X[SIGMA, j], C_BI)
-        _translation_rates(j, X, c, f_I, o_I, work[5], dX)
-        mrp_rate1(X[SIGMA, j], X[OMEGA, j], dX[SIGMA, j])
-        _rotation_rates(j, X, c, u, C_BI, tau_I[j], mu_I[j], o_I, B_I, work, dX)
-
-
-@jit
-def _translation_rates(j, X, c, f_I, o_I, a_g_I, dX):
-    """``ṙ_j = v_j`` and ``v̇_j = f_j / m_j (+ n² (3 ô ôᵀ − E) r_j)`` into dX[R, j], dX[V, j], frame I
-    (``a_g_I`` (3,) scratch for the tidal acceleration)."""
-    v_I, v_dot_I = X[V, j], dX[V, j]
-    for i in range(3):
-        dX[R, j, i] = v_I[i]
-        v_dot_I[i] = f_I[j, i] / c.mass[j]
-    if c.gravity_gradient:
-        tidal_acceleration1(X[R, j], o_I, c.mean_motion, a_g_I)
+        r_I, v_I, sigma_BI, omega_B, h_B = X[R, j], X[V, j], X[SIGMA, j], X[OMEGA, j], X[H, j]
+        dcm_from_mrp1(sigma_BI, C_BI)
+        for i in range(3):   # ṙ = v, v̇ = f/m (+ tidal)
+            dX[R, j, i] = v_I[i]
+            dX[V, j, i] = f_I[j, i] / mass[j]
+        if c.gravity_gradient:
+            tidal_acceleration1(r_I, o_I, mean_motion, a_g_I)
+            for i in range(3):
+                dX[V, j, i] += a_g_I[i]
+        mrp_rate1(sigma_BI, omega_B, dX[SIGMA, j])
+        J = inertia[j]
+        for i in range(3):   # ḣ = u_h; J ω + h
+            dX[H, j, i] = u.hdot[j, i] * c.wheels[j]
+            H_B[i] = J[i, 0] * omega_B[0] + J[i, 1] * omega_B[1] + J[i, 2] * omega_B[2] + h_B[i]
+        for i in range(3):   # τ_B − ḣ − ω × (J ω + h)
+            tau_B[i] = C_BI[i, 0] * tau_I[j, 0] + C_BI[i, 1] * tau_I[j, 1] + C_BI[i, 2] * tau_I[j, 2] - dX[H, j, i]
+        tau_B[0] -= omega_B[1] * H_B[2] - omega_B[2] * H_B[1]
+        tau_B[1] -= omega_B[2] * H_B[0] - omega_B[0] * H_B[2]
+        tau_B[2] -= omega_B[0] * H_B[1] - omega_B[1] * H_B[0]
+        if c.gravity_gradient:
+            for i in range(3):
+                o_B[i] = C_BI[i, 0] * o_I[0] + C_BI[i, 1] * o_I[1] + C_BI[i, 2] * o_I[2]
+            gravity_gradient_torque1(o_B, J, mean_motion, tau_g_B)
+            for i in range(3):
+                tau_B[i] += tau_g_B[i]
+        if c.geomagnetic:   # C^{B/I} (μ × B_e)
+            magnetic_torque1(mu_I[j], B_I, tau_m_I)
+            for i in range(3):
+                tau_B[i] += C_BI[i, 0] * tau_m_I[0] + C_BI[i, 1] * tau_m_I[1] + C_BI[i, 2] * tau_m_I[2]
+        J_inv = c.inertia_inv[j]
         for i in range(3):
-            v_dot_I[i] += a_g_I[i]
-
-
-@jit
-def _rotation_rates(j, X, c, u, C_BI, tau_em_I, mu_I, o_I, B_I, work, dX):
-    """``ḣ_j = u_h,j`` and ``ω̇_j = J_j⁻¹ (τ_B − ḣ − ω × (J ω + h) + τ_g + C^{B/I} τ_m)`` into
-    dX[H, j], dX[OMEGA, j], body frame B_j; ``C_BI`` = C^{B_j/I}, ``tau_em_I``, ``mu_I`` satellite
-    j's EM torque and dipole (frame I); ``work`` (≥ 5, 3) scratch."""
-    omega_B, h_B, hdot_B = X[OMEGA, j], X[H, j], dX[H, j]
-    J = c.inertia[j]
-    H_B, tau_B = work[0], work[1]         # J ω + h (N·m·s), the torque sum (N·m)
-    o_B, tau_g_B, tau_m_I = work[2], work[3], work[4]
-    for i in range(3):
-        hdot_B[i] = u.hdot[j, i] * c.wheels[j]
-        H_B[i] = J[i, 0] * omega_B[0] + J[i, 1] * omega_B[1] + J[i, 2] * omega_B[2] + h_B[i]
-    for i in range(3):
-        tau_B[i] = C_BI[i, 0] * tau_em_I[0] + C_BI[i, 1] * tau_em_I[1] + C_BI[i, 2] * tau_em_I[2] - hdot_B[i]
-    tau_B[0] -= omega_B[1] * H_B[2] - omega_B[2] * H_B[1]
-    tau_B[1] -= omega_B[2] * H_B[0] - omega_B[0] * H_B[2]
-    tau_B[2] -= omega_B[0] * H_B[1] - omega_B[1] * H_B[0]
-    if c.gravity_gradient:
-        for i in range(3):
-            o_B[i] = C_BI[i, 0] * o_I[0] + C_BI[i, 1] * o_I[1] + C_BI[i, 2] * o_I[2]
-        gravity_gradient_torque1(o_B, J, c.mean_motion, tau_g_B)
-        for i in range(3):
-            tau_B[i] += tau_g_B[i]
-    if c.geomagnetic:   # C^{B/I} (μ × B_e)
-        magnetic_torque1(mu_I, B_I, tau_m_I)
-        for i in range(3):
-            tau_B[i] += C_BI[i, 0] * tau_m_I[0] + C_BI[i, 1] * tau_m_I[1] + C_BI[i, 2] * tau_m_I[2]
-    J_inv = c.inertia_inv[j]
-    for i in range(3):
-        dX[OMEGA, j, i] = J_inv[i, 0] * tau_B[0] + J_inv[i, 1] * tau_B[1] + J_inv[i, 2] * tau_B[2]
+            dX[OMEGA, j, i] = J_inv[i, 0] * tau_B[0] + J_inv[i, 1] * tau_B[1] + J_inv[i, 2] * tau_B[2]
 
 
 @jit
