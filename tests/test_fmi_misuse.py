@@ -147,7 +147,7 @@ def test_a_valid_header_before_bytes_that_are_no_state(host, plant, payload, wor
     r = run(host, plant, START + [line, "setstate 0", "step 0 1", "free"])
     assert r.clean, r.stderr
     assert [c.status for c in r.calls if c.line == line] == ["OK"]
-    refused(r, "setstate 0", "fmi2SetFMUstate", "these bytes are not an FMU state serialized by this FMU", words)
+    refused(r, "setstate 0", "setFMUstate: these bytes are not an FMU state serialized by this FMU", words)
     refused(r, "step 0 1", "fmi2DoStep")
 
 
