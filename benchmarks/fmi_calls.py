@@ -64,7 +64,7 @@ def fmu_calls(fmu: Path, calls: int, repeats: int) -> dict[str, float]:
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
-    c, f = slave.component, slave._functions
+    c, dll = slave.component, slave.dll   # the C functions, argument types set by FMPy
 
     def refs(names):
         return (fmi2ValueReference * len(names))(*[vr[n] for n in names])
@@ -75,7 +75,7 @@ def fmu_calls(fmu: Path, calls: int, repeats: int) -> dict[str, float]:
     many_out, many_in = refs(state), refs(inputs)
     out1, out_k = (fmi2Real * 1)(), (fmi2Real * len(state))()
     in1, in_k = (fmi2Real * 1)(0.0), (fmi2Real * len(inputs))(*([0.0] * len(inputs)))
-    get, set_, step, debug = f["fmi2GetReal"], f["fmi2SetReal"], f["fmi2DoStep"], f["fmi2SetDebugLogging"]
+    get, set_, step, debug = dll.fmi2GetReal, dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2SetDebugLogging
     empty = (fmi2ValueReference * 0)()
     clock = {"t": 0.0}
 

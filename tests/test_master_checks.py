@@ -24,6 +24,7 @@ from xml.etree import ElementTree as ET
 
 import pytest
 
+from cosim.algorithm.contracts import Contract
 from cosim.algorithm.master import Master
 from cosim.errors import MasterError
 from cosim.ssp.names import NS, SSD, q
@@ -479,6 +480,20 @@ def test_only_inputs_not_declared_open_warn_when_unconnected(ssp_dir, tmp_path, 
             "controller (EmffController) inputs mu_dc[1,1]..[5,3] are not connected: they keep their start values",
             "plant (OrbitPlant) inputs mu_dc[1,2]..[5,3] are not connected: they keep their start values"]
     assert leftovers(private_tmp) == []             # closed without running: removed at once
+
+
+def test_role_contracts_are_handed_in(ssp_dir, tmp_path, private_tmp):
+    """The master knows no role: what a component requires comes from the contract handed in for
+    it (here one for the plant); without one an unconnected input only warns."""
+    hostile = rewrite(ssp_dir / "EmffProposed.ssp", tmp_path / "h.ssp", _unconnect("plant", "hdot_cmd[2,"))
+    with pytest.raises(MasterError, match=r"plant \(OrbitPlant\) inputs hdot_cmd\[2,1\]\.\.\[2,3\] are not connected "
+                                          r"\(required by the plant's contract\)$"):
+        Master(hostile, contracts={"plant": Contract(required_inputs=("hdot_cmd",), reference="the plant's contract")})
+    stateless = rewrite(ssp_dir / "EmffProposed.ssp", tmp_path / "s.ssp", _unconnect("controller", "r[2,"))
+    with Master(stateless) as master:
+        assert master.warnings == ["controller (EmffController) inputs r[2,1]..[2,3] are not connected: they keep "
+                                   "their start values"]
+    assert leftovers(private_tmp) == []
 
 
 def test_a_shared_parameter_that_is_not_finite_is_refused_before_the_first_step(ssp_dir, tmp_path):

@@ -20,9 +20,7 @@ from ..fmi.python_slave import PythonSlave
 
 class Outputs:
     """The connected Real outputs of one source component (each variable once, however many
-    inputs it feeds), read with one ``fmi2GetReal`` into :attr:`buffer`. Calls go to the FMU's
-    functions directly, their arguments bound once (FMPy's wrappers cost more than the
-    transfer), and return the FMI status."""
+    inputs it feeds), read with one ``fmi2GetReal`` into :attr:`buffer`."""
 
     def __init__(self, source: Instance, vrs: list[int]):
         self.source = source

@@ -1,2 +1,2 @@
-"""SSP 1.0 archives of the EMFF systems: the writer (:mod:`.write`, used by ``build.py``) and the
-reader of the master (:mod:`.read`), with the names both use (:mod:`.names`)."""
+"""SSP 1.0 archives for the master: the reader (:mod:`.read`), the writer (:mod:`.write`) and the
+names both use (:mod:`.names`)."""
