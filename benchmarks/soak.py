@@ -19,7 +19,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from emff_system.cli import run_case  # noqa: E402
+from emff_system.runs import RunOptions, run_case  # noqa: E402
 from emff_system.metrics import wheel_shares  # noqa: E402
 from emff_system.scenarios import scenarios  # noqa: E402
 from orbit_plant.environment import Orbit  # noqa: E402
@@ -32,16 +32,16 @@ def main() -> int:
     parser.add_argument("--results", type=Path, default=ROOT / "results" / "soak")
     args = parser.parse_args()
     start = time.perf_counter()
-    result = run_case(args.ssp, "maintenance", args.results, orbits=args.orbits, output_interval=10.0,
-                      progress=False)
+    result = run_case(args.ssp, RunOptions(args.results, scenario="maintenance", orbits=args.orbits,
+                                           output_interval=10.0, progress=False))
     wall = time.perf_counter() - start
-    run, period, case = result["run"], Orbit().period, scenarios()["maintenance"]
+    run, period, case = result.run, Orbit().period, scenarios()["maintenance"]
     L_norm = np.linalg.norm(run["L"], axis=1)
     deviation = np.linalg.norm(wheel_shares(run, case.rw_count), axis=2).max(axis=1) / L_norm.max()
     position = np.abs(run["r"] - case.targets).max(axis=(1, 2))
     sigma = np.abs(run["sigma"]).max(axis=(1, 2))
     print(f"{args.orbits} orbits of maintenance in {wall:.0f} s wall; allocator failures: "
-          f"{result['summary']['allocator_failures']}")
+          f"{result.summary['allocator_failures']}")
     print("orbit  max pos err (m)  max |sigma|  max share dev  |L| at end (N m s)  max |L|")
     for k in range(args.orbits):
         sel = (run["t"] > k * period) & (run["t"] <= (k + 1) * period + 1e-6)

@@ -10,7 +10,7 @@ uniform within 1 %. The same checks are printed by ``python -m emff_system paper
 """
 import pytest
 
-from emff_system.cli import run_case
+from emff_system.runs import RunOptions, run_case
 from emff_system.scenarios import scenarios
 from emff_system.systems import systems_running
 
@@ -19,8 +19,8 @@ from emff_system.systems import systems_running
 def test_paper_cases_meet_the_acceptance_numbers(ssp_dir, tmp_path):
     checks = []
     for case in scenarios().values():
-        runs = {system: run_case(ssp_dir / f"{system}.ssp", case.name, tmp_path, orbits=case.orbits, plot=False,
-                                 progress=False) for system in systems_running(case.name)}
+        options = RunOptions(tmp_path, scenario=case.name, orbits=case.orbits, plot=False, progress=False)
+        runs = {system: run_case(ssp_dir / f"{system}.ssp", options).as_case() for system in systems_running(case.name)}
         checks += case.acceptance(runs)
     assert len(checks) == 11
     failed = [f"{name}: {measured}" for name, ok, measured in checks if not ok]

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -16,8 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from emff_system.errors import EXIT_ERROR
 from emff_system.recording import PARTIAL
-from emff_system.report import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED
+from emff_system.report import EXIT_OK
+from emff_system.signals import EXIT_INTERRUPTED, EXIT_TERMINATED
 
 ROOT = Path(__file__).resolve().parents[1]
 # EmffUnloading's maintenance: two satellites drift together by ~1 mm in 300 s; a min_distance just
@@ -170,3 +173,40 @@ def test_paper_interrupted_keeps_the_run_under_way(ssp_dir, tmp_path):
     case = summary["cases"][-1]
     assert case["complete"] is False and len(rows_of(folder / case["csv"])) == case["rows"] >= 3
     assert not list(folder.glob("*.png")) and not list(folder.glob(f"*{PARTIAL}"))
+
+
+# (milliseconds between the two signals, the signal): each spacing hits another phase of the stop (the
+# CSV's sync and rename, closing the FMUs, the summary, removing the extraction folder)
+SECOND_SIGNALS = [(0, signal.SIGINT), (2, signal.SIGTERM), (5, signal.SIGINT), (10, signal.SIGTERM),
+                  (15, signal.SIGINT), (20, signal.SIGTERM)]
+
+
+def test_a_second_signal_soon_after_the_first_leaves_a_whole_result(ssp_dir, tmp_path):
+    """Two signals 0-20 ms apart, whichever phase of the stop the second one hits: the exit status
+    of the signal, no traceback, the rows in the CSV the message and summary.json name (no
+    ``.partial`` left), summary.json whole, no extraction folder left in the temporary folder."""
+    runs = []
+    for spacing, signum in SECOND_SIGNALS:   # all at once: the start-up (the longest part) is shared
+        folder, private = tmp_path / f"run{spacing}", tmp_path / f"tmp{spacing}"
+        private.mkdir()
+        env = {**environment(), "TMPDIR": str(private)}
+        process = subprocess.Popen(command("run", ssp_dir / "EmffProposed.ssp", *LONG, "--quiet", "-o", folder),
+                                   cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        runs.append((spacing, signum, folder, private, process))
+    for spacing, signum, folder, _, process in runs:
+        wait_for_rows(folder / f"EmffProposed_maintenance.csv{PARTIAL}", 3, process)
+        process.send_signal(signum)
+        time.sleep(spacing / 1000)
+        process.send_signal(signum)
+    for spacing, signum, folder, private, process in runs:
+        code, out, err = finish(process)
+        said = f"spacing {spacing} ms, {signum.name}: {err}"
+        assert code == (EXIT_INTERRUPTED if signum == signal.SIGINT else EXIT_TERMINATED), said
+        assert "Traceback" not in err and "Exception ignored" not in err, said
+        named = re.findall(r"kept in (\S+\.csv);", err)
+        summary = json.loads((folder / "summary.json").read_text())
+        assert summary["complete"] is False and len(named) == 1, said
+        assert tmp_path / named[0] == folder / summary["csv"] and (folder / summary["csv"]).is_file(), said
+        assert not list(folder.glob(f"*{PARTIAL}")) and not list(folder.glob(".summary.json*")), said
+        assert len(rows_of(folder / summary["csv"])) == summary["rows"], said
+        assert not list(private.glob("emff_master_*")), said

@@ -12,10 +12,11 @@ from fmpy.validation import validate_fmu
 
 from emff_controller.kinematics import ControllerParams, control
 from emff_system import reference_loop
-from emff_system.cli import main as cli_main, run_case
+from emff_system.cli import main as cli_main
 from emff_system.errors import MasterError
 from emff_system.master import Master
 from emff_system.recording import Recording
+from emff_system.runs import RunOptions, run_case
 from emff_system.scenarios import reconfiguration_start, scenarios
 from emff_system.ssp.write import validate_ssp
 from emff_system.systems import SYSTEMS
@@ -421,20 +422,21 @@ def test_cli_instantaneous_runs_step_whole_ac_periods(ssp_dir, tmp_path, capsys)
     reconfiguration); ``step_mean`` feeds the controller the plant's step means; ``--step-size ac``
     gives the averaged model the same step; a bad step is refused."""
     ssp = ssp_dir / "EmffProposed.ssp"
-    instantaneous = run_case(ssp, "reconfiguration", tmp_path, stop_time=1.0, em_model=1, output_interval=0.125,
-                             plot=False, progress=False)
-    assert instantaneous["summary"]["step_size"] == 0.125 and not instantaneous["summary"]["step_mean"]
-    assert instantaneous["stem"] == "EmffProposed_reconfiguration_instantaneous"
-    assert np.allclose(np.diff(instantaneous["run"]["t"]), 0.125, rtol=0, atol=1e-12)
-    averaged = run_case(ssp, "reconfiguration", tmp_path, stop_time=1.0, step_size="ac", plot=False, progress=False)
-    assert averaged["summary"]["step_size"] == 0.125 and averaged["stem"] == "EmffProposed_reconfiguration_ac"
-    mean = run_case(ssp, "reconfiguration", tmp_path, stop_time=1.0, em_model=1, step_mean=True, plot=False,
-                    progress=False)
-    assert mean["stem"] == "EmffProposed_reconfiguration_instantaneous_mean"
+    instantaneous = run_case(ssp, RunOptions(tmp_path, scenario="reconfiguration", stop_time=1.0, em_model=1,
+                                             output_interval=0.125, plot=False, progress=False))
+    assert instantaneous.summary["step_size"] == 0.125 and not instantaneous.summary["step_mean"]
+    assert instantaneous.stem == "EmffProposed_reconfiguration_instantaneous"
+    assert np.allclose(np.diff(instantaneous.run["t"]), 0.125, rtol=0, atol=1e-12)
+    averaged = run_case(ssp, RunOptions(tmp_path, scenario="reconfiguration", stop_time=1.0, step_size="ac",
+                                        plot=False, progress=False))
+    assert averaged.summary["step_size"] == 0.125 and averaged.stem == "EmffProposed_reconfiguration_ac"
+    mean = run_case(ssp, RunOptions(tmp_path, scenario="reconfiguration", stop_time=1.0, em_model=1, step_mean=True,
+                                    plot=False, progress=False))
+    assert mean.stem == "EmffProposed_reconfiguration_instantaneous_mean"
     # L is published from the end state either way: it differs because the controller saw another state
-    assert not np.array_equal(mean["run"]["L"][-1], instantaneous["run"]["L"][-1])
-    assert run_case(ssp, "maintenance", tmp_path, stop_time=0.5, em_model=1, plot=False,
-                    progress=False)["summary"]["step_size"] == 0.25   # ω_f = 8π
+    assert not np.array_equal(mean.run["L"][-1], instantaneous.run["L"][-1])
+    assert run_case(ssp, RunOptions(tmp_path, scenario="maintenance", stop_time=0.5, em_model=1, plot=False,
+                                    progress=False)).summary["step_size"] == 0.25   # ω_f = 8π
     with pytest.raises(SystemExit) as exit_info:
         cli_main(["run", str(ssp), "--step-size", "fast"])
     assert exit_info.value.code == 2 and "neither a step in s nor 'ac'" in capsys.readouterr().err
@@ -446,14 +448,15 @@ def test_cli_near_field_model_runs_the_coils_of_the_set_radius(ssp_dir, tmp_path
     ssp = ssp_dir / "EmffProposed.ssp"
 
     def run(em_model, radius=None):
-        overrides = [("plant", f"coil_radius[{j}]", str(radius)) for j in range(1, 6)] if radius else []
-        return run_case(ssp, "reconfiguration", tmp_path / f"{em_model}_{radius}", stop_time=2.0, em_model=em_model,
-                        output_interval=0.125, plot=False, progress=False, overrides=overrides)
+        overrides = tuple(("plant", f"coil_radius[{j}]", str(radius)) for j in range(1, 6)) if radius else ()
+        return run_case(ssp, RunOptions(tmp_path / f"{em_model}_{radius}", scenario="reconfiguration", stop_time=2.0,
+                                        em_model=em_model, output_interval=0.125, plot=False, progress=False,
+                                        overrides=overrides))
 
     far, large, small = run(1), run(2, 2.0), run(2, 1e-3)
-    assert large["stem"] == "EmffProposed_reconfiguration_nearfield" and large["summary"]["step_size"] == 0.125
-    moved = np.abs(far["run"]["r"][-1] - far["run"]["r"][0]).max()
-    large_change = np.abs(large["run"]["r"][-1] - far["run"]["r"][-1]).max()
-    small_change = np.abs(small["run"]["r"][-1] - far["run"]["r"][-1]).max()
+    assert large.stem == "EmffProposed_reconfiguration_nearfield" and large.summary["step_size"] == 0.125
+    moved = np.abs(far.run["r"][-1] - far.run["r"][0]).max()
+    large_change = np.abs(large.run["r"][-1] - far.run["r"][-1]).max()
+    small_change = np.abs(small.run["r"][-1] - far.run["r"][-1]).max()
     assert large_change > 1e-2 * moved          # measured 0.06
     assert small_change < 0.1 * large_change    # measured 0.03: the closed loop amplifies even 1e-8 force changes

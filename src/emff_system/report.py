@@ -10,10 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .errors import EXIT_ERROR, EXIT_USAGE
 from .scenarios import Check, Scenario
+from .signals import EXIT_INTERRUPTED, EXIT_TERMINATED
 from .systems import systems_running
 
-EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 3, 130, 143
+EXIT_OK, EXIT_FAILED = 0, 3   # the run finished: every check that applies passed, or one failed
 EXIT_STATUS = f"""exit status:
   {EXIT_OK:>3}  the run finished; every acceptance check that applies passed
   {EXIT_ERROR:>3}  error: a file could not be read, an FMU failed, ... (one line on stderr says what);

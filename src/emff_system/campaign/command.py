@@ -15,20 +15,26 @@ import json
 import math
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from orbit_plant.environment import Orbit
 
-from ..arguments import positive, step_argument
-from ..errors import MasterError
+from ..arguments import ROOT, positive, step_argument
+from ..errors import EXIT_ERROR, EXIT_USAGE, CommandError, MasterError
 from ..master import Master
-from ..report import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, EXIT_USAGE
+from ..report import EXIT_OK
 from ..scenarios import DEFAULT_SCENARIO, scenarios
+from ..signals import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
 from .progress import CampaignProgress
 from .spec import SPREAD_UNITS, SPREADS, CampaignError, Nominal, Spec, SpecError, check_against, from_toml, make
 from .worker import Job
+
+if TYPE_CHECKING:
+    from .store import Store
 
 EXIT_STATUS_CAMPAIGN = f"""exit status:
   {EXIT_OK:>3}  every sample finished (failed and diverged samples are results: see their rows)
@@ -79,12 +85,12 @@ def _range(text: str) -> tuple[float, float]:
     return _number_list(low)[0], _number_list(high)[0]
 
 
-def add_parser(sub, root: Path, epilog: str, formatter) -> None:
+def add_parser(sub, formatter) -> None:
     """The ``campaign`` subcommand."""
     names = list(scenarios())
     p = sub.add_parser("campaign", help="Monte Carlo campaign or gain sweep on Dask: one Parquet row per sample, "
                                         "a summary and plots (docs/campaigns.md)",
-                       description=__doc__, epilog=epilog, formatter_class=formatter)
+                       description=__doc__, epilog=EXIT_STATUS_CAMPAIGN, formatter_class=formatter)
     p.add_argument("--spec", type=Path, metavar="TOML", help="the campaign as a TOML file; options given here win")
     p.add_argument("--ssp", type=Path, help="the SSP system to run (default: ssp/EmffProposed.ssp)")
     p.add_argument("--scenario", choices=names, metavar="NAME", help=f"{', '.join(names)} (default: {DEFAULT_SCENARIO})")
@@ -129,10 +135,10 @@ def add_parser(sub, root: Path, epilog: str, formatter) -> None:
                         "settings>)")
     p.add_argument("--force", action="store_true", help="replace the results of another campaign in --out")
     p.add_argument("--quiet", action="store_true", help="print no progress")
-    p.set_defaults(handler=lambda args: cmd_campaign(args, root))
+    p.set_defaults(handler=cmd_campaign)
 
 
-def spec_of(args, root: Path) -> Spec:
+def spec_of(args: argparse.Namespace) -> Spec:
     """The spec of the TOML file and the options (the options win)."""
     values = from_toml(args.spec) if args.spec else {}
     if args.orbits is not None or args.stop_time is not None:   # the command line's length replaces the file's
@@ -145,7 +151,7 @@ def spec_of(args, root: Path) -> Spec:
     for name in ("vary", "grid", "set"):
         if getattr(args, name):
             values[name] = {**values.get(name, {}), **dict(getattr(args, name))}
-    ssp = args.ssp or (Path(values["ssp"]) if "ssp" in values else root / "ssp" / "EmffProposed.ssp")
+    ssp = args.ssp or (Path(values["ssp"]) if "ssp" in values else ROOT / "ssp" / "EmffProposed.ssp")
     if args.spec and "ssp" in values and not args.ssp and not ssp.is_absolute():
         ssp = args.spec.parent / ssp   # a path in the file is relative to the file
     values["ssp"] = str(ssp.resolve())
@@ -238,13 +244,51 @@ def default_out(key: dict, scenario: str) -> Path:
     return Path("results") / f"campaign_{scenario}_{digest}"
 
 
-def cmd_campaign(args, root: Path) -> int:
-    from . import engine, report   # Dask, pyarrow and matplotlib: imported when a campaign runs
-    from ..cli import Terminated   # SIGTERM (the command line's handler)
-    from .store import SUMMARY, Store
+@dataclass(frozen=True)
+class _Campaign:
+    """A campaign checked and its output folder opened, ready to run."""
+
+    spec: Spec
+    job: Job
+    nominal: Nominal
+    store: Store
+    ssp: bytes     # the SSP archive's bytes
+    key: dict      # :meth:`Spec.key`: what decides the samples' results
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from . import engine   # Dask, pyarrow and matplotlib: imported when a campaign runs
+
+    campaign = _opened(args)
+    spec, job, store = campaign.spec, campaign.job, campaign.store
+    if spec.ac_frequency is not None and spec.em_model == 0:
+        print("warning: omega_f acts in the instantaneous and near-field models only (--em-model 1, 2); the averaged "
+              "model ignores it",
+              file=sys.stderr)
+    done = len(store.finished() & set(range(spec.total)))
+    where = args.scheduler or f"a LocalCluster of {args.workers} worker process{'es' * (args.workers > 1)}"
+    print(f"campaign {spec.scenario}: {spec.total} samples of {job.stop_time:g} s "
+          f"({job.stop_time / Orbit().period:.3g} orbits) into {store.folder}"
+          + (f", {done} done before: resuming" if done else "") + f"; on {where}", file=sys.stderr, flush=True)
+    progress = None if args.quiet else CampaignProgress(resumed=done)
+    try:
+        outcome = engine.run(spec, job, campaign.nominal, store, campaign.ssp, args.workers, args.scheduler, progress,
+                             warn=lambda text: print(text, file=sys.stderr))
+    except (OSError, TimeoutError, ValueError) as exc:   # the cluster cannot be reached or started, a row not written
+        raise CommandError(f"{type(exc).__name__}: {exc}") from None
+    except Terminated:
+        raise Terminated(f"terminated: the finished samples' rows are kept in {store.folder}; rerun the same "
+                         f"command to resume") from None
+    return _reported(campaign, outcome)
+
+
+def _opened(args: argparse.Namespace) -> _Campaign:
+    """The campaign of ``args``, checked against its SSP, and its output folder opened (resuming the
+    samples already there)."""
+    from .store import Store   # pyarrow: imported when a campaign runs
 
     try:
-        spec = spec_of(args, root)
+        spec = spec_of(args)
         if args.workers < 1:
             raise SpecError(f"--workers {args.workers}: need at least 1")
         if not Path(spec.ssp).is_file():
@@ -253,39 +297,23 @@ def cmd_campaign(args, root: Path) -> int:
         data = Path(spec.ssp).read_bytes()
         key = spec.key(data)
         job, nominal = prepare(spec, key["ssp_sha256"])
-        out = args.out or default_out(key, spec.scenario)
-        store = Store(out)
+        store = Store(args.out or default_out(key, spec.scenario))
         store.open(key, args.force, data)
-    except (SpecError, CampaignError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
     except OSError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
-    if spec.ac_frequency is not None and spec.em_model == 0:
-        print("warning: omega_f acts in the instantaneous and near-field models only (--em-model 1, 2); the averaged "
-              "model ignores it",
-              file=sys.stderr)
-    done = len(store.finished() & set(range(spec.total)))
-    where = args.scheduler or f"a LocalCluster of {args.workers} worker process{'es' * (args.workers > 1)}"
-    print(f"campaign {spec.scenario}: {spec.total} samples of {job.stop_time:g} s "
-          f"({job.stop_time / Orbit().period:.3g} orbits) into {out}"
-          + (f", {done} done before: resuming" if done else "") + f"; on {where}", file=sys.stderr, flush=True)
-    progress = None if args.quiet else CampaignProgress(resumed=done)
-    try:
-        outcome = engine.run(spec, job, nominal, store, data, args.workers, args.scheduler, progress,
-                             warn=lambda text: print(text, file=sys.stderr))
-    except (OSError, TimeoutError, ValueError) as exc:   # the cluster cannot be reached or started, a row not written
-        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return EXIT_ERROR
-    except Terminated:
-        print(f"terminated: the finished samples' rows are kept in {out}; rerun the same command to resume",
-              file=sys.stderr)
-        return EXIT_TERMINATED
-    rows = store.table(below=spec.total)
+        raise CommandError(str(exc)) from None
+    return _Campaign(spec, job, nominal, store, data, key)
+
+
+def _reported(campaign: _Campaign, outcome) -> int:
+    """The summary, table and plots of every sample finished so far; the exit status."""
+    from . import report
+    from .store import SUMMARY
+
+    spec, out = campaign.spec, campaign.store.folder
+    rows = campaign.store.table(below=spec.total)
     summary = report.summarise(rows, spec)
-    summary.update({"settings": key, "this_run": {"ran": outcome.ran, "elapsed_s": outcome.elapsed,
-                                                  "startup_s": outcome.startup, "workers": outcome.workers}})
+    summary.update({"settings": campaign.key, "this_run": {"ran": outcome.ran, "elapsed_s": outcome.elapsed,
+                                                           "startup_s": outcome.startup, "workers": outcome.workers}})
     title = f"{Path(spec.ssp).stem} / {spec.scenario}"
     figures = []
     if rows.num_rows:
@@ -295,8 +323,7 @@ def cmd_campaign(args, root: Path) -> int:
     try:
         (out / SUMMARY).write_text(json.dumps(_finite({**summary, "units": report.UNITS}), indent=1) + "\n")
     except OSError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
+        raise CommandError(str(exc)) from None
     print(f"\n{title}: campaign of {spec.total} samples")
     print(report.table(summary))
     shown = ", ".join(p.name for p in figures if p is not None)

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import UsageError
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:   # pragma: no cover
@@ -57,12 +59,12 @@ WRITES = {"position": ("r0",), "velocity": ("v0",), "attitude": ("sigma0",), "ra
           "mass": ("mass", "r0", "v0"), "inertia": ("inertia",), "ac_frequency": ("ac_frequency",)}
 
 
-class SpecError(ValueError):
-    """A spec that cannot run: a message naming the key (a usage error on the command line)."""
+class SpecError(UsageError, ValueError):
+    """A spec that cannot run: a message naming the key."""
 
 
-class CampaignError(Exception):
-    """The SSP or the output folder cannot take this campaign (a usage error on the command line)."""
+class CampaignError(UsageError):
+    """The SSP or the output folder cannot take this campaign."""
 
 
 @dataclass(frozen=True)
