@@ -70,8 +70,8 @@ class Destination:
     ``results``, or ``output`` itself (``force``: over an older result)."""
 
     results: Path
-    output: Path | None = None
-    force: bool = False
+    output: Path | None
+    force: bool
 
     @classmethod
     def of(cls, args) -> "Destination":

@@ -51,7 +51,7 @@ class Stop:
     SIGNALS = {signal.SIGINT: ("interrupted (SIGINT)", "Ctrl-C", EXIT_INTERRUPTED),
                signal.SIGTERM: ("terminated (SIGTERM)", "SIGTERM", EXIT_TERMINATED)}
 
-    def __init__(self, clean_up: Callable[[], None] = lambda: None):
+    def __init__(self, clean_up: Callable[[], None]):
         self.clean_up = clean_up
         self.signum: int | None = None
         self.abort: Callable[[str], str] | None = None

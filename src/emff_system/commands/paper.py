@@ -62,7 +62,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     files = [f"{stem}{ext}" for stem in stems.values() for ext in (".csv", ".png")] + [SUMMARY]
     where = Destination.of(args)
     folder, made = where.make(f"paper{tag}", files)
-    with Stop(clean_up=remove_folders) as stop:   # until all is written: a second signal is remembered
+    with Stop(clean_up=remove_folders) as stop:   # kept until all is written and the folders removed
         results: dict[tuple[str, str], RunResult] = {}
         try:
             for case, system, ssp in plan:

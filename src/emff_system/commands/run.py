@@ -65,7 +65,7 @@ def _run(args: argparse.Namespace, ssp: Path) -> int:
                          step_size=step_size, output_interval=args.output_interval, em_model=args.em_model,
                          step_mean=args.step_mean, jacobi=args.jacobi, plot=not args.no_plot,
                          progress=not args.quiet, overrides=tuple(args.set), record=tuple(args.record))
-    with Stop(clean_up=remove_folders) as stop:   # until all is written: a second signal is remembered
+    with Stop(clean_up=remove_folders) as stop:   # kept until all is written and the folders removed
         try:
             result = run_case(ssp, options, stop)
         except BaseException:
