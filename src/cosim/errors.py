@@ -2,7 +2,10 @@
 
 
 class MasterError(RuntimeError):
-    """A component failed, or the SSP or its parameters are unusable."""
+    """A component failed, or the SSP or its parameters are unusable. A command line exits with
+    ``exit_status`` after printing it."""
+
+    exit_status = 1
 
 
 def one_line(problem: object, limit: int = 400) -> str:
