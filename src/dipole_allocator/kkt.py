@@ -121,10 +121,11 @@ def _evaluate(p, x, end, w):
     end.mu_cos_I[:] = (x[n3:] * p.mu_s).reshape(n, 3)
     constraints(p.objective, p.r_I, end.mu_sin_I, end.mu_cos_I, p.f_cmd_I, p.tau_cmd_I, w.res, w.J, w.f, w.t,
                 w.Jf_all, w.Jt_all)
-    res_hat = w.res * p.rows
+    J, J_hat, rows, mu_s = w.J, w.J_hat, p.rows, p.mu_s   # (locals in loops: no record access per element)
+    res_hat = w.res * rows
     for i in range(nc):
         for q in range(nx):
-            w.J_hat[i, q] = w.J[i, q] * p.rows[i] * p.mu_s
+            J_hat[i, q] = J[i, q] * rows[i] * mu_s
     if p.objective == MIN_TORQUE:
         torque_scale = p.force * p.length
         w.tau_hat[:] = w.t.reshape(n3) / torque_scale
@@ -187,9 +188,10 @@ def _lift_inertia(p, tracking, w):
     except Exception:
         return False
     floor = TRACKING_MARGIN * p.regularisation if tracking else INERTIA_MARGIN
+    H = w.H
     if lowest < floor:
-        for i in range(w.H.shape[0]):
-            w.H[i, i] += floor - lowest
+        for i in range(H.shape[0]):
+            H[i, i] += floor - lowest
     return True
 
 
@@ -197,21 +199,21 @@ def _lift_inertia(p, tracking, w):
 def _kkt_step(grad, res_hat, w):
     """(finite, step): the solution (dx̂, dν̂) of ``[H + δE, Ĵᵀ; Ĵ, 0] step = −[∇L; ĉ]`` (δ =
     LEVENBERG_DAMPING); finite False if it is singular or not finite."""
-    nx, nc = w.H.shape[0], w.J_hat.shape[0]
-    K = w.K
+    H, J_hat, K, rhs = w.H, w.J_hat, w.K, w.rhs
+    nx, nc = H.shape[0], J_hat.shape[0]
     for i in range(nx):
         for q in range(nx):
-            K[i, q] = w.H[i, q]
+            K[i, q] = H[i, q]
         K[i, i] += LEVENBERG_DAMPING
         for q in range(nc):
-            K[i, nx + q] = w.J_hat[q, i]
-            K[nx + q, i] = w.J_hat[q, i]
-    w.rhs[:nx] = -grad
-    w.rhs[nx:] = -res_hat
+            K[i, nx + q] = J_hat[q, i]
+            K[nx + q, i] = J_hat[q, i]
+    rhs[:nx] = -grad
+    rhs[nx:] = -res_hat
     try:
-        step = np.linalg.solve(K, w.rhs)
+        step = np.linalg.solve(K, rhs)
     except Exception:
-        return False, w.rhs
+        return False, rhs
     return bool(np.all(np.isfinite(step))), step
 
 

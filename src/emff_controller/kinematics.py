@@ -194,6 +194,7 @@ def null_space_law(t, r_I, v_I, sigma_BI, omega_B, h_B, c, tau_ext_I, f_cmd_I, t
 def _known_inputs(t, r_I, C_BI, c, tau_ext_I, f_g_I, tau_known_B):
     """The known external inputs into f_g_I (n, 3), N, frame I (the tidal force, paper eq. 1) and
     tau_known_B (n, 3), N·m, body frames (τ_g and C^{B_j/I} tau_ext_I); returns L̇ (3,), N·m, frame I."""
+    mass, inertia = c.mass, c.inertia
     n = r_I.shape[0]
     o_I, o_B, a_g_I = np.empty(3), np.empty(3), np.empty(3)
     if c.gravity_gradient:
@@ -201,9 +202,9 @@ def _known_inputs(t, r_I, C_BI, c, tau_ext_I, f_g_I, tau_known_B):
         for j in range(n):
             tidal_acceleration1(r_I[j], o_I, c.mean_motion, a_g_I)
             for i in range(3):
-                f_g_I[j, i] = c.mass[j] * a_g_I[i]
+                f_g_I[j, i] = mass[j] * a_g_I[i]
                 o_B[i] = C_BI[j, i, 0] * o_I[0] + C_BI[j, i, 1] * o_I[1] + C_BI[j, i, 2] * o_I[2]
-            gravity_gradient_torque1(o_B, c.inertia[j], c.mean_motion, tau_known_B[j])
+            gravity_gradient_torque1(o_B, inertia[j], c.mean_motion, tau_known_B[j])
     L_dot_I = np.zeros(3)
     r_x_f_I = np.empty(3)
     for j in range(n):
@@ -243,6 +244,7 @@ def _wheel_errors(omega_B, h_B, C_BI, L_I, L_dot_I, c, wheel_d_B, dv):
 def _feedback(r_I, v_I, sigma_BI, omega_B, h_B, c, C_BI, r_j1_I, L_I, L_dot_I, f_g_I, tau_known_B):
     """``w = −K1 δq − K2 δv − Sᵀ u_d`` (K,), with ``Sᵀ u_d = u_d,s − A_sᵀ q`` and
     ``q = C^{I/B_m} u_d,m`` (frame I); rows as ζ (module docstring)."""
+    mass, inertia = c.mass, c.inertia
     n, m = r_I.shape[0], c.rw_count
     a, wh = 3 * (n - 1), 6 * n - 3           # first attitude and wheel rows of ζ
     K = 6 * n + 3 * m - 6
@@ -260,10 +262,10 @@ def _feedback(r_I, v_I, sigma_BI, omega_B, h_B, c, C_BI, r_j1_I, L_I, L_dot_I, f
             k = 3 * (j - 1) + i
             dq[k] = r_I[j, i] - c.r_d[j, i]
             dv[k] = v_I[j, i]
-            ud[k] = f_g_I[j, i] + c.mass[j] * r_x_q_I[i]
+            ud[k] = f_g_I[j, i] + mass[j] * r_x_q_I[i]
     sigma_BD, q_B = np.empty(3), np.empty(3)
     for j in range(n):
-        J, C_j = c.inertia[j], C_BI[j]
+        J, C_j = inertia[j], C_BI[j]
         mrp_error1(sigma_BI[j], c.sigma_d[j], sigma_BD)
         for i in range(3):
             q_B[i] = C_j[i, 0] * q_I[0] + C_j[i, 1] * q_I[1] + C_j[i, 2] * q_I[2]
@@ -286,6 +288,7 @@ def _feedback(r_I, v_I, sigma_BI, omega_B, h_B, c, C_BI, r_j1_I, L_I, L_dot_I, f
 def _woodbury(c, C_BI, r_j1_I, w):
     """``z = G⁻¹ y`` (3,), frame I, with ``y = A_s W⁻¹ w`` and ``G = E + A_s W⁻¹ A_sᵀ`` (module
     docstring)."""
+    mass, inertia = c.mass, c.inertia
     n, m = C_BI.shape[0], c.rw_count
     a, wh = 3 * (n - 1), 6 * n - 3
     y, G = np.zeros(3), np.zeros((3, 3))
@@ -295,12 +298,12 @@ def _woodbury(c, C_BI, r_j1_I, w):
         d2 = r_j1_I[j, 0] * r_j1_I[j, 0] + r_j1_I[j, 1] * r_j1_I[j, 1] + r_j1_I[j, 2] * r_j1_I[j, 2]
         for i in range(3):
             y[i] += r_x_w_I[i]
-            G[i, i] += c.mass[j] * d2
+            G[i, i] += mass[j] * d2
             for k in range(3):
-                G[i, k] -= c.mass[j] * r_j1_I[j, i] * r_j1_I[j, k]
+                G[i, k] -= mass[j] * r_j1_I[j, i] * r_j1_I[j, k]
     JtC = np.empty(3)                        # row p of J_jᵀ C^{B_j/I}
     for j in range(n):
-        J, C_j = c.inertia[j], C_BI[j]
+        J, C_j = inertia[j], C_BI[j]
         for i in range(3):
             y[i] += C_j[0, i] * w[a + 3 * j] + C_j[1, i] * w[a + 3 * j + 1] + C_j[2, i] * w[a + 3 * j + 2]
         for p in range(3):                   # G += Cᵀ (Jᵀ C)
@@ -324,6 +327,7 @@ def _woodbury(c, C_BI, r_j1_I, w):
 def _commands(c, C_BI, r_j1_I, w, z_I, f_cmd_I, tau_cmd_I, hdot_cmd_B):
     """``[w − A_sᵀ z ; −C^{B_m/I} z]``, then [B]⁻¹ (the wheel torques added to the attitude rows
     j ≤ m): the commands into f_cmd_I, tau_cmd_I (frame I) and hdot_cmd_B (body frames), (n, 3)."""
+    mass, inertia = c.mass, c.inertia
     n, m = C_BI.shape[0], c.rw_count
     a, wh = 3 * (n - 1), 6 * n - 3
     f_cmd_I[0, 0] = f_cmd_I[0, 1] = f_cmd_I[0, 2] = 0.0
@@ -331,11 +335,11 @@ def _commands(c, C_BI, r_j1_I, w, z_I, f_cmd_I, tau_cmd_I, hdot_cmd_B):
     for j in range(1, n):
         cross1(r_j1_I[j], z_I, r_x_z_I)
         for i in range(3):
-            f_cmd_I[j, i] = w[3 * (j - 1) + i] + c.mass[j] * r_x_z_I[i]
+            f_cmd_I[j, i] = w[3 * (j - 1) + i] + mass[j] * r_x_z_I[i]
             f_cmd_I[0, i] -= f_cmd_I[j, i]
     z_B, tau_B = np.empty(3), np.empty(3)
     for j in range(n):
-        J, C_j = c.inertia[j], C_BI[j]
+        J, C_j = inertia[j], C_BI[j]
         for i in range(3):
             hdot_cmd_B[j, i] = 0.0
         if j < m:
