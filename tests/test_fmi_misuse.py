@@ -4,6 +4,8 @@ fmi2Error with one message naming the call and the variable, and a clean exit. A
 exits without fmi2FreeInstance exits cleanly, and instantiate/free cycles keep memory flat."""
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from c_host.script_host import Fmu, compile_failing_allocator, compile_script_host, run
@@ -162,7 +164,7 @@ def test_out_of_memory_in_the_shim_is_an_error_never_a_crash(host, plant, tmp_pa
         r = run(host, plant, script, env={"LD_PRELOAD": str(preload), "FAIL_IN": "/binaries/linux64/OrbitPlant.so",
                                           "FAIL_ALLOCATION": str(nth)})
         assert r.clean, (nth, r.returncode, r.stderr[-2000:])
-        calls = [c for c in r.calls if "out of memory" in c.errors()]
+        calls = [c for c in r.calls if re.match(r"fmi2\w+: out of memory", c.errors())]
         if not calls:
             break
         assert len(calls) == 1 and calls[0].status in ("Error", "NULL"), (nth, calls)
