@@ -21,7 +21,7 @@ def test_core_imports_no_fmi_package():
 
 
 # Each package may import only the packages of lower layers (and itself); modelbase none.
-LAYERS = {"modelbase": 0, "orbit_plant": 1, "fmi_adapter": 1, "emff_controller": 2, "dipole_allocator": 2,
+LAYERS = {"modelbase": 0, "orbit_plant": 1, "emff_controller": 2, "dipole_allocator": 2, "fmi_adapter": 2,
           "emff_fmus": 3, "emff_system": 4}
 
 
