@@ -183,8 +183,10 @@ def test_swap_in_a_pythonfmu_controller_and_run_it(user_fmu, ssp_dir, tmp_path):
     assert any(note.startswith("controller (MyPD) has no parameter r_d[1,1]..[5,3]") for note in notes)
     assert any("rw_count" in note for note in notes)
     assert "rw_count" not in ssv(out, "resources/unloading/controller.ssv")
+    with zipfile.ZipFile(out) as archive:   # the inputs meant to stay unconnected travel along
+        assert 'openInputs="controller.mu_dc plant.mu_dc"' in archive.read(SSD).decode()
     with Master(out, contracts=role_contracts()) as master:
-        assert not [note for note in master.notes + master.warnings if note.startswith("controller")]   # nothing left to skip
+        assert not [line for line in master.notes + master.warnings if line.startswith("controller")]   # none to skip
         recording = master.run(stop_time=20.0, record=["controller.f_cmd", "allocator.failures", "plant.v"])
     assert recording.column("allocator.failures")[-1] == 0
     assert np.abs(recording.column("controller.f_cmd[2,1]")).max() > 0.0

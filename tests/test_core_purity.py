@@ -45,7 +45,8 @@ def forbidden(package: str, imported: str) -> bool:
 
 
 def test_packages_import_only_lower_layers():
-    assert forbidden("cosim", "orbit_plant") and forbidden("cosim", "emff_system") and not forbidden("cosim", "modelbase")
+    assert forbidden("cosim", "orbit_plant") and forbidden("cosim", "emff_system")   # the check can fail
+    assert not forbidden("cosim", "modelbase")
     assert {p.name for p in SRC.iterdir() if p.is_dir() and any(p.glob("*.py"))} == set(LAYERS)
     upward = [f"{path.relative_to(SRC)} imports {package}"
               for path in sorted(SRC.rglob("*.py"))

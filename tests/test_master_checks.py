@@ -340,7 +340,8 @@ CASES = {
                       r"stepSize = 'fast' is not a finite positive number"),
     "order unknown": (lambda tmp, base: rewrite(base, tmp / "h.ssp", annotation(order="controller allocator plant2")),
                       r"order 'controller allocator plant2' names no component 'plant2' and leaves out plant"),
-    "open input of no component": (lambda tmp, base: rewrite(base, tmp / "h.ssp", annotation(openInputs="plant.mu_dc pump.x")),
+    "open input of no component": (lambda tmp, base: rewrite(base, tmp / "h.ssp",
+                                                             annotation(openInputs="plant.mu_dc pump.x")),
                                    r"openInputs names 'pump\.x', not component\.input of a component \(controller, "),
     "order twice": (lambda tmp, base: rewrite(base, tmp / "h.ssp", annotation(order="plant allocator plant")),
                     r"order 'plant allocator plant' names plant more than once and leaves out controller"),
@@ -507,7 +508,8 @@ def test_a_shared_parameter_that_is_not_finite_is_refused_before_the_first_step(
         text = src.read(PLANT_SSV).decode()
     bound = re.sub(r'(<ssv:Parameter name="ac_frequency">\s*<ssv:Real value=")[^"]+', r"\1NaN", text)
     assert bound != text   # the allocator's stays finite
-    with Master(rewrite(ssp_dir / "EmffProposed.ssp", tmp_path / "nan.ssp", members={PLANT_SSV: bound.encode()})) as master:
+    with Master(rewrite(ssp_dir / "EmffProposed.ssp", tmp_path / "nan.ssp",
+                        members={PLANT_SSV: bound.encode()})) as master:
         with pytest.raises(MasterError, match=r"^parameter ac_frequency is not finite: plant = nan$"):
             master.initialise()
 

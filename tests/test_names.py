@@ -4,8 +4,8 @@ from modelbase.names import base_name, element_name, element_names, is_element, 
 
 
 def test_parse_and_format_are_inverse():
-    for name, parsed in (("r[2,3]", ("r", (2, 3))), ("inertia[1,2,2]", ("inertia", (1, 2, 2))), ("mass[5]", ("mass", (5,))),
-                         ("rw_count", ("rw_count", ()))):
+    for name, parsed in (("r[2,3]", ("r", (2, 3))), ("inertia[1,2,2]", ("inertia", (1, 2, 2))),
+                         ("mass[5]", ("mass", (5,))), ("rw_count", ("rw_count", ()))):
         assert parse_name(name) == parsed and element_name(*parsed) == name
     assert split_index("inertia[1,2,2]") == ("inertia", "[1,2,2]") and split_index("mass") == ("mass", "")
     assert element_name("r", ("j", "k")) == "r[j,k]"   # a table's label of the whole array

@@ -6,8 +6,9 @@ both ends give one, each input fed once) and the bound values (parameters only, 
 unit). A variable a component lacks is an error unless its role's contract
 (:class:`~cosim.algorithm.contracts.Contract`) marks it optional: then it is skipped with an info
 line. An unconnected input keeps its start value: silently if the SSP declares it open (its
-annotation's ``openInputs``: the array or the element), with a warning line otherwise, and an error if the contract requires
-it. Before the first step the components must agree on the shared parameters, each value finite.
+annotation's ``openInputs``: the array or the element), with a warning line otherwise, and an
+error if the contract requires it. Before the first step the components must agree on the shared
+parameters, each value finite.
 """
 from __future__ import annotations
 

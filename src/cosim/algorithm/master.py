@@ -322,9 +322,9 @@ class Master:
         return recording
 
     def close(self) -> None:
-        """Terminate (those out of Initialization Mode) and free the components (idempotent); remove the extraction folder now if no
-        component was instantiated, else at interpreter exit (see :data:`_FOLDERS`). Not while a
-        step is running (the components are gone after it)."""
+        """Terminate (those out of Initialization Mode) and free the components (idempotent); remove
+        the extraction folder now if no component was instantiated, else at interpreter exit (see
+        :data:`_FOLDERS`). Not while a step is running (the components are gone after it)."""
         for inst in self.components.values():
             if inst.instantiated:
                 if inst.initialised:   # fmi2Terminate is not allowed in Initialization Mode

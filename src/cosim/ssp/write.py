@@ -56,7 +56,8 @@ def parameter_set(name: str, md, values: dict) -> bytes:
             raise KeyError(f"{md.modelName} has no parameter {key!r}")
         p = ET.SubElement(params, q("ssv:Parameter"), name=key)
         kind = variables[key].type
-        text = str(bool(value)).lower() if kind == "Boolean" else str(int(value)) if kind == "Integer" else repr(float(value))
+        text = (str(bool(value)).lower() if kind == "Boolean" else str(int(value)) if kind == "Integer"
+                else repr(float(value)))
         ET.SubElement(p, q(f"ssv:{kind}"), value=text)
     return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
 
