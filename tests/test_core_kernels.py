@@ -14,7 +14,7 @@ import build
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 COMPILED = SRC / "modelbase" / "compiled.py"
-EM_MODULES = ("modelbase/compiled.py", "modelbase/errors.py", "orbit_plant/electromagnetics.py",
+EM_MODULES = ("modelbase/compiled.py", "modelbase/errors.py", "modelbase/names.py", "orbit_plant/electromagnetics.py",
               "orbit_plant/errors.py")
 
 PROBE = """

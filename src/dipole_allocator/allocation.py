@@ -26,6 +26,7 @@ from functools import cached_property
 
 import numpy as np
 
+from modelbase.names import element_name
 from orbit_plant.attitude import cross
 from orbit_plant.electromagnetics import PairGeometry
 
@@ -246,7 +247,7 @@ class DipoleAllocator:
             return f"command violates angular momentum conservation: sum of r x f_cmd + tau_cmd = {lsum} N.m"
         name, value, limit, unit = {BAD_R: ("r", r, MAX_POSITION, "m"), BAD_F: ("f_cmd", f_cmd, MAX_COMMAND, "N")}.get(
             verdict, ("tau_cmd", tau_cmd, MAX_COMMAND, "N.m"))
-        return (f"{name}[{j + 1},{k + 1}] = {float(value[j, k])!r} {unit} is "
+        return (f"{element_name(name, (j + 1, k + 1))} = {float(value[j, k])!r} {unit} is "
                 + ("not finite" if not np.isfinite(value[j, k]) else f"beyond {limit:g} {unit} in magnitude "
                    f"(the solver's floating-point range)") + f" (satellite {j + 1})")
 

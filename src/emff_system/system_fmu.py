@@ -42,6 +42,7 @@ from fmi_adapter.fmu_state import state_fields, state_list, state_number
 from fmi_adapter.slave import EmffSlave
 from modelbase.declared import description_of
 from modelbase.errors import ModelInputError
+from modelbase.names import element_name
 from orbit_plant.formation import DEFAULT_COIL_RADIUS
 from orbit_plant.parameters import IntegratorSettings, PlantParams
 
@@ -100,7 +101,7 @@ class EmffSystemFmu(EmffSlave):
         self._check_parameters()
         with _as_model_error():
             self._load()
-            radii = {f"coil_radius[{j + 1}]": self.coil_radius for j in range(self.n)} if self.em_model == 2 else {}
+            radii = {element_name("coil_radius", (j + 1,)): self.coil_radius for j in range(self.n)} if self.em_model == 2 else {}
             self.master.initialise(self.clock.time, overrides={"plant": {"em_model": self.em_model, **radii,
                                                                          "step_mean_outputs": self.step_mean_outputs}})
             self.omega_f = self.master.probe(["plant.ac_frequency"]).read()[0] if self.em_model else None

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .names import element_name
+
 
 class ModelError(Exception):
     """Base of the errors that bad parameters, inputs or states cause (not defects)."""
@@ -22,6 +24,5 @@ def check_finite(name: str, values: np.ndarray) -> None:
         return
     bad = np.argwhere(~np.isfinite(values))
     if bad.size:
-        idx = ",".join(str(i + 1) for i in bad[0])
-        raise ModelInputError(f"{name}[{idx}] = {float(values[tuple(bad[0])])!r} is not finite"
+        raise ModelInputError(f"{element_name(name, bad[0] + 1)} = {float(values[tuple(bad[0])])!r} is not finite"
                               f" (satellite {bad[0][0] + 1})")

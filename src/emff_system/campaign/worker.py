@@ -26,6 +26,7 @@ import numpy as np
 from cosim.algorithm.master import Master
 from cosim.errors import MasterError, one_line
 from fmi_adapter.blas import limit_blas_threads
+from modelbase.names import element_name
 
 from .. import metrics
 from ..contract import role_contracts
@@ -143,7 +144,7 @@ def run_sample(ssp: bytes, job: Job, sample: int, identity: dict, values: dict[s
 def _masses(job: Job, values: dict[str, dict]) -> np.ndarray:
     """The plant's true masses (n,) kg of a sample: its drawn ones, else the model's."""
     plant = values.get("plant", {})
-    return np.array([plant.get(f"mass[{j + 1}]", m) for j, m in enumerate(job.mass)])
+    return np.array([plant.get(element_name("mass", (j + 1,)), m) for j, m in enumerate(job.mass)])
 
 
 def _attempt(job: Job, ssp: bytes, values: dict[str, dict], targets: np.ndarray):
@@ -213,7 +214,7 @@ class _Watch:
         self.seen = len(recording.rows)
         if self.columns is None:
             names = recording.names
-            self.columns = [names.index(f"plant.r[{j + 1},{k + 1}]") for j in range(len(self.job.targets))
+            self.columns = [names.index("plant." + element_name("r", (j + 1, k + 1))) for j in range(len(self.job.targets))
                             for k in range(3)]
         last = recording.rows[-1]
         error = float(np.max(np.abs(last[self.columns] - self.targets)))
