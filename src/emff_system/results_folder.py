@@ -9,10 +9,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from cosim.errors import MasterError
 from cosim.observer.recording import PARTIAL
 
-from .errors import UsageError
+from .errors import CommandError, UsageError
 from .report import UNITS
 
 SUMMARY = "summary.json"
@@ -104,7 +103,7 @@ class Destination:
                 return folder, True
             except FileExistsError:
                 continue
-        raise MasterError(f"{shown(results)}: cannot make a new folder {base.name}")
+        raise CommandError(f"{shown(results)}: cannot make a new folder {base.name}")
 
     def finish(self, folder: Path, written: list[str], note: str = "") -> None:
         """Say where the results are (``note``: e.g. "incomplete"); point ``results/latest`` at a new

@@ -1,7 +1,7 @@
 """Whole-system FMU of one scenario: the project's Gauss-Seidel master (:mod:`cosim.algorithm.master`)
 running the component FMUs of an SSP shipped in ``resources/``, in-process: the master calls the
 components' Python slaves (the adapters and cores the component FMUs are made of) directly
-instead of through their binaries (:class:`~cosim.fmi.instance.PythonSlave`), with the same
+instead of through their binaries (:class:`~cosim.fmi.python_slave.PythonSlave`), with the same
 results, statuses, messages and FMU states as through FMI.
 
 ``build.py`` builds one per scenario (``fmus/Maintenance.fmu``, …), so that

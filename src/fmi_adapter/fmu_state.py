@@ -3,8 +3,7 @@ state read back from a host (``fmi2SetFMUstate``, deserialized bytes): its layou
 identity, every variable's type, and the helpers subclasses use for their internal part. Every
 failure is a :class:`~modelbase.errors.ModelInputError` naming what is wrong.
 
-The header, 37 ASCII bytes, is ``EMFF-FMU-STATE VV M LLLLLLLLLLLLLLLL
-``: :data:`MAGIC`, the
+The header, 37 ASCII bytes, is ``EMFF-FMU-STATE VV M LLLLLLLLLLLLLLLL`` and a newline: :data:`MAGIC`, the
 header's version :data:`HEADER_VERSION` (2 digits), the lifecycle mode the state was taken in
 (:data:`MODE_STEP` after a successful ``exitInitializationMode``, else :data:`MODE_BEFORE`) and
 the length of the JSON payload after it in bytes (16 digits). The C shim reads the mode from it
@@ -23,7 +22,7 @@ from modelbase.errors import ModelInputError
 
 STATE_VERSION = 2   # of the FMU state's layout; states of another version are refused
 LIFECYCLE = "_lifecycle"   # the key of the FMU state's non-variable part
-UNREADABLE = "_unreadable"  # the key of what _fmu_state_from_bytes returns for bytes it cannot read
+UNREADABLE = "_unreadable"  # the key of what state_from_bytes returns for bytes it cannot read
 INT32 = (-2 ** 31, 2 ** 31 - 1)   # range of an FMI Integer
 MAGIC = "EMFF-FMU-STATE"   # the first bytes of a serialized FMU state
 HEADER_VERSION = 1   # of the serialized state's header

@@ -3,7 +3,7 @@ each FMI function may be called in, the states in which a variable may be set, a
 instance may do after an error.
 
 The FMUs' C shim is compiled with a table generated from this module
-(:func:`fmi_adapter.shim_table.states_header`); :class:`fmi_adapter.lifecycle.Guard` and the
+(:func:`fmi_adapter.shim_table.spec_header`); :class:`fmi_adapter.lifecycle.Guard` and the
 in-process slave of the co-simulation master apply it directly. Beyond FMI 2.0's table, get calls
 are also allowed right after ``fmi2Instantiate`` and after ``fmi2Terminate``, and ``fmi2Terminate``
 in the error state, to release what a model holds (docs/runtime.md, "What the shim refuses").

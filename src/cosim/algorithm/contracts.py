@@ -2,7 +2,8 @@
 roles (the master itself knows none).
 
 Without a contract everything the SSP connects or binds at a component is required, and its inputs
-may stay unconnected (they keep their start values)."""
+may stay unconnected: they keep their start values, with a warning unless the SSP's annotation
+declares them open (``openInputs``)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -328,14 +328,14 @@ def draw(spec: Spec, nominal: Nominal, sample: int) -> dict[str, dict[str, float
     mass = nominal.mass * (1.0 + spec.mass * unit["mass"]) if spec.mass else nominal.mass
     if spec.mass:
         for j in range(n):
-            put(f"plant.mass[{j + 1}]", float(mass[j]))
+            put("plant." + element_name("mass", (j + 1,)), float(mass[j]))
     if spec.inertia:
         for j in range(n):
             s = np.sqrt(1.0 + spec.inertia * unit["inertia"][j])
             truth = s[:, None] * nominal.inertia[j] * s[None, :]
             truth = 0.5 * (truth + truth.T)   # exactly symmetric (s_k J_kl s_l rounds unlike s_l J_lk s_k)
             for k, l in zip(*np.nonzero(nominal.inertia[j])):
-                put(f"plant.inertia[{j + 1},{k + 1},{l + 1}]", float(truth[k, l]))
+                put("plant." + element_name("inertia", (j + 1, k + 1, l + 1)), float(truth[k, l]))
     if spec.position or spec.mass:
         target = reachable(nominal.r_d, mass) if spec.mass else nominal.r_d
         r0 = target + spec.position * unit["position"] if spec.position else nominal.r0 + (target - nominal.r_d)
