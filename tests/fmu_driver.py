@@ -12,7 +12,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy.fmi1 import calloc, free
 from fmpy.logging import addLoggerProxy
 
-from fmi_adapter.variables import element_names
+from modelbase.names import element_names
 
 
 class Driver:
@@ -51,11 +51,11 @@ class Driver:
 
     def set_array(self, base: str, array: np.ndarray) -> None:
         array = np.asarray(array, dtype=float)
-        refs = [self.vars[full].valueReference for _, full in element_names(base, array.shape)]
+        refs = [self.vars[full].valueReference for full in element_names(base, array.shape)]
         self.slave.setReal(refs, list(array.ravel()))
 
     def get_array(self, base: str, shape: tuple[int, ...]) -> np.ndarray:
-        refs = [self.vars[full].valueReference for _, full in element_names(base, shape)]
+        refs = [self.vars[full].valueReference for full in element_names(base, shape)]
         return np.array(self.slave.getReal(refs)).reshape(shape)
 
     def get(self, name: str):

@@ -1,6 +1,7 @@
 """The one grammar of structured variable names (:mod:`modelbase.names`): parsing, formatting,
 spans and runs as the master's messages give them."""
-from modelbase.names import base_name, element_name, element_names, is_element, parse_name, runs, span, split_index
+from modelbase.names import (base_name, element_name, element_names, indexed_elements, is_element, parse_name, runs, span,
+                             split_index)
 
 
 def test_parse_and_format_are_inverse():
@@ -20,6 +21,9 @@ def test_names_outside_the_grammar_are_scalars():
 def test_elements_in_fmi_order():
     assert element_names("r", (2, 3)) == ["r[1,1]", "r[1,2]", "r[1,3]", "r[2,1]", "r[2,2]", "r[2,3]"]
     assert element_names("mass", ()) == ["mass"]
+    indexed = list(indexed_elements("inertia", (2, 3, 3)))
+    assert [name for _, name in indexed] == element_names("inertia", (2, 3, 3))
+    assert indexed[0] == ((0, 0, 0), "inertia[1,1,1]") and indexed[-1] == ((1, 2, 2), "inertia[2,3,3]")
 
 
 def test_spans_and_runs_as_the_messages_give_them():

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmi_adapter.variables import element_names
+from modelbase.names import element_names
 from orbit_plant.attitude import dcm_from_mrp
 
 SERIES = {"r": "plant.r", "sigma": "plant.sigma", "h": "plant.h", "L": "plant.L",
@@ -23,7 +23,7 @@ def from_recording(recording, n: int = 5) -> dict[str, np.ndarray]:
     out = {"t": data[:, 0]}
     for key, prefix in SERIES.items():
         shape = (3,) if key == "L" else (n, 3)
-        names = [full for _, full in element_names(prefix, shape)]
+        names = element_names(prefix, shape)
         out[key] = data[:, [index[name] for name in names]].reshape((len(data),) + shape)
     out["mu"] = np.sqrt(out["mu_sin"] ** 2 + out["mu_cos"] ** 2).max(axis=2)
     return out

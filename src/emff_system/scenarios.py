@@ -23,9 +23,9 @@ from typing import Callable
 
 import numpy as np
 
-from fmi_adapter.variables import element_names
-from orbit_plant.environment import Orbit
 from emff_controller.unloading import PAPER_K_DC
+from modelbase.names import indexed_elements
+from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_AC_FREQUENCY, default_positions, paper_targets
 
 from . import metrics
@@ -42,7 +42,7 @@ Check = tuple[str, bool, str]   # (what is checked, passed, what was measured)
 def expand(name: str, array) -> dict[str, float]:
     """``{"r0[1,1]": …}`` for every element of ``array`` (1-based structured names)."""
     array = np.asarray(array, dtype=float)
-    return {full: float(array[index]) for index, full in element_names(name, array.shape)}
+    return {full: float(array[index]) for index, full in indexed_elements(name, array.shape)}
 
 
 def ac_phase_drift(step: float, ac_frequency: float) -> str | None:

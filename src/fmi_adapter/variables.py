@@ -9,7 +9,6 @@ arrays in place, remembers each variable's unit, and completes the model descrip
 """
 from __future__ import annotations
 
-import itertools
 import math
 from typing import Callable
 from xml.etree.ElementTree import Element, SubElement
@@ -20,7 +19,7 @@ from pythonfmu.enums import Fmi2Initial
 
 from modelbase.declared import declarations, default_for, shape_for
 from modelbase.errors import check_finite
-from modelbase.names import element_name
+from modelbase.names import indexed_elements
 
 AXES = "xyz"
 
@@ -51,12 +50,6 @@ CAUSALITY = {
     "input": (Fmi2Causality.input, None, None),
     "output": (Fmi2Causality.output, None, None),
 }
-
-
-def element_names(name: str, shape: tuple[int, ...]):
-    """Yield (index tuple, structured name) for every element, e.g. ``("r[2,1]", (1, 0))``."""
-    for index in itertools.product(*(range(s) for s in shape)):
-        yield index, element_name(name, [i + 1 for i in index])
 
 
 class VariableTable:
@@ -124,7 +117,7 @@ class VariableTable:
         """Register every element of ``array`` (modified in place by the setters)."""
         if not array.flags.c_contiguous:
             raise ValueError(f"{name}: arrays behind FMI variables must be C-contiguous")
-        for index, full in element_names(name, array.shape):
+        for index, full in indexed_elements(name, array.shape):
             labels = {"j": index[0] + 1, "axis": AXES[index[-1]] if array.shape[-1] == 3 else ""}
             labels.update({key: index[pos] + 1 for key, pos in (("k", 1), ("l", 2)) if array.ndim > pos})
             self._register(Real, full, kind, unit, description.format(**labels),

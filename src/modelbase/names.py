@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import itertools
 import re
-from typing import Iterable, Sequence
+from typing import Iterable, Iterator, Sequence
 
 ELEMENT = re.compile(r"(?P<base>[^\[\]]+)\[(?P<index>\d+(?:,\d+)*)\]")
 
@@ -44,6 +44,13 @@ def element_names(base: str, shape: Sequence[int]) -> list[str]:
     """The names of every element of an array of ``shape``, in FMI order (last index fastest);
     a scalar (shape ``()``) is ``[base]``."""
     return [element_name(base, index) for index in itertools.product(*(range(1, n + 1) for n in shape))]
+
+
+def indexed_elements(base: str, shape: Sequence[int]) -> Iterator[tuple[tuple[int, ...], str]]:
+    """(0-based index, name) of every element of an array of ``shape``, in FMI order:
+    ``("r", (5, 3))`` yields ``((0, 0), "r[1,1]")``, ``((0, 1), "r[1,2]")``, …"""
+    for index in itertools.product(*(range(n) for n in shape)):
+        yield index, element_name(base, [i + 1 for i in index])
 
 
 def is_element(name: str, of: str) -> bool:
