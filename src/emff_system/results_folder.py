@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,12 +36,20 @@ def discard(folder: Path, made: bool) -> None:
             pass
 
 
+def write_atomically(path: Path, data: str | bytes) -> None:
+    """Write ``data`` to ``path`` through a file beside it and one rename, so that a reader (or a
+    process stopped while writing) never sees part of it; safe from several processes and threads."""
+    staged = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_native_id()}")
+    if isinstance(data, bytes):
+        staged.write_bytes(data)
+    else:
+        staged.write_text(data)
+    os.replace(staged, path)
+
+
 def write_summary(folder: Path, content: dict) -> None:
-    """``folder/summary.json``: ``content`` and the units of its figures, replaced atomically (a
-    reader never sees half of it)."""
-    staged = folder / f".{SUMMARY}-{os.getpid()}"
-    staged.write_text(json.dumps({**content, "units": UNITS}, indent=2) + "\n")
-    os.replace(staged, folder / SUMMARY)
+    """``folder/summary.json``: ``content`` and the units of its figures, replaced atomically."""
+    write_atomically(folder / SUMMARY, json.dumps({**content, "units": UNITS}, indent=2) + "\n")
 
 
 def kept(folder: Path, summary: dict, what: str) -> str:

@@ -30,6 +30,7 @@ from ..arguments import ROOT, positive, step_argument
 from ..contract import role_contracts
 from ..errors import EXIT_ERROR, EXIT_USAGE, CommandError
 from ..report import EXIT_OK
+from ..results_folder import SUMMARY, write_atomically
 from ..scenarios import DEFAULT_SCENARIO, scenarios
 from ..signals import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
 from .progress import CampaignProgress
@@ -310,7 +311,6 @@ def _opened(args: argparse.Namespace) -> _Campaign:
 def _reported(campaign: _Campaign, outcome) -> int:
     """The summary, table and plots of every sample finished so far; the exit status."""
     from . import report
-    from .store import SUMMARY
 
     spec, out = campaign.spec, campaign.store.folder
     rows = campaign.store.table(below=spec.total)
@@ -324,7 +324,7 @@ def _reported(campaign: _Campaign, outcome) -> int:
         if spec.grid:
             figures.append(report.plot_sweep(summary, spec, title, out / "sweep.png"))
     try:
-        (out / SUMMARY).write_text(json.dumps(_finite({**summary, "units": report.UNITS}), indent=1) + "\n")
+        write_atomically(out / SUMMARY, json.dumps(_finite({**summary, "units": report.UNITS}), indent=1) + "\n")
     except OSError as exc:
         raise CommandError(str(exc)) from None
     print(f"\n{title}: campaign of {spec.total} samples")

@@ -22,11 +22,12 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
+from ..results_folder import SUMMARY, write_atomically
 from .spec import CampaignError
 
 KEY = "campaign.json"
 ROWS, SERIES = "rows", "series"
-SUMMARY, PLOTS = "summary.json", ("campaign.png", "sweep.png")
+PLOTS = ("campaign.png", "sweep.png")
 FILE = re.compile(r"sample-(\d+)\.parquet")
 
 
@@ -63,11 +64,9 @@ class Store:
                 for old in [SUMMARY, *PLOTS, *(held.get("ssp", "") and [held["ssp"]])]:
                     (self.folder / old).unlink(missing_ok=True)
         self.rows.mkdir(parents=True, exist_ok=True)
-        _write_text(path, json.dumps(key, indent=1) + "\n")
+        write_atomically(path, json.dumps(key, indent=1) + "\n")
         if ssp is not None and not (self.folder / key["ssp"]).is_file():
-            staged = self.folder / f".{key['ssp']}.{os.getpid()}"
-            staged.write_bytes(ssp)
-            os.replace(staged, self.folder / key["ssp"])
+            write_atomically(self.folder / key["ssp"], ssp)
 
     def finished(self) -> set[int]:
         """The samples with a row."""
@@ -97,10 +96,4 @@ class Store:
 def _write_table(path: Path, table: pa.Table) -> None:
     staged = path.with_name(f".{path.name}.{os.getpid()}")
     pq.write_table(table, staged)
-    os.replace(staged, path)
-
-
-def _write_text(path: Path, text: str) -> None:
-    staged = path.with_name(f".{path.name}.{os.getpid()}")
-    staged.write_text(text)
     os.replace(staged, path)

@@ -30,6 +30,7 @@ from modelbase.names import element_name
 
 from .. import metrics
 from ..contract import role_contracts
+from ..results_folder import write_atomically
 from .spec import reachable
 
 # row figures besides the sample's identity and dispersed values (units in docs/campaigns.md)
@@ -84,9 +85,7 @@ def master_for(job: Job, ssp: bytes) -> Master:
     path = folder / job.ssp_name
     if not path.is_file():   # once per process and SSP, however often a failure makes it reload
         folder.mkdir(exist_ok=True)
-        staged = folder / f".{job.ssp_name}.{threading.get_native_id()}"
-        staged.write_bytes(ssp)
-        os.replace(staged, path)   # whole: another thread never reads a part
+        write_atomically(path, ssp)   # whole: another thread never reads a part
         atexit.register(shutil.rmtree, folder, True)
     master = Master(path, scenario=job.scenario, log_level=SILENT, unshared=job.relaxed,
                     contracts=role_contracts())
