@@ -32,8 +32,9 @@ sys.path.insert(0, str(HERE.parents[1] / "src"))
 from emff_controller.conventional import ConventionalGains  # noqa: E402
 from emff_controller.kinematics import ControllerParams  # noqa: E402
 from emff_fmus.formation import COMMANDS, EARTH_FIELD, SIGNALS, STATE  # noqa: E402
-from fmi_adapter.variables import AXES, UNITS, element_names  # noqa: E402
+from fmi_adapter.variables import AXES, UNITS  # noqa: E402
 from modelbase.declared import declarations, default_for, shape_for  # noqa: E402
+from modelbase.names import indexed_elements  # noqa: E402
 from orbit_plant.environment import MU_EARTH, R_EARTH  # noqa: E402
 from orbit_plant.formation import PAPER_SATELLITES  # noqa: E402
 
@@ -66,7 +67,7 @@ def interface(n: int) -> tuple[list[Variable], dict[str, int]]:
 
     def add_array(name, kind, unit, description, values: np.ndarray):
         first[name] = len(variables)
-        for index, full in element_names(name, values.shape):
+        for index, full in indexed_elements(name, values.shape):
             labels = {"j": index[0] + 1, "axis": AXES[index[-1]] if values.shape[-1] == 3 else ""}
             labels.update({key: index[pos] + 1 for key, pos in (("k", 1), ("l", 2)) if values.ndim > pos})
             start = None if kind == "output" else float(values[index])
