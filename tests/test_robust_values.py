@@ -286,7 +286,7 @@ BAD_STATES = [   # (case, slave class, change of a good state after one step, me
     ("unloader mu_dc shape", MomentumUnloader, _internal("mu_dc", [0.0] * 3), "mu_dc has shape (3,)"),
     ("allocator outputs", DipoleAllocator, _internal("outputs", [1, 2]), "outputs is not a list of 6"),
     ("allocator status", DipoleAllocator,
-     lambda s: s[LIFECYCLE]["internal"]["outputs"].__setitem__(3, 7), "status = 7 is not an integer in [0, 2]"),
+     lambda s: s[LIFECYCLE]["internal"]["outputs"].__setitem__(3, 7), "status = 7 is not an integer in [0, 3]"),
     ("allocator residual nan", DipoleAllocator,
      lambda s: s[LIFECYCLE]["internal"]["outputs"].__setitem__(2, math.nan), "residual = nan"),
     ("allocator memory missing", DipoleAllocator, _internal("allocator", None), "has no allocator memory"),

@@ -15,13 +15,20 @@ invariant under a common rotation of the (μs, μc) phase, so the minimum-norm s
 one-parameter family; a small Levenberg term keeps the Newton-KKT matrix regular
 (:mod:`~dipole_allocator.kkt`) and makes warm-started solutions follow the family continuously.
 The objectives are in :mod:`~dipole_allocator.objectives`, their formulas in
-:mod:`~dipole_allocator.formulas` and the Newton iteration in :mod:`~dipole_allocator.kkt` (compiled);
-a warm solve runs compiled from end to end (:func:`~dipole_allocator.kkt.warm_solve`), anything
-else in Python on the same functions.
+:mod:`~dipole_allocator.formulas`, the Newton iteration in :mod:`~dipole_allocator.kkt` and the
+globalised path (feasibility, descent along the constraints) in :mod:`~dipole_allocator.feasibility`
+(compiled); a warm solve runs compiled from end to end (:func:`~dipole_allocator.kkt.warm_solve`),
+anything else in Python on the same functions.
+
+Statuses: SOLVED (a local minimum of the objective within ``tolerance`` and ``mu_max``), FEASIBLE
+(the constraints met within ``tolerance`` and ``mu_max`` where the descent did not reach a minimum:
+the dipoles are used), HELD (no dipoles found: the last solution held), NO_SOLUTION (none found
+yet: zeros). After a failed step the allocator retries from the held solution only (no restarts,
+a short descent) until a step succeeds, so a failing step stays cheap.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -37,7 +44,8 @@ from .objectives import OBJECTIVES
 from .problem import Problem
 from .settings import AllocatorSettings
 
-SOLVED, HELD, NO_SOLUTION = 0, 1, 2
+SOLVED, HELD, NO_SOLUTION, FEASIBLE = 0, 1, 2, 3
+REALISED = (SOLVED, FEASIBLE)   # the statuses whose dipoles realise the command
 MAX_RESIDUAL = 1e300    # the residual of a held solution where it cannot be evaluated (never inf or NaN)
 
 
@@ -49,7 +57,7 @@ class Allocation:
     mu_cos: np.ndarray          # (n, 3) A·m²
     residual: float             # max relative constraint error over satellites 2..n (see DipoleAllocator.residual)
     iterations: int
-    status: int                 # SOLVED, HELD, NO_SOLUTION
+    status: int                 # SOLVED, HELD, NO_SOLUTION, FEASIBLE
     message: str = ""
     multipliers: np.ndarray | None = None   # KKT multipliers of the physical constraints
 
@@ -60,12 +68,13 @@ def _flat(a: Allocation) -> np.ndarray:
 
 @dataclass(frozen=True)
 class WarmStart:
-    """What the next solve continues from: the last solution (its dipoles and multipliers) and the
+    """What the next solve continues from: the last solution (its dipoles and multipliers), the
     predictor's previous point ``(x, multipliers)`` of the solution before it (None unless ``last``
-    continued it)."""
+    continued it), and whether the last step failed (``failing``: retry, do not restart)."""
 
     last: Allocation | None = None
     previous: tuple[np.ndarray, np.ndarray | None] | None = None
+    failing: bool = False
 
     @cached_property
     def flat_last(self) -> np.ndarray:
@@ -76,7 +85,7 @@ class WarmStart:
     def usable(self) -> bool:
         """A previous solution to continue from (not the trivial zero of a zero command)."""
         last = self.last
-        return last is not None and last.status == SOLVED and bool(np.any(last.mu_sin) or np.any(last.mu_cos))
+        return last is not None and last.status in REALISED and bool(np.any(last.mu_sin) or np.any(last.mu_cos))
 
     def prediction(self):
         """Start ``(x, multipliers)``: the last solution, linearly extrapolated from the previous one if
@@ -100,7 +109,8 @@ class WarmStart:
         return {"last": None if last is None else [pack(last.mu_sin), pack(last.mu_cos), last.residual,
                                                    last.iterations, last.status, last.message,
                                                    pack(last.multipliers)],
-                "previous": None if previous is None else [pack(previous[0]), pack(previous[1])]}
+                "previous": None if previous is None else [pack(previous[0]), pack(previous[1])],
+                "failing": self.failing}
 
     @classmethod
     def from_json(cls, state: dict) -> WarmStart:
@@ -109,12 +119,14 @@ class WarmStart:
         last, previous = state.get("last"), state.get("previous")
         return cls(None if last is None else Allocation(unpack(last[0]), unpack(last[1]), last[2], last[3],
                                                         last[4], last[5], unpack(last[6])),
-                   None if previous is None else (unpack(previous[0]), unpack(previous[1])))
+                   None if previous is None else (unpack(previous[0]), unpack(previous[1])),
+                   bool(state["failing"]))
 
 
 class DipoleAllocator:
     """Stateful allocator of ``n`` satellites: warm starts from the previous solution (:attr:`warm`),
-    tries seeded random restarts if that fails, holds the last solution if all fail.
+    tries seeded random restarts if that fails, holds the last solution if all fail (and then, until
+    a step succeeds, retries from it without restarts).
 
     ``settings.mu_max`` bounds the peak dipole of every coil axis, ``sqrt(μs_j,k² + μc_j,k²)`` (A·m²);
     ``settings.tolerance`` is the largest accepted relative residual (see :meth:`residual`).
@@ -192,12 +204,12 @@ class DipoleAllocator:
         problem = Problem.of(g, f_cmd, tau_cmd, self.objective, self.settings)
         mu_max, tolerance = self.settings.mu_max, self.settings.tolerance
         total, best, tried = 0, None, 0
-        warm = self.warm.usable
-        for index, (x0, nu0) in enumerate(self._starts(problem, warm)):
+        warm, retrying = self.warm.usable, self.warm.failing
+        for index, (x0, nu0) in enumerate(self._starts(problem, warm, retrying)):
             continued = warm and index == 0
             tried += 1
             try:
-                attempt = self.objective.solve_from(problem, x0, nu0, warm=continued)
+                attempt = self.objective.solve_from(problem, x0, nu0, warm=continued, retrying=retrying)
             except np.linalg.LinAlgError:   # a command at the edge of floating point (e.g. 1e-300 N): a failed start
                 continue
             total += attempt.iterations
@@ -205,13 +217,13 @@ class DipoleAllocator:
                 continue
             s, c, res = attempt.mu_sin, attempt.mu_cos, attempt.residual
             if res <= tolerance and self._peak(s, c) <= mu_max:
-                solution = Allocation(s.copy(), c.copy(), res, total, SOLVED, multipliers=attempt.multipliers)
+                solution = Allocation(s.copy(), c.copy(), res, total, SOLVED if attempt.minimum else FEASIBLE,
+                                      multipliers=attempt.multipliers)
                 self.warm = self.warm.after(solution, continued)
                 return solution
-            best = best or f"residual {res:.3g}, peak dipole {self._peak(s, c):.4g} A.m2"
-        reason = (f"no solution within mu_max = {mu_max:.4g} A.m2 and tolerance {tolerance:.3g} "
-                  f"after {tried} start(s)" + (f" (best: {best})" if best else ""))
-        return self._hold(g, f_cmd, tau_cmd, total, reason)
+            if res <= tolerance and (best is None or self._peak(s, c) < best):
+                best = self._peak(s, c)
+        return self._hold(g, f_cmd, tau_cmd, total, self._failure(tried, best, retrying))
 
     def _warm_solve(self, r, f_cmd, tau_cmd) -> Allocation | None:
         """The compiled warm path (:func:`~dipole_allocator.kkt.warm_solve`): the solution if it
@@ -251,14 +263,28 @@ class DipoleAllocator:
                 + ("not finite" if not np.isfinite(value[j, k]) else f"beyond {limit:g} {unit} in magnitude "
                    f"(the solver's floating-point range)") + f" (satellite {j + 1})")
 
-    def _starts(self, problem: Problem, warm: bool):
+    def _failure(self, tried: int, best: float | None, retrying: bool) -> str:
+        """Why no allocation was accepted: the smallest peak dipole of the points meeting the
+        constraints (``best``, A·m²) if there were any, else that none was found."""
+        mu_max, tolerance = self.settings.mu_max, self.settings.tolerance
+        if best is not None:
+            reason = (f"no dipoles within mu_max = {mu_max:.4g} A.m2 realise the command: the smallest found "
+                      f"needs a peak dipole of {best:.4g} A.m2")
+        else:
+            reason = f"no dipoles found that realise the command to tolerance {tolerance:.3g}"
+        return reason + f" (after {tried} start(s){'; retrying from the held solution' if retrying else ''})"
+
+    def _starts(self, problem: Problem, warm: bool, retrying: bool = False):
         """``(x0, multipliers)``: the warm prediction first, then seeded random starts scaled to the
-        commanded force (lazily)."""
+        commanded force (lazily); ``retrying`` (the last step failed): the warm prediction alone, or
+        the first random start without one."""
         if warm:
             yield self.warm.prediction()
+            if retrying:
+                return
         rng = np.random.default_rng(self.settings.seed)
         target = np.abs(problem.f_cmd).max()
-        for _ in range(self.settings.restarts):
+        for _ in range(1 if retrying else self.settings.restarts):
             sets = rng.normal(size=(2, self.n, 3))
             f, _ = set_force_torque(problem.g, sets)
             achieved = np.abs(0.5 * (f[0] + f[1])).max()
@@ -266,6 +292,8 @@ class DipoleAllocator:
             yield scale * sets.ravel(), None
 
     def _hold(self, g, f_cmd, tau_cmd, iterations, message) -> Allocation:
+        """The last solution held (or zeros without one); the memory marked as failing."""
+        self.warm = replace(self.warm, failing=True)
         last = self.warm.last
         if last is not None:
             s, c = last.mu_sin, last.mu_cos

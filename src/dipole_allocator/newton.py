@@ -1,12 +1,24 @@
-"""Newton's method on the KKT conditions of an allocation: the Python front end of the compiled
-:func:`~dipole_allocator.kkt.newton` (the iteration, both objectives' terms, the second-order check
-and objective 1's escape from a saddle live there)."""
+"""The Python front ends of the compiled solves: Newton's method on the KKT conditions
+(:func:`~dipole_allocator.kkt.newton`: the iteration, both objectives' terms, the second-order check
+and objective 1's escape from a saddle) and the globalised path (:func:`~dipole_allocator.feasibility.globalised`:
+feasibility, descent along the constraints, Newton's acceptance)."""
 from __future__ import annotations
 
 import numpy as np
 
+from .feasibility import DESCENT_ITERATIONS, FEASIBLE, globalised
 from .kkt import LINALG, MINIMUM, NEWTON_ITERATIONS, SADDLE, KktEnd, KktProblem, newton
 from .problem import Attempt, Problem
+
+
+def _compiled(problem: Problem) -> tuple[KktProblem, KktEnd]:
+    """The problem as the compiled solves take it, and an end point for them to write."""
+    n, scaling, objective = problem.n, problem.scaling, problem.objective
+    end = KktEnd(np.empty((n, 3)), np.empty((n, 3)), np.empty(scaling.rows.size))
+    p = KktProblem(objective.code, objective.regularisation, problem.g.r_N, problem.f_cmd, problem.tau_cmd,
+                   scaling.length, scaling.force, scaling.dipole, scaling.rows, problem.settings.tolerance,
+                   problem.settings.mu_max)
+    return p, end
 
 
 def newton_kkt(problem: Problem, x0: np.ndarray, nu0: np.ndarray | None = None, *,
@@ -36,17 +48,50 @@ def newton_kkt(problem: Problem, x0: np.ndarray, nu0: np.ndarray | None = None, 
     Attempt
         The end point's sets (n, 3), A·m², frame I; ``ok`` at a minimum.
     """
-    n, scaling, objective = problem.n, problem.scaling, problem.objective
-    end = KktEnd(np.empty((n, 3)), np.empty((n, 3)), np.empty(scaling.rows.size))
+    p, end = _compiled(problem)
     known = nu0 is not None
     x0 = np.ascontiguousarray(x0, dtype=float)
-    nu0 = np.ascontiguousarray(nu0, dtype=float) if known else np.zeros(scaling.rows.size)
-    p = KktProblem(objective.code, objective.regularisation, problem.g.r_N, problem.f_cmd, problem.tau_cmd,
-                   scaling.length, scaling.force, scaling.dipole, scaling.rows, problem.settings.tolerance,
-                   problem.settings.mu_max)
+    nu0 = np.ascontiguousarray(nu0, dtype=float) if known else np.zeros(problem.scaling.rows.size)
     status, iterations, residual = newton(p, x0, nu0, known, max_iterations, escape, tracking, end)
     if status == LINALG:
         raise np.linalg.LinAlgError("LAPACK failed on a Newton-KKT iterate")
     if status in (MINIMUM, SADDLE):
         return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), status == MINIMUM, end.nu, float(residual))
+    return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), False)
+
+
+def globalised_kkt(problem: Problem, x0: np.ndarray, *, restore: bool = True,
+                   max_descent: int = DESCENT_ITERATIONS, escape: bool = True) -> Attempt:
+    """The globalised path from a start point (:func:`~dipole_allocator.feasibility.globalised`).
+
+    Parameters
+    ----------
+    problem : Problem
+        The allocation (frame I).
+    x0 : ndarray (6n,)
+        Start ``[μs; μc]``, A·m², frame I.
+    restore : bool
+        Levenberg–Marquardt onto the constraints first (a far start); False: a Gauss–Newton projection.
+    max_descent : int
+        Steps of the descent along the constraints.
+    escape : bool
+        Objective 1 may escape a saddle.
+
+    Returns
+    -------
+    Attempt
+        The end point's sets (n, 3), A·m², frame I; ``ok`` at a minimum, or meeting the constraints
+        (``minimum`` False) where the descent did not reach one.
+    """
+    p, end = _compiled(problem)
+    status, iterations, residual = globalised(p, np.ascontiguousarray(x0, dtype=float), restore, max_descent,
+                                              escape, end)
+    if status == LINALG:
+        raise np.linalg.LinAlgError("LAPACK failed on a globalised iterate")
+    if status == MINIMUM:
+        return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), True, end.nu, float(residual))
+    if status == FEASIBLE:
+        _, _, f, t, _ = problem.constraints(end.mu_sin_I, end.mu_cos_I)
+        return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), True, end.nu,
+                       problem.objective.metric(problem.g, f, t, problem.f_cmd, problem.tau_cmd), minimum=False)
     return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), False)

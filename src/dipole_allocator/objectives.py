@@ -6,8 +6,11 @@
 * :class:`MinTorque` (objective 1, conventional law): min ½|τ̂|² + ½ε|x̂|² over all n satellites
   s.t. the forces of satellites 2..n.
 
-A warm start (continuing the previous minimum) is Newton; a cold start, or a warm one that failed,
-is SLSQP on the minimum norm (:mod:`~dipole_allocator.slsqp`) refined by Newton.
+A warm start (continuing the previous minimum) is Newton. A cold start, or a warm one that failed,
+is SLSQP on the minimum norm (:mod:`~dipole_allocator.slsqp`) refined by Newton for n ≤
+SLSQP_MAX_SATELLITES, and where that fails or n is larger the globalised path
+(:mod:`~dipole_allocator.feasibility`: Levenberg–Marquardt onto the constraints, descent along them,
+Newton's acceptance).
 """
 from __future__ import annotations
 
@@ -19,7 +22,8 @@ from orbit_plant.electromagnetics import PairGeometry
 
 from .formulas import command_scale, relative_residual
 from .kkt import HOMOTOPY_ITERATIONS
-from .newton import newton_kkt
+from .feasibility import DESCENT_ITERATIONS
+from .newton import globalised_kkt, newton_kkt
 from .problem import Attempt, Problem
 from .settings import MIN_NORM, MIN_TORQUE
 from .slsqp import slsqp_min_norm
@@ -28,6 +32,11 @@ from .slsqp import slsqp_min_norm
 # and ε picks the smallest dipoles on it; a cold start reaches ε along this homotopy
 MIN_TORQUE_REGULARISATION = 3e-3
 MIN_TORQUE_HOMOTOPY = (1.0, 0.3, 0.1, 0.03, 0.01, MIN_TORQUE_REGULARISATION)
+# SLSQP then Newton is the first globalisation up to this n (the minima found before the globalised
+# path existed, so the paper's n = 5 runs are unchanged); it costs 0.2 s at n = 5 and 0.7 s at
+# n = 10 per cold start and fails from n = 12 on (300 iterations, 0.2 s each start)
+SLSQP_MAX_SATELLITES = 10
+RETRY_DESCENT = 10   # descent steps of a step after a failed one (a failing step stays cheap)
 
 
 @dataclass(frozen=True)
@@ -72,9 +81,11 @@ class MinNorm:
         return float(relative_residual(self.code, g.mean_separation, *(np.ascontiguousarray(a, dtype=float)
                                                                        for a in (f, t, f_cmd, tau_cmd))))
 
-    def solve_from(self, problem: Problem, x0: np.ndarray, nu0: np.ndarray | None, warm: bool) -> Attempt:
+    def solve_from(self, problem: Problem, x0: np.ndarray, nu0: np.ndarray | None, warm: bool,
+                   retrying: bool = False) -> Attempt:
         """A solve from a start point: ``warm`` (continuing the previous minimum), Newton first; else,
-        or if that fails, SLSQP on the minimum norm then :meth:`refine`.
+        or if that fails, SLSQP on the minimum norm then :meth:`refine` (n ≤ SLSQP_MAX_SATELLITES,
+        not ``retrying``), and if that fails or was skipped :meth:`globalise`.
 
         Parameters
         ----------
@@ -86,6 +97,8 @@ class MinNorm:
             Its multipliers (warm).
         warm : bool
             Continuing the previous minimum.
+        retrying : bool
+            The step after a failed one: no SLSQP, a short descent.
 
         Returns
         -------
@@ -99,10 +112,20 @@ class MinNorm:
             attempt = self.retry_warm(problem, x0, nu0, attempt)
             if attempt is not None:
                 return attempt
-        start = slsqp_min_norm(problem, x0)
-        if not start.ok:
-            return start
-        return self.refine(problem, start)
+        spent = 0
+        if not retrying and problem.n <= SLSQP_MAX_SATELLITES:
+            start = slsqp_min_norm(problem, x0)
+            if start.ok:
+                attempt = self.refine(problem, start)
+                if attempt.ok:
+                    return attempt
+                x0, spent = start.x, attempt.iterations
+        attempt = self.globalise(problem, x0, RETRY_DESCENT if retrying else DESCENT_ITERATIONS)
+        return replace(attempt, iterations=spent + attempt.iterations)
+
+    def globalise(self, problem: Problem, x0: np.ndarray, max_descent: int) -> Attempt:
+        """The globalised path from x0 (:func:`~dipole_allocator.newton.globalised_kkt`)."""
+        return globalised_kkt(problem, x0, max_descent=max_descent)
 
     def retry_warm(self, problem: Problem, x0, nu0, failed: Attempt) -> Attempt | None:
         """A second try from the warm start after ``failed``, or None (go cold)."""
@@ -110,7 +133,7 @@ class MinNorm:
 
     def refine(self, problem: Problem, start: Attempt) -> Attempt:
         """Newton from the SLSQP minimum-norm point ``start``."""
-        attempt = newton_kkt(problem, np.concatenate((start.mu_sin.ravel(), start.mu_cos.ravel())))
+        attempt = newton_kkt(problem, start.x)
         return replace(attempt, iterations=start.iterations + attempt.iterations)
 
 
@@ -138,6 +161,19 @@ class MinTorque(MinNorm):
             attempt = newton_kkt(problem.with_objective(replace(self, regularisation=regularisation)),
                                  np.concatenate((s.ravel(), c.ravel())), max_iterations=HOMOTOPY_ITERATIONS)
             s, c, total = attempt.mu_sin, attempt.mu_cos, total + attempt.iterations
+        return replace(attempt, iterations=total)
+
+    def globalise(self, problem, x0, max_descent) -> Attempt:
+        """The homotopy MIN_TORQUE_HOMOTOPY with the globalised path at each ε (onto the force
+        constraints at the first): each stage's end point starts the next."""
+        total, restore = 0, True
+        for regularisation in MIN_TORQUE_HOMOTOPY:
+            attempt = globalised_kkt(problem.with_objective(replace(self, regularisation=regularisation)), x0,
+                                     restore=restore, max_descent=max_descent)
+            total += attempt.iterations
+            if not attempt.ok:
+                break
+            x0, restore = attempt.x, False
         return replace(attempt, iterations=total)
 
 

@@ -18,9 +18,10 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class Attempt:
-    """A solver's end point: dipoles (n, 3) A·m², frame I; ``ok`` if it is an accepted local minimum,
-    then with the KKT multipliers of the physical constraints and the relative residual
-    (:func:`~dipole_allocator.formulas.relative_residual`)."""
+    """A solver's end point: dipoles (n, 3) A·m², frame I; ``ok`` if it is usable — an accepted local
+    minimum, or (``minimum`` False) a point meeting the constraints where the objective's descent did
+    not converge — then with the multipliers of the physical constraints (KKT, or least squares) and
+    the relative residual (:func:`~dipole_allocator.formulas.relative_residual`)."""
 
     mu_sin: np.ndarray
     mu_cos: np.ndarray
@@ -28,6 +29,12 @@ class Attempt:
     ok: bool
     multipliers: np.ndarray | None = None
     residual: float | None = None
+    minimum: bool = True
+
+    @property
+    def x(self) -> np.ndarray:
+        """The end point as ``[μs; μc]`` (6n, A·m², frame I)."""
+        return np.concatenate((self.mu_sin.ravel(), self.mu_cos.ravel()))
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from pythonfmu.enums import Fmi2Status
 
-from dipole_allocator.allocation import NO_SOLUTION, SOLVED, DipoleAllocator as Allocator
+from dipole_allocator.allocation import FEASIBLE, NO_SOLUTION, REALISED, SOLVED, DipoleAllocator as Allocator
 from dipole_allocator.phase import cancel_drift
 from dipole_allocator.settings import CANCEL_DRIFT, AllocatorSettings
 from emff_fmus.formation import add_signals
@@ -44,7 +44,8 @@ class DipoleAllocator(EmffSlave):
         add_signals(t, "output", {"mu_sin": self.mu_sin, "mu_cos": self.mu_cos})
         self.residual, self.status, self.iterations = 1.0, NO_SOLUTION, 0
         t.real("residual", "output", "1", "max relative error of the generated forces and torques, all satellites")
-        t.integer("status", "output", "0 solved, 1 held the last solution, 2 no solution yet")
+        t.integer("status", "output", "0 solved, 1 held the last solution, 2 no solution yet, 3 feasible (constraints "
+                                      "met, minimum norm not reached)")
         t.integer("iterations", "output", "solver iterations of the last allocation")
         self.failures = 0
         t.integer("failures", "output", "allocations that failed (held or no solution) since initialisation")
@@ -79,7 +80,7 @@ class DipoleAllocator(EmffSlave):
             mu_sin, mu_cos = cancel_drift(mu_sin, mu_cos, self.B_earth, self.settings.ac_frequency, t)
         self.mu_sin[...], self.mu_cos[...] = mu_sin, mu_cos
         self.residual, self.status, self.iterations = result.residual, result.status, result.iterations
-        if result.status != SOLVED:
+        if result.status not in REALISED:
             self.failures += 1
             message = f"t = {t:g} s: allocation failed, {result.message}; " + (
                 "holding the last solution" if result.status != NO_SOLUTION else "dipoles set to zero")
@@ -98,7 +99,7 @@ class DipoleAllocator(EmffSlave):
         shape = self.mu_sin.shape
         mu_sin, mu_cos = state_array(mu_sin, "mu_sin", shape), state_array(mu_cos, "mu_cos", shape)
         residual = state_number(residual, "residual", low=0.0)
-        status = state_number(status, "status", integer=True, low=SOLVED, high=NO_SOLUTION)
+        status = state_number(status, "status", integer=True, low=SOLVED, high=FEASIBLE)
         iterations = state_number(iterations, "iterations", integer=True, low=0)
         failures = state_number(failures, "failures", integer=True, low=0)
         warm = state["allocator"]
@@ -116,14 +117,16 @@ class DipoleAllocator(EmffSlave):
     def _check_warm_start(self, warm) -> None:
         """Raise :class:`ModelInputError` unless ``warm`` is the allocator's warm-start memory
         (:meth:`dipole_allocator.allocation.WarmStart.to_json`) for n satellites."""
-        state_fields(warm, ("last", "previous"), "allocator memory")
+        state_fields(warm, ("last", "previous", "failing"), "allocator memory")
+        if not isinstance(warm["failing"], bool):
+            raise ModelInputError("this FMU state's allocator memory has no failing flag (true or false)")
         shape, size = self.mu_sin.shape, 6 * self.n
         if warm["last"] is not None:
             mu_sin, mu_cos, residual, iterations, status, message, nu = state_list(warm["last"], "last solution", 7)
             state_array(mu_sin, "last mu_sin", shape), state_array(mu_cos, "last mu_cos", shape)
             state_number(residual, "last residual", low=0.0)
             state_number(iterations, "last iterations", integer=True, low=0)
-            state_number(status, "last status", integer=True, low=SOLVED, high=NO_SOLUTION)
+            state_number(status, "last status", integer=True, low=SOLVED, high=FEASIBLE)
             if not isinstance(message, str):
                 raise ModelInputError("this FMU state's last solution has no message text")
             if nu is not None:

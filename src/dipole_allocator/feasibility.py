@@ -1,0 +1,223 @@
+"""The allocation's globalised path (compiled): reach the constraints, then descend along them.
+
+The Newton-KKT iteration (:mod:`~dipole_allocator.kkt`) converges only near a minimum; from a
+random start or a point SLSQP leaves it wanders (n ≥ 12: it never converges). This module gets
+there in two phases, in the scaled units of :mod:`~dipole_allocator.formulas`:
+
+* :func:`restore` — the constraints ĉ(x̂) = 0 by Levenberg–Marquardt with minimum-norm steps
+  ``dx̂ = −Ĵᵀ (ĴĴᵀ + λ σ E)⁻¹ ĉ`` (σ the mean diagonal of ĴĴᵀ), accepted when |ĉ|₂ decreases;
+  λ = 0 is the Gauss–Newton projection onto the constraints that :func:`descend` uses;
+* :func:`descend` — the objective along the constraint manifold (Riemannian Levenberg–Marquardt):
+  the step d solves ``[H + μE, Ĵᵀ; Ĵ, 0] [d; ·] = [−∇L; 0]`` with H the Lagrangian Hessian at the
+  least-squares multipliers, the trial point is projected back (:func:`restore`, λ = 0) and
+  accepted where the objective decreased; μ shrinks after a success and grows after a failure, so
+  the steps become Newton's near a minimum. It stops at a stationary point (the Lagrangian
+  gradient to 1e-9, as the Newton-KKT) or when no step decreases the objective (μ > MU_MAX).
+
+:func:`globalised` chains them and hands the end point to the Newton-KKT for its second-order
+acceptance; a point that meets the constraints where the descent did not converge is returned as
+FEASIBLE (the allocator uses it, under its own status).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from modelbase.compiled import jit
+
+from .kkt import FAILED, LINALG, MINIMUM, NEWTON_ITERATIONS, _evaluate, _lagrangian_hessian, _min_torque_value, \
+    _work, newton
+from .settings import MIN_TORQUE
+
+FEASIBLE = 4                  # globalised's end: constraints met, the objective not at a minimum
+RESTORE_ITERATIONS = 1000     # Levenberg–Marquardt iterations of a feasibility phase from a far start
+PROJECTION_ITERATIONS = 12    # Gauss–Newton iterations of a projection back onto the constraints
+DESCENT_ITERATIONS = 60       # Riemannian steps of one descent
+MU_START, MU_MIN, MU_MAX = 1.0, 1e-6, 1e10   # the descent's shift: start, floor, give-up
+
+
+@jit
+def _feasible(p, res_hat):
+    """Whether the scaled residuals meet the constraints as the Newton-KKT's convergence test does."""
+    return np.abs(res_hat).max() <= 0.01 * p.tolerance
+
+
+@jit
+def restore(p, x, lam, max_iterations, end, w):
+    """Levenberg–Marquardt (``lam`` > 0, adapted) or Gauss–Newton (``lam`` = 0) on ĉ(x̂) = 0.
+
+    Parameters
+    ----------
+    p : KktProblem
+        The allocation.
+    x : ndarray (6n,)
+        Start x̂ (scaled), overwritten with the end point.
+    lam : float
+        Initial λ; 0: plain Gauss–Newton (a projection; fails when |ĉ| stops decreasing).
+    max_iterations : int
+        Iteration limit.
+    end, w : KktEnd, KktWork
+        Receive the end point's sets and the evaluation there (w.res, w.J_hat, …).
+
+    Returns
+    -------
+    feasible, iterations : bool, int
+    """
+    nc = p.rows.shape[0]
+    res_hat, _ = _evaluate(p, x, end, w)
+    size = res_hat @ res_hat
+    A = np.empty((nc, nc))
+    for iteration in range(max_iterations):
+        if _feasible(p, res_hat):
+            return True, iteration
+        J = w.J_hat.copy()
+        A[:] = J @ J.T
+        sigma = max(np.trace(A) / nc, 1e-300)
+        while True:
+            M = A.copy()
+            for i in range(nc):
+                M[i, i] += lam * sigma
+            try:
+                y = np.linalg.solve(M, res_hat)
+            except Exception:
+                y = np.full(nc, np.nan)
+            x_try = x - J.T @ y
+            if np.all(np.isfinite(x_try)):
+                res_try, _ = _evaluate(p, x_try, end, w)
+                size_try = res_try @ res_try
+                if size_try < size:
+                    x[:] = x_try
+                    res_hat, size = res_try, size_try
+                    lam = lam / 3.0
+                    break
+            if lam == 0.0 or lam > 1e12:
+                _evaluate(p, x, end, w)
+                return False, iteration
+            lam *= 4.0
+    return _feasible(p, res_hat), max_iterations
+
+
+@jit
+def _value(p, x, w):
+    """The objective at x̂ as last evaluated into w: ½|x̂|², or objective 1's φ."""
+    if p.objective == MIN_TORQUE:
+        return _min_torque_value(w.tau_hat, x, p.regularisation)
+    return 0.5 * (x @ x)
+
+
+@jit
+def descend(p, x, max_iterations, end, w):
+    """The objective along the constraints from ``x`` (projected onto them first).
+
+    Parameters
+    ----------
+    p : KktProblem
+        The allocation.
+    x : ndarray (6n,)
+        Start x̂ (scaled), overwritten with the end point.
+    max_iterations : int
+        Riemannian steps.
+    end, w : KktEnd, KktWork
+        Receive the end point's sets and multipliers (end.nu, physical) and the evaluation there.
+
+    Returns
+    -------
+    stationary, feasible, iterations : bool, bool, int
+        Stationary: the Lagrangian gradient to 1e-9 at a feasible point; feasible: the end point meets
+        the constraints.
+    """
+    nx, nc = x.shape[0], p.rows.shape[0]
+    feasible, iterations = restore(p, x, 0.0, PROJECTION_ITERATIONS, end, w)
+    if not feasible:
+        return False, False, iterations
+    K, rhs = np.zeros((nx + nc, nx + nc)), np.zeros(nx + nc)
+    mu = MU_START
+    for step in range(max_iterations):
+        res_hat, objective_grad = _evaluate(p, x, end, w)
+        value = _value(p, x, w)
+        J = w.J_hat.copy()
+        try:
+            nu = -np.linalg.solve(J @ J.T, J @ objective_grad)
+        except Exception:
+            return False, True, iterations + step
+        grad = objective_grad + J.T @ nu
+        if np.abs(grad).max() <= 1e-9 * max(1.0, np.abs(x).max()):
+            _lagrangian_hessian(p, nu, end, w)   # (end.nu: the physical multipliers)
+            return True, True, iterations + step
+        _lagrangian_hessian(p, nu, end, w)
+        K[:nx, :nx] = w.H
+        K[:nx, nx:] = J.T
+        K[nx:, :nx] = J
+        rhs[:nx] = -grad
+        nu_x = end.nu.copy()
+        while True:
+            for i in range(nx):
+                K[i, i] = w.H[i, i] + mu
+            try:
+                d = np.linalg.solve(K, rhs)[:nx]
+            except Exception:
+                d = np.full(nx, np.nan)
+            x_try = x + d
+            if np.all(np.isfinite(x_try)):
+                projected, more = restore(p, x_try, 0.0, PROJECTION_ITERATIONS, end, w)
+                iterations += more
+                if projected and _value(p, x_try, w) < value:
+                    x[:] = x_try
+                    mu = max(0.25 * mu, MU_MIN)
+                    break
+            mu *= 4.0
+            if mu > MU_MAX:   # no step decreases the objective: x (feasible) is where the descent ends
+                _evaluate(p, x, end, w)
+                end.nu[:] = nu_x
+                return False, True, iterations + step
+    _evaluate(p, x, end, w)
+    return False, True, iterations + max_iterations
+
+
+@jit
+def globalised(p, x0, restore_first, max_descent, escape, end):
+    """From ``x0``: the constraints (:func:`restore`, if ``restore_first``), the descent
+    (:func:`descend`, ``max_descent`` steps) and the Newton-KKT's second-order acceptance.
+
+    Parameters
+    ----------
+    p : KktProblem
+        The allocation.
+    x0 : ndarray (6n,)
+        Start ``[μs; μc]``, A·m², frame I.
+    restore_first : bool
+        Levenberg–Marquardt from x0 (a far start); False: only the projection of the descent.
+    max_descent : int
+        Riemannian steps.
+    escape : bool
+        Objective 1 may escape a saddle (:func:`~dipole_allocator.kkt.newton`).
+    end : KktEnd
+        Receives the end point: sets (n, 3), A·m², frame I, and multipliers.
+
+    Returns
+    -------
+    status, iterations, residual : int, int, float
+        MINIMUM, FEASIBLE, FAILED or LINALG (of :mod:`~dipole_allocator.kkt`); the relative residual
+        at a MINIMUM (FEASIBLE: evaluate it from ``end``).
+    """
+    w = _work(p.r_I.shape[0], p.rows.shape[0])
+    x = x0 / p.mu_s
+    total = 0
+    if restore_first:
+        feasible, total = restore(p, x, 1e-3, RESTORE_ITERATIONS, end, w)
+        if not feasible:
+            return FAILED, total, 0.0
+    stationary, feasible, more = descend(p, x, max_descent, end, w)
+    total += more
+    if not feasible:
+        return FAILED, total, 0.0
+    x_feasible, nu_feasible = x * p.mu_s, end.nu.copy()
+    status, more, residual = newton(p, x_feasible, nu_feasible, True, NEWTON_ITERATIONS if stationary else 3,
+                                    escape, True, end)
+    total += more
+    if status == MINIMUM or status == LINALG:
+        return status, total, residual
+    n = p.r_I.shape[0]   # Newton did not confirm a minimum: the descent's feasible end point
+    end.mu_sin_I[:] = x_feasible[:3 * n].reshape(n, 3)
+    end.mu_cos_I[:] = x_feasible[3 * n:].reshape(n, 3)
+    end.nu[:] = nu_feasible
+    return FEASIBLE, total, 0.0
