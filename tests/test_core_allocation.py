@@ -121,7 +121,7 @@ def test_min_torque_warm_start_at_a_pitchfork_moves_to_a_new_minimum():
     data = json.loads((Path(__file__).parent / "data" / "min_torque_pitchfork.json").read_text())
     r, f_cmd, tau_cmd = (np.array(data[k]) for k in ("r", "f_cmd", "tau_cmd"))
     alloc = DipoleAllocator(5, AllocatorSettings(objective=MIN_TORQUE))
-    alloc.restore({"last": data["state"]["last"], "previous": data["previous"], "failing": False})
+    alloc.restore({"last": data["state"]["last"], "previous": data["previous"], "retry": None})
     g = PairGeometry(r)
     problem = Problem.of(g, f_cmd, tau_cmd, alloc.objective, alloc.settings)
     last = alloc.warm.last

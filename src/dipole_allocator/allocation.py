@@ -23,8 +23,9 @@ anything else in Python on the same functions.
 Statuses: SOLVED (a local minimum of the objective within ``tolerance`` and ``mu_max``), FEASIBLE
 (the constraints met within ``tolerance`` and ``mu_max`` where the descent did not reach a minimum:
 the dipoles are used), HELD (no dipoles found: the last solution held), NO_SOLUTION (none found
-yet: zeros). After a failed step the allocator retries from the held solution only (no restarts,
-a short descent) until a step succeeds, so a failing step stays cheap.
+yet: zeros). After a failed step the allocator retries from one point only — the smallest-peak
+dipoles that met the constraints, else where it started — with short feasibility and descent
+phases and no restarts, until a step succeeds: a failing step stays cheap.
 """
 from __future__ import annotations
 
@@ -41,7 +42,7 @@ from .derivatives import set_force_torque
 from .formulas import ANGULAR, BAD_F, BAD_R, COMMAND_OK, LINEAR, MAX_COMMAND, MAX_POSITION, command_check
 from .kkt import warm_solve
 from .objectives import OBJECTIVES
-from .problem import Problem
+from .problem import Attempt, Problem
 from .settings import AllocatorSettings
 
 SOLVED, HELD, NO_SOLUTION, FEASIBLE = 0, 1, 2, 3
@@ -62,6 +63,14 @@ class Allocation:
     multipliers: np.ndarray | None = None   # KKT multipliers of the physical constraints
 
 
+def _lapack_safe(solve, *args) -> Attempt | None:
+    """``solve(*args)``, or None where LAPACK fails on its iterates (non-finite values)."""
+    try:
+        return solve(*args)
+    except np.linalg.LinAlgError:
+        return None
+
+
 def _flat(a: Allocation) -> np.ndarray:
     return np.concatenate((a.mu_sin.ravel(), a.mu_cos.ravel()))
 
@@ -70,11 +79,12 @@ def _flat(a: Allocation) -> np.ndarray:
 class WarmStart:
     """What the next solve continues from: the last solution (its dipoles and multipliers), the
     predictor's previous point ``(x, multipliers)`` of the solution before it (None unless ``last``
-    continued it), and whether the last step failed (``failing``: retry, do not restart)."""
+    continued it), and after a failed step the point to retry from (``retry``, 6n, A·m², frame I;
+    None while steps succeed)."""
 
     last: Allocation | None = None
     previous: tuple[np.ndarray, np.ndarray | None] | None = None
-    failing: bool = False
+    retry: np.ndarray | None = None
 
     @cached_property
     def flat_last(self) -> np.ndarray:
@@ -110,7 +120,7 @@ class WarmStart:
                                                    last.iterations, last.status, last.message,
                                                    pack(last.multipliers)],
                 "previous": None if previous is None else [pack(previous[0]), pack(previous[1])],
-                "failing": self.failing}
+                "retry": pack(self.retry)}
 
     @classmethod
     def from_json(cls, state: dict) -> WarmStart:
@@ -120,7 +130,7 @@ class WarmStart:
         return cls(None if last is None else Allocation(unpack(last[0]), unpack(last[1]), last[2], last[3],
                                                         last[4], last[5], unpack(last[6])),
                    None if previous is None else (unpack(previous[0]), unpack(previous[1])),
-                   bool(state["failing"]))
+                   unpack(state["retry"]))
 
 
 class DipoleAllocator:
@@ -189,13 +199,13 @@ class DipoleAllocator:
             mu_sin, mu_cos (n, 3), A·m², frame I, with residual and status.
         """
         r, f_cmd, tau_cmd = (np.ascontiguousarray(a, dtype=float) for a in (r, f_cmd, tau_cmd))
-        if self.warm.usable:
+        if self.warm.usable and self.warm.retry is None:
             solution = self._warm_solve(r, f_cmd, tau_cmd)
             if solution is not None:
                 return solution
         g = PairGeometry(r)
         reason = self._check_command(r, f_cmd, tau_cmd)
-        if reason is not None:
+        if reason is not None:   # (a bad input: the next step starts as it would have)
             return self._hold(g, f_cmd, tau_cmd, 0, reason)
         if self.objective.command_scale(g, f_cmd, tau_cmd) == 0.0:
             zeros = np.zeros((self.n, 3))
@@ -203,14 +213,11 @@ class DipoleAllocator:
             return self.warm.last
         problem = Problem.of(g, f_cmd, tau_cmd, self.objective, self.settings)
         mu_max, tolerance = self.settings.mu_max, self.settings.tolerance
-        total, best, tried = 0, None, 0
-        warm, retrying = self.warm.usable, self.warm.failing
-        for index, (x0, nu0) in enumerate(self._starts(problem, warm, retrying)):
-            continued = warm and index == 0
-            tried += 1
-            try:
-                attempt = self.objective.solve_from(problem, x0, nu0, warm=continued, retrying=retrying)
-            except np.linalg.LinAlgError:   # a command at the edge of floating point (e.g. 1e-300 N): a failed start
+        total, best, tried = 0, None, 0   # best: (peak, x) of the smallest-peak point meeting the constraints
+        retrying = self.warm.retry is not None
+        for attempt, continued, start in self._attempts(problem, self.warm.usable and not retrying, retrying):
+            tried += start
+            if attempt is None:   # LAPACK failed: a command at the edge of floating point (e.g. 1e-300 N)
                 continue
             total += attempt.iterations
             if not attempt.ok:
@@ -221,9 +228,12 @@ class DipoleAllocator:
                                       multipliers=attempt.multipliers)
                 self.warm = self.warm.after(solution, continued)
                 return solution
-            if res <= tolerance and (best is None or self._peak(s, c) < best):
-                best = self._peak(s, c)
-        return self._hold(g, f_cmd, tau_cmd, total, self._failure(tried, best, retrying))
+            if res <= tolerance and (best is None or self._peak(s, c) < best[0]):
+                best = (self._peak(s, c), attempt.x)
+        message = self._failure(tried, None if best is None else best[0], retrying)
+        held = self._hold(g, f_cmd, tau_cmd, total, message)
+        self.warm = replace(self.warm, retry=best[1] if best is not None else self._retry_point(problem))
+        return held
 
     def _warm_solve(self, r, f_cmd, tau_cmd) -> Allocation | None:
         """The compiled warm path (:func:`~dipole_allocator.kkt.warm_solve`): the solution if it
@@ -274,17 +284,38 @@ class DipoleAllocator:
             reason = f"no dipoles found that realise the command to tolerance {tolerance:.3g}"
         return reason + f" (after {tried} start(s){'; retrying from the held solution' if retrying else ''})"
 
-    def _starts(self, problem: Problem, warm: bool, retrying: bool = False):
-        """``(x0, multipliers)``: the warm prediction first, then seeded random starts scaled to the
-        commanded force (lazily); ``retrying`` (the last step failed): the warm prediction alone, or
-        the first random start without one."""
+    def _attempts(self, problem: Problem, warm: bool, retrying: bool):
+        """``(attempt, continued, start)`` from each start in turn (attempt None: LAPACK failed); where
+        SLSQP globalised them, then the globalised path from the first start (``start`` False: not a
+        new start)."""
+        objective, first = self.objective, None
+        for index, (x0, nu0) in enumerate(self._starts(problem, warm)):
+            first = x0 if first is None else first
+            continued = warm and index == 0
+            yield _lapack_safe(objective.solve_from, problem, x0, nu0, continued, retrying), continued, True
+        if first is not None and objective.uses_slsqp(problem, retrying):
+            yield _lapack_safe(objective.globalise, problem, first, retrying), warm, False
+
+    def _retry_point(self, problem: Problem) -> np.ndarray:
+        """Where a failed step that met the constraints nowhere retries from: the point it retried
+        from, else the warm prediction, else the first random start."""
+        if self.warm.retry is not None:
+            return self.warm.retry
+        if self.warm.usable:
+            return self.warm.prediction()[0]
+        return next(self._starts(problem, False))[0]
+
+    def _starts(self, problem: Problem, warm: bool):
+        """``(x0, multipliers)``: after a failed step its retry point alone; else the warm prediction
+        first, then seeded random starts scaled to the commanded force (lazily)."""
+        if self.warm.retry is not None:
+            yield self.warm.retry, None
+            return
         if warm:
             yield self.warm.prediction()
-            if retrying:
-                return
         rng = np.random.default_rng(self.settings.seed)
         target = np.abs(problem.f_cmd).max()
-        for _ in range(1 if retrying else self.settings.restarts):
+        for _ in range(self.settings.restarts):
             sets = rng.normal(size=(2, self.n, 3))
             f, _ = set_force_torque(problem.g, sets)
             achieved = np.abs(0.5 * (f[0] + f[1])).max()
@@ -292,8 +323,7 @@ class DipoleAllocator:
             yield scale * sets.ravel(), None
 
     def _hold(self, g, f_cmd, tau_cmd, iterations, message) -> Allocation:
-        """The last solution held (or zeros without one); the memory marked as failing."""
-        self.warm = replace(self.warm, failing=True)
+        """The last solution held, or zeros without one."""
         last = self.warm.last
         if last is not None:
             s, c = last.mu_sin, last.mu_cos

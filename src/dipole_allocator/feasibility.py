@@ -12,7 +12,8 @@ there in two phases, in the scaled units of :mod:`~dipole_allocator.formulas`:
   least-squares multipliers, the trial point is projected back (:func:`restore`, λ = 0) and
   accepted where the objective decreased; μ shrinks after a success and grows after a failure, so
   the steps become Newton's near a minimum. It stops at a stationary point (the Lagrangian
-  gradient to 1e-9, as the Newton-KKT) or when no step decreases the objective (μ > MU_MAX).
+  gradient to 1e-9, as the Newton-KKT, or a step below STEP_FLOOR or a change of the objective below
+  VALUE_FLOOR: stationary to rounding) or when no step decreases the objective (μ > MU_MAX).
 
 :func:`globalised` chains them and hands the end point to the Newton-KKT for its second-order
 acceptance; a point that meets the constraints where the descent did not converge is returned as
@@ -30,9 +31,12 @@ from .settings import MIN_TORQUE
 
 FEASIBLE = 4                  # globalised's end: constraints met, the objective not at a minimum
 RESTORE_ITERATIONS = 1000     # Levenberg–Marquardt iterations of a feasibility phase from a far start
+RETRY_RESTORE = 50            # the same, retrying near the last point after a failed step
 PROJECTION_ITERATIONS = 12    # Gauss–Newton iterations of a projection back onto the constraints
 DESCENT_ITERATIONS = 60       # Riemannian steps of one descent
 MU_START, MU_MIN, MU_MAX = 1.0, 1e-6, 1e10   # the descent's shift: start, floor, give-up
+STEP_FLOOR = 1e-12            # a descent step below this (relative to max(1, |x̂|∞)) ends it as stationary
+VALUE_FLOOR = 1e-14           # so does a trial whose objective differs by less than this (relative)
 
 
 @jit
@@ -156,14 +160,24 @@ def descend(p, x, max_iterations, end, w):
                 d = np.linalg.solve(K, rhs)[:nx]
             except Exception:
                 d = np.full(nx, np.nan)
+            if np.abs(d).max() <= STEP_FLOOR * max(1.0, np.abs(x).max()):   # stationary to rounding
+                _evaluate(p, x, end, w)
+                end.nu[:] = nu_x
+                return True, True, iterations + step
             x_try = x + d
             if np.all(np.isfinite(x_try)):
                 projected, more = restore(p, x_try, 0.0, PROJECTION_ITERATIONS, end, w)
                 iterations += more
-                if projected and _value(p, x_try, w) < value:
-                    x[:] = x_try
-                    mu = max(0.25 * mu, MU_MIN)
-                    break
+                if projected:
+                    value_try = _value(p, x_try, w)
+                    if value_try < value:
+                        x[:] = x_try
+                        mu = max(0.25 * mu, MU_MIN)
+                        break
+                    if value_try - value <= VALUE_FLOOR * abs(value):   # no change beyond rounding
+                        _evaluate(p, x, end, w)
+                        end.nu[:] = nu_x
+                        return True, True, iterations + step
             mu *= 4.0
             if mu > MU_MAX:   # no step decreases the objective: x (feasible) is where the descent ends
                 _evaluate(p, x, end, w)
@@ -174,8 +188,8 @@ def descend(p, x, max_iterations, end, w):
 
 
 @jit
-def globalised(p, x0, restore_first, max_descent, escape, end):
-    """From ``x0``: the constraints (:func:`restore`, if ``restore_first``), the descent
+def globalised(p, x0, max_restore, max_descent, escape, end):
+    """From ``x0``: the constraints (:func:`restore`, ``max_restore`` iterations), the descent
     (:func:`descend`, ``max_descent`` steps) and the Newton-KKT's second-order acceptance.
 
     Parameters
@@ -184,8 +198,8 @@ def globalised(p, x0, restore_first, max_descent, escape, end):
         The allocation.
     x0 : ndarray (6n,)
         Start ``[μs; μc]``, A·m², frame I.
-    restore_first : bool
-        Levenberg–Marquardt from x0 (a far start); False: only the projection of the descent.
+    max_restore : int
+        Levenberg–Marquardt iterations from x0 (0: only the descent's projection, x0 near the constraints).
     max_descent : int
         Riemannian steps.
     escape : bool
@@ -202,8 +216,8 @@ def globalised(p, x0, restore_first, max_descent, escape, end):
     w = _work(p.r_I.shape[0], p.rows.shape[0])
     x = x0 / p.mu_s
     total = 0
-    if restore_first:
-        feasible, total = restore(p, x, 1e-3, RESTORE_ITERATIONS, end, w)
+    if max_restore > 0:
+        feasible, total = restore(p, x, 1e-3, max_restore, end, w)
         if not feasible:
             return FAILED, total, 0.0
     stationary, feasible, more = descend(p, x, max_descent, end, w)

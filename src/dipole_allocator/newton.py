@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .feasibility import DESCENT_ITERATIONS, FEASIBLE, globalised
+from .feasibility import DESCENT_ITERATIONS, FEASIBLE, RESTORE_ITERATIONS, globalised
 from .kkt import LINALG, MINIMUM, NEWTON_ITERATIONS, SADDLE, KktEnd, KktProblem, newton
 from .problem import Attempt, Problem
 
@@ -60,7 +60,7 @@ def newton_kkt(problem: Problem, x0: np.ndarray, nu0: np.ndarray | None = None, 
     return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), False)
 
 
-def globalised_kkt(problem: Problem, x0: np.ndarray, *, restore: bool = True,
+def globalised_kkt(problem: Problem, x0: np.ndarray, *, max_restore: int = RESTORE_ITERATIONS,
                    max_descent: int = DESCENT_ITERATIONS, escape: bool = True) -> Attempt:
     """The globalised path from a start point (:func:`~dipole_allocator.feasibility.globalised`).
 
@@ -70,8 +70,8 @@ def globalised_kkt(problem: Problem, x0: np.ndarray, *, restore: bool = True,
         The allocation (frame I).
     x0 : ndarray (6n,)
         Start ``[μs; μc]``, A·m², frame I.
-    restore : bool
-        Levenberg–Marquardt onto the constraints first (a far start); False: a Gauss–Newton projection.
+    max_restore : int
+        Levenberg–Marquardt iterations onto the constraints first (0: a Gauss–Newton projection only).
     max_descent : int
         Steps of the descent along the constraints.
     escape : bool
@@ -84,7 +84,7 @@ def globalised_kkt(problem: Problem, x0: np.ndarray, *, restore: bool = True,
         (``minimum`` False) where the descent did not reach one.
     """
     p, end = _compiled(problem)
-    status, iterations, residual = globalised(p, np.ascontiguousarray(x0, dtype=float), restore, max_descent,
+    status, iterations, residual = globalised(p, np.ascontiguousarray(x0, dtype=float), max_restore, max_descent,
                                               escape, end)
     if status == LINALG:
         raise np.linalg.LinAlgError("LAPACK failed on a globalised iterate")

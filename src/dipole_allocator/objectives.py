@@ -8,9 +8,9 @@
 
 A warm start (continuing the previous minimum) is Newton. A cold start, or a warm one that failed,
 is SLSQP on the minimum norm (:mod:`~dipole_allocator.slsqp`) refined by Newton for n ≤
-SLSQP_MAX_SATELLITES, and where that fails or n is larger the globalised path
-(:mod:`~dipole_allocator.feasibility`: Levenberg–Marquardt onto the constraints, descent along them,
-Newton's acceptance).
+SLSQP_MAX_SATELLITES (the allocator ends with the globalised path where all its starts fail), and
+for larger n the globalised path (:mod:`~dipole_allocator.feasibility`: Levenberg–Marquardt onto the
+constraints, descent along them, Newton's acceptance).
 """
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ from orbit_plant.electromagnetics import PairGeometry
 
 from .formulas import command_scale, relative_residual
 from .kkt import HOMOTOPY_ITERATIONS
-from .feasibility import DESCENT_ITERATIONS
+from .feasibility import DESCENT_ITERATIONS, RESTORE_ITERATIONS, RETRY_RESTORE
 from .newton import globalised_kkt, newton_kkt
 from .problem import Attempt, Problem
 from .settings import MIN_NORM, MIN_TORQUE
@@ -32,9 +32,9 @@ from .slsqp import slsqp_min_norm
 # and ε picks the smallest dipoles on it; a cold start reaches ε along this homotopy
 MIN_TORQUE_REGULARISATION = 3e-3
 MIN_TORQUE_HOMOTOPY = (1.0, 0.3, 0.1, 0.03, 0.01, MIN_TORQUE_REGULARISATION)
-# SLSQP then Newton is the first globalisation up to this n (the minima found before the globalised
-# path existed, so the paper's n = 5 runs are unchanged); it costs 0.2 s at n = 5 and 0.7 s at
-# n = 10 per cold start and fails from n = 12 on (300 iterations, 0.2 s each start)
+# SLSQP then Newton is the globalisation of each start up to this n (the minima found before the
+# globalised path existed, so the paper's n = 5 runs are unchanged); a start costs 0.02-2 s, and from
+# n = 12 on it fails (300 iterations)
 SLSQP_MAX_SATELLITES = 10
 RETRY_DESCENT = 10   # descent steps of a step after a failed one (a failing step stays cheap)
 
@@ -84,8 +84,8 @@ class MinNorm:
     def solve_from(self, problem: Problem, x0: np.ndarray, nu0: np.ndarray | None, warm: bool,
                    retrying: bool = False) -> Attempt:
         """A solve from a start point: ``warm`` (continuing the previous minimum), Newton first; else,
-        or if that fails, SLSQP on the minimum norm then :meth:`refine` (n ≤ SLSQP_MAX_SATELLITES,
-        not ``retrying``), and if that fails or was skipped :meth:`globalise`.
+        or if that fails, SLSQP on the minimum norm then :meth:`refine` if :meth:`uses_slsqp`, else
+        :meth:`globalise`.
 
         Parameters
         ----------
@@ -98,7 +98,7 @@ class MinNorm:
         warm : bool
             Continuing the previous minimum.
         retrying : bool
-            The step after a failed one: no SLSQP, a short descent.
+            The step after a failed one: the globalised path, with short feasibility and descent phases.
 
         Returns
         -------
@@ -112,20 +112,22 @@ class MinNorm:
             attempt = self.retry_warm(problem, x0, nu0, attempt)
             if attempt is not None:
                 return attempt
-        spent = 0
-        if not retrying and problem.n <= SLSQP_MAX_SATELLITES:
-            start = slsqp_min_norm(problem, x0)
-            if start.ok:
-                attempt = self.refine(problem, start)
-                if attempt.ok:
-                    return attempt
-                x0, spent = start.x, attempt.iterations
-        attempt = self.globalise(problem, x0, RETRY_DESCENT if retrying else DESCENT_ITERATIONS)
-        return replace(attempt, iterations=spent + attempt.iterations)
+        if not self.uses_slsqp(problem, retrying):
+            return self.globalise(problem, x0, retrying)
+        start = slsqp_min_norm(problem, x0)
+        if not start.ok:
+            return start
+        return self.refine(problem, start)
 
-    def globalise(self, problem: Problem, x0: np.ndarray, max_descent: int) -> Attempt:
-        """The globalised path from x0 (:func:`~dipole_allocator.newton.globalised_kkt`)."""
-        return globalised_kkt(problem, x0, max_descent=max_descent)
+    @staticmethod
+    def uses_slsqp(problem: Problem, retrying: bool) -> bool:
+        """Whether a start is globalised by SLSQP then Newton (n ≤ SLSQP_MAX_SATELLITES, not retrying)."""
+        return not retrying and problem.n <= SLSQP_MAX_SATELLITES
+
+    def globalise(self, problem: Problem, x0: np.ndarray, retrying: bool) -> Attempt:
+        """The globalised path from x0 (:func:`~dipole_allocator.newton.globalised_kkt`), short when ``retrying``."""
+        return globalised_kkt(problem, x0, max_restore=RETRY_RESTORE if retrying else RESTORE_ITERATIONS,
+                              max_descent=RETRY_DESCENT if retrying else DESCENT_ITERATIONS)
 
     def retry_warm(self, problem: Problem, x0, nu0, failed: Attempt) -> Attempt | None:
         """A second try from the warm start after ``failed``, or None (go cold)."""
@@ -163,17 +165,18 @@ class MinTorque(MinNorm):
             s, c, total = attempt.mu_sin, attempt.mu_cos, total + attempt.iterations
         return replace(attempt, iterations=total)
 
-    def globalise(self, problem, x0, max_descent) -> Attempt:
+    def globalise(self, problem, x0, retrying) -> Attempt:
         """The homotopy MIN_TORQUE_HOMOTOPY with the globalised path at each ε (onto the force
         constraints at the first): each stage's end point starts the next."""
-        total, restore = 0, True
+        total = 0
+        restore = RETRY_RESTORE if retrying else RESTORE_ITERATIONS
         for regularisation in MIN_TORQUE_HOMOTOPY:
             attempt = globalised_kkt(problem.with_objective(replace(self, regularisation=regularisation)), x0,
-                                     restore=restore, max_descent=max_descent)
+                                     max_restore=restore, max_descent=RETRY_DESCENT if retrying else DESCENT_ITERATIONS)
             total += attempt.iterations
             if not attempt.ok:
                 break
-            x0, restore = attempt.x, False
+            x0, restore = attempt.x, 0
         return replace(attempt, iterations=total)
 
 

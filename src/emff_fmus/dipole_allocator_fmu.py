@@ -117,9 +117,7 @@ class DipoleAllocator(EmffSlave):
     def _check_warm_start(self, warm) -> None:
         """Raise :class:`ModelInputError` unless ``warm`` is the allocator's warm-start memory
         (:meth:`dipole_allocator.allocation.WarmStart.to_json`) for n satellites."""
-        state_fields(warm, ("last", "previous", "failing"), "allocator memory")
-        if not isinstance(warm["failing"], bool):
-            raise ModelInputError("this FMU state's allocator memory has no failing flag (true or false)")
+        state_fields(warm, ("last", "previous", "retry"), "allocator memory")
         shape, size = self.mu_sin.shape, 6 * self.n
         if warm["last"] is not None:
             mu_sin, mu_cos, residual, iterations, status, message, nu = state_list(warm["last"], "last solution", 7)
@@ -136,6 +134,8 @@ class DipoleAllocator(EmffSlave):
             state_array(x, "previous point", (size,))
             if nu is not None:
                 _vector(nu, "previous multipliers")
+        if warm["retry"] is not None:
+            state_array(warm["retry"], "retry point", (size,))
 
 
 def _vector(value, name: str) -> None:
