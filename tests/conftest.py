@@ -23,7 +23,7 @@ from fmi_adapter.blas import limit_blas_threads  # noqa: E402
 limit_blas_threads()  # the core tests' solvers too (the FMUs set it when instantiated)
 
 TIERS = {
-    "core": ("test_core_allocation", "test_core_ac_phase", "test_core_attitude", "test_core_controller",
+    "core": ("test_core_allocation", "test_core_allocation_scale", "test_core_ac_phase", "test_core_attitude", "test_core_controller",
              "test_core_dynamics", "test_core_electromagnetics", "test_core_coils", "test_core_environment",
              "test_core_igrf", "test_core_kernels", "test_core_purity", "test_names",
              "test_core_swap_ins", "test_metrics", "test_plots", "test_limit_loop", "test_campaign_spec"),

@@ -285,6 +285,8 @@ BAD_STATES = [   # (case, slave class, change of a good state after one step, me
      "hdot_cmd has shape (1,)"),
     ("unloader mu_dc shape", MomentumUnloader, _internal("mu_dc", [0.0] * 3), "mu_dc has shape (3,)"),
     ("allocator outputs", DipoleAllocator, _internal("outputs", [1, 2]), "outputs is not a list of 6"),
+    ("allocator retry point", DipoleAllocator,
+     lambda s: s[LIFECYCLE]["internal"]["allocator"].__setitem__("retry", [0.0] * 7), "retry point has shape (7,)"),
     ("allocator status", DipoleAllocator,
      lambda s: s[LIFECYCLE]["internal"]["outputs"].__setitem__(3, 7), "status = 7 is not an integer in [0, 3]"),
     ("allocator residual nan", DipoleAllocator,

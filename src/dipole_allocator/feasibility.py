@@ -15,9 +15,10 @@ there in two phases, in the scaled units of :mod:`~dipole_allocator.formulas`:
   gradient to 1e-9, as the Newton-KKT, or a step below STEP_FLOOR or a change of the objective below
   VALUE_FLOOR: stationary to rounding) or when no step decreases the objective (μ > MU_MAX).
 
-:func:`globalised` chains them and hands the end point to the Newton-KKT for its second-order
-acceptance; a point that meets the constraints where the descent did not converge is returned as
-FEASIBLE (the allocator uses it, under its own status).
+:func:`globalised` chains them, steps off a saddle the descent converged to along its negative
+curvature and descends again (at most ESCAPES times), and hands the end point to the Newton-KKT for
+its second-order acceptance; a point that meets the constraints where the descent did not converge
+to a minimum is returned as FEASIBLE (the allocator uses it, under its own status).
 """
 from __future__ import annotations
 
@@ -25,8 +26,9 @@ import numpy as np
 
 from modelbase.compiled import jit
 
-from .kkt import FAILED, LINALG, MINIMUM, NEWTON_ITERATIONS, _evaluate, _lagrangian_hessian, _min_torque_value, \
-    _work, newton
+from .kkt import ESCAPE_STEP, FAILED, LINALG, MINIMUM, NEWTON_ITERATIONS, SECOND_ORDER_TOLERANCE, _evaluate, \
+    _lagrangian_hessian, _min_torque_value, _work, newton
+from .null_space import lowest_curvature_direction, reduced_min_eigenvalue
 from .settings import MIN_TORQUE
 
 FEASIBLE = 4                  # globalised's end: constraints met, the objective not at a minimum
@@ -37,6 +39,7 @@ DESCENT_ITERATIONS = 60       # Riemannian steps of one descent
 MU_START, MU_MIN, MU_MAX = 1.0, 1e-6, 1e10   # the descent's shift: start, floor, give-up
 STEP_FLOOR = 1e-12            # a descent step below this (relative to max(1, |x̂|∞)) ends it as stationary
 VALUE_FLOOR = 1e-14           # so does a trial whose objective differs by less than this (relative)
+ESCAPES = 3                   # saddles of the descent stepped off, at most
 
 
 @jit
@@ -220,10 +223,20 @@ def globalised(p, x0, max_restore, max_descent, escape, end):
         feasible, total = restore(p, x, 1e-3, max_restore, end, w)
         if not feasible:
             return FAILED, total, 0.0
-    stationary, feasible, more = descend(p, x, max_descent, end, w)
-    total += more
-    if not feasible:
-        return FAILED, total, 0.0
+    for escape_count in range(ESCAPES + 1):
+        stationary, feasible, more = descend(p, x, max_descent, end, w)
+        total += more
+        if not feasible:
+            return FAILED, total, 0.0
+        if not stationary or escape_count == ESCAPES:
+            break
+        try:   # (w.H, w.J_hat: the Lagrangian Hessian and the Jacobian at the stationary x̂)
+            lowest = reduced_min_eigenvalue(w.H, w.J_hat)
+            if lowest >= -SECOND_ORDER_TOLERANCE * max(1.0, np.abs(w.H).max()):
+                break
+            x += ESCAPE_STEP * max(1.0, np.abs(x).max()) * lowest_curvature_direction(w.H, w.J_hat)
+        except Exception:
+            break
     x_feasible, nu_feasible = x * p.mu_s, end.nu.copy()
     status, more, residual = newton(p, x_feasible, nu_feasible, True, NEWTON_ITERATIONS if stationary else 3,
                                     escape, True, end)

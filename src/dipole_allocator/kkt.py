@@ -26,6 +26,7 @@ from .derivatives import set_hessian_loop
 from .formulas import (COMMAND_OK, command_check, command_scale, constraints, relative_residual, row_scales,
                        scales)
 from .null_space import is_local_minimum, lowest_curvature_direction, reduced_min_eigenvalue
+from .null_space_step import DENSE_UNKNOWNS, null_space_step
 from .settings import MIN_TORQUE
 
 NEWTON_ITERATIONS = 30      # default iteration limit of one solve
@@ -198,9 +199,12 @@ def _lift_inertia(p, tracking, w):
 @jit
 def _kkt_step(grad, res_hat, w):
     """(finite, step): the solution (dx̂, dν̂) of ``[H + δE, Ĵᵀ; Ĵ, 0] step = −[∇L; ĉ]`` (δ =
-    LEVENBERG_DAMPING); finite False if it is singular or not finite."""
+    LEVENBERG_DAMPING) by dense LU, beyond DENSE_UNKNOWNS unknowns by the null-space method
+    (:func:`~dipole_allocator.null_space_step.null_space_step`); finite False if it is singular or not finite."""
     H, J_hat, K, rhs = w.H, w.J_hat, w.K, w.rhs
     nx, nc = H.shape[0], J_hat.shape[0]
+    if nx > DENSE_UNKNOWNS:
+        return null_space_step(H, J_hat, grad, res_hat, LEVENBERG_DAMPING)
     for i in range(nx):
         for q in range(nx):
             K[i, q] = H[i, q]

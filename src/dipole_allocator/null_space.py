@@ -7,10 +7,13 @@ import numpy as np
 
 from modelbase.compiled import jit
 
+from .null_space_step import DENSE_UNKNOWNS, null_basis
+
 
 @jit
 def null_space_rows(J):
-    """An orthonormal basis of null(J) for a full-row-rank J.
+    """An orthonormal basis of null(J) for a full-row-rank J (beyond DENSE_UNKNOWNS columns from the
+    normal equations, :func:`~dipole_allocator.null_space_step.null_basis`, where J has full rank).
 
     Householder QR of Jᵀ, worked on J's rows (contiguous): reflector k maps row k's part from k on
     to ``β e_k`` with ``β = −sign(α)|x|`` (LAPACK's convention), and Z = H_1 … H_rows [0; E_m] are
@@ -28,6 +31,10 @@ def null_space_rows(J):
         Zᵀ.
     """
     rows, columns = J.shape
+    if columns > DENSE_UNKNOWNS:
+        ok, Zt, _ = null_basis(J)
+        if ok:
+            return Zt
     B = J.copy()
     tau = np.zeros(rows)
     for k in range(rows):
