@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """Build the project's FMUs into fmus/, complete their model descriptions and validate them;
-then write the SSP systems into ssp/ and, for the paper's five satellites, the whole-system
-scenario FMUs (fmus/Maintenance.fmu, …) that run them.
+then write the SSP systems into ssp/ and the whole-system scenario FMUs (fmus/Maintenance.fmu, …)
+that run them: for the paper's five satellites its three cases, for a generated formation of n
+satellites (--formation, docs/formations.md) the maintenance and reconfiguration cases on it.
 
 Examples:
     python build.py                          # everything, for the paper's five satellites
-    python build.py --satellites 3 --rw-count 1 --dest /tmp/fmus
+    python build.py --satellites 8 --formation lattice --dest /tmp/f8 --ssp-dest /tmp/s8
+    python build.py --satellites 3 --rw-count 1 --dest /tmp/fmus --ssp-dest /tmp/ssp3
     python build.py --only OrbitPlant
 """
 from __future__ import annotations
@@ -35,6 +37,7 @@ SRC = ROOT / "src"
 sys.path.insert(0, str(SRC))
 
 from orbit_plant.formation import PAPER_SATELLITES  # noqa: E402
+from orbit_plant.formation_generators import DEFAULT_SPACING, GENERATORS, default_generator  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -74,16 +77,22 @@ def components() -> list[Component]:
     return result
 
 
-def scenario_components(ssp_dir: Path) -> list[Component]:
-    """The whole-system FMUs of every system's ``scenario_fmus`` (:mod:`emff_system.systems`); they
-    support FMU state when all their components do (the master saves and restores theirs)."""
-    from emff_system.scenarios import scenarios
+def scenario_components(ssp_dir: Path, formation=None) -> list[Component]:
+    """The whole-system FMUs of every system's ``scenario_fmus`` (:mod:`emff_system.systems`) whose
+    SSP ``ssp_dir`` holds for ``formation`` and whose scenario it has (a
+    :class:`~emff_system.scenarios.FormationSpec`, None: the paper's); they support FMU state when
+    all their components do (the master saves and restores theirs)."""
+    from emff_system.archives import PAPER_ONLY, scenarios_for
     from emff_system.systems import SYSTEMS
 
-    cases, result = scenarios(), []
+    cases, result = scenarios_for(formation), []
     stateful = {c.name: c.state for c in components()}
     for system in SYSTEMS.values():
+        if formation is not None and system.name in PAPER_ONLY:
+            continue
         for name, scenario in system.scenario_fmus.items():
+            if scenario not in cases:
+                continue
             case = cases[scenario]
             config = {"model_name": name, "ssp": f"{system.name}.ssp", "scenario": scenario,
                       "step_size": case.step_size, "stop_time": case.stop_time,
@@ -343,10 +352,19 @@ def validate(fmu: Path) -> bool:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--satellites", type=int, default=PAPER_SATELLITES,
-                        help=f"number of satellites n (default {PAPER_SATELLITES}; the SSPs and scenario FMUs "
-                             f"are built for {PAPER_SATELLITES} only)")
+                        help=f"number of satellites n, 2 or more (default {PAPER_SATELLITES})")
+    parser.add_argument("--formation", choices=GENERATORS, default=None,
+                        help=f"the formation the SSPs' scenarios fly (docs/formations.md): paper (n = "
+                             f"{PAPER_SATELLITES} only, the paper's three cases), or maintenance and "
+                             f"reconfiguration on a generated one (default: paper for n = {PAPER_SATELLITES}, "
+                             f"else {default_generator(0)})")
+    parser.add_argument("--spacing", type=float, default=None, metavar="M",
+                        help=f"nearest-neighbour distance of a generated formation in m, the cloud's smallest "
+                             f"(default {DEFAULT_SPACING:g})")
+    parser.add_argument("--seed", type=int, default=None, help="the cloud's random seed (default 0)")
     parser.add_argument("--rw-count", type=int, default=None,
-                        help="default number of wheel-carrying satellites 1..n (default n); "
+                        help="number of wheel-carrying satellites 1..n (default n): the FMUs' default and, on a "
+                             "generated formation, the scenarios' (the paper's cases keep their own: 5, 3, 5); "
                              "a parameter of the FMUs, so it can also be changed at run time")
     parser.add_argument("--dest", type=Path, default=ROOT / "fmus", help="output folder (default fmus/)")
     fmus = components()
@@ -361,6 +379,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--satellites must be at least 2, got {n}")
     if not 1 <= rw_count <= n:
         parser.error(f"--rw-count must lie in 1..{n}, got {rw_count}")
+    formation = formation_of_args(parser, args)
     config = {"satellites": n, "rw_count": rw_count}
     began = time.perf_counter()
     staged = stage(namespace())
@@ -375,25 +394,59 @@ def main(argv: list[str] | None = None) -> int:
     say(f"building {len(chosen)} FMU(s) into {args.dest}")
     for component in chosen:
         ok &= validate(build_component(component, args.dest, config, staged))
-    if args.only:
-        return done(ok, began)
-    if n != PAPER_SATELLITES:
-        print(f"no SSPs and no scenario FMUs: the scenarios are the paper's, for {PAPER_SATELLITES} satellites")
-        return done(ok, began)
-    from cosim.ssp.write import validate_ssp
-    from emff_system.archives import write_all
+    if not args.only:
+        ok &= write_systems(args, formation, config, staged)
+    return done(ok, began)
 
-    say(f"writing the SSPs into {args.ssp_dest}")
-    for path in write_all(args.dest, args.ssp_dest):
+
+def formation_of_args(parser: argparse.ArgumentParser, args: argparse.Namespace):
+    """The :class:`~emff_system.scenarios.FormationSpec` of ``--formation`` … (None: the paper's),
+    generated once here so that a request it cannot meet stops the build before it starts."""
+    from emff_system.scenarios import FormationSpec
+    from modelbase.errors import ModelInputError
+
+    n = args.satellites
+    generator = args.formation or default_generator(n)
+    if generator == "paper":
+        if n != PAPER_SATELLITES or args.spacing is not None or args.seed is not None:
+            parser.error(f"--formation paper: the paper's formation has {PAPER_SATELLITES} satellites and its own "
+                         f"spacing (no --spacing, no --seed); got --satellites {n}")
+        return None
+    if args.seed is not None and generator != "cloud":
+        parser.error(f"--seed is the cloud's; --formation {generator} has no randomness")
+    formation = FormationSpec(generator, n, args.spacing, args.seed, args.rw_count)
+    try:
+        formation.targets()
+    except ModelInputError as exc:
+        parser.error(str(exc))
+    return formation
+
+
+def write_systems(args: argparse.Namespace, formation, config: dict, staged: Path) -> bool:
+    """Write the SSPs into ``--ssp-dest`` and, unless ``--no-scenarios``, build their scenario FMUs
+    into ``--dest``, for the paper's formation or ``formation``; whether all are valid."""
+    from cosim.ssp.write import validate_ssp
+    from emff_system.archives import PAPER_ONLY, write_all
+
+    ok = True
+    what = "the paper's formation" if formation is None else formation.label
+    say(f"writing the SSPs for {what} into {args.ssp_dest}")
+    if formation is not None:
+        say(f"scenarios maintenance and reconfiguration; {', '.join(PAPER_ONLY)} and the unloading case are the "
+            f"paper's alone (build without --formation for {PAPER_SATELLITES} satellites)")
+    for path in write_all(args.dest, args.ssp_dest, formation):
         problems = validate_ssp(path)
         print(f"{path}: {'ok' if not problems else problems}")
         ok &= not problems
+    stale = [args.ssp_dest / f"{name}.ssp" for name in PAPER_ONLY if formation is not None]
+    for path in filter(Path.is_file, stale):
+        print(f"note: {path} is left from another build (the paper's formation)")
     if not args.no_scenarios:
-        scenario_fmus = scenario_components(args.ssp_dest)
+        scenario_fmus = scenario_components(args.ssp_dest, formation)
         say(f"building {len(scenario_fmus)} scenario FMU(s) into {args.dest}")
         for component in scenario_fmus:
             ok &= validate(build_component(component, args.dest, config, staged))
-    return done(ok, began)
+    return ok
 
 
 def say(message: str) -> None:

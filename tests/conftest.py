@@ -26,12 +26,14 @@ TIERS = {
     "core": ("test_core_allocation", "test_core_ac_phase", "test_core_attitude", "test_core_controller",
              "test_core_dynamics", "test_core_electromagnetics", "test_core_coils", "test_core_environment",
              "test_core_igrf", "test_core_kernels", "test_core_purity", "test_names",
-             "test_core_swap_ins", "test_metrics", "test_plots", "test_limit_loop", "test_campaign_spec"),
+             "test_core_swap_ins", "test_metrics", "test_plots", "test_limit_loop", "test_campaign_spec",
+             "test_core_formations"),
     "adapter": ("test_plant_adapter", "test_control_adapters", "test_robust_values"),
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
             "test_fmu_docs", "test_relocation", "test_robust_fmus", "test_fmi_misuse", "test_fuzz", "test_fmi2_states"),
     "system": ("test_system", "test_libcosim", "test_paper_results", "test_contract", "test_cli",
-               "test_native_controller", "test_template", "test_results_kept", "test_master_checks", "test_campaign"),
+               "test_native_controller", "test_template", "test_results_kept", "test_master_checks", "test_campaign",
+               "test_formations_cli"),
 }
 TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}
 

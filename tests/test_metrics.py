@@ -61,7 +61,7 @@ def test_conventional_acceptance_needs_a_secular_spread_beyond_one_percent_and_t
     A drift of 4 %/orbit passes; a periodic swing of the same size (back after every orbit) fails
     the growth check; a drift of 0.5 %/orbit fails the one-orbit check; a different L fails the last."""
     def verdicts(conventional):
-        return {name.split(": ")[1]: ok for name, ok, _ in scenarios()["maintenance"].acceptance(_runs(conventional))
+        return {name.split(": ")[1]: ok for name, ok, _ in scenarios()["maintenance"].checks(_runs(conventional))
                 if "conventional" in name}
     assert all(verdicts(_maintenance_run(0.04)).values()) and len(verdicts(_maintenance_run(0.04))) == 3
     swing = verdicts(_maintenance_run(0.0, swing=0.04))   # 4 % at every whole orbit

@@ -21,7 +21,7 @@ def test_paper_cases_meet_the_acceptance_numbers(ssp_dir, tmp_path):
     for case in scenarios().values():
         options = RunOptions(tmp_path, scenario=case.name, orbits=case.orbits, plot=False, progress=False)
         runs = {system: run_case(ssp_dir / f"{system}.ssp", options).as_case() for system in systems_running(case.name)}
-        checks += case.acceptance(runs)
+        checks += case.checks(runs)
     assert len(checks) == 11
     failed = [f"{name}: {measured}" for name, ok, measured in checks if not ok]
     assert not failed, failed

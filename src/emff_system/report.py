@@ -108,7 +108,7 @@ def verdict(case: Scenario, runs: dict[str, dict], stop_time: float, step_size: 
     short = coverage(case, stop_time, step_size)
     if short:
         return Verdict((), short, failures)
-    checks = tuple(case.acceptance(runs))
+    checks = tuple(case.checks(runs))
     if checks:
         return Verdict(checks, "", failures)
     needed = systems_running(case.name)

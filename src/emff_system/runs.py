@@ -21,8 +21,9 @@ from orbit_plant.environment import Orbit
 from . import metrics, plots
 from .contract import role_contracts
 from .errors import EXIT_ERROR, UsageError
+from .archives import formation_of, scenarios_for
 from .results_folder import kept, shown, write_summary
-from .scenarios import DEFAULT_SCENARIO, Scenario, ac_phase_drift, scenarios
+from .scenarios import DEFAULT_SCENARIO, Scenario, ac_phase_drift
 from .signals import Stop
 
 EM_MODEL_NAMES = ("", "_instantaneous", "_nearfield")        # in the result's name, by em_model
@@ -58,6 +59,8 @@ class RunResult:
     stem: str                                  # the result files' name: <stem>.csv, <stem>.png
     run: dict[str, np.ndarray] | None          # :func:`emff_system.metrics.from_recording`; None if incomplete
     error: str | None                          # the failure that ended the run early, None if a signal or none
+    case: Scenario                             # the scenario with the targets and wheel count in effect
+                                               # (:func:`in_effect`; as planned if incomplete)
 
     @property
     def complete(self) -> bool:
@@ -118,15 +121,38 @@ def run_case(ssp: Path, options: RunOptions, stop: Stop | None = None) -> RunRes
         recording, error = _simulate(master, plan, options, values, stop)
         stopped_at = master.time
         wall = time.perf_counter() - start
-    if not recording.complete:
-        summary = {**plan.facts, **_incomplete(recording, stopped_at), "wall_time": wall}
-        return RunResult(summary=summary, stem=plan.stem, run=None, error=error)
-    return _complete(ssp, plan, options, recording, wall)
+        if not recording.complete:
+            summary = {**plan.facts, **_incomplete(recording, stopped_at), "wall_time": wall}
+            return RunResult(summary=summary, stem=plan.stem, run=None, error=error, case=plan.case)
+        case = in_effect(master, plan.case)
+    return _complete(ssp, plan, options, recording, wall, case)
+
+
+def scenario_of(ssp: Path, name: str) -> Scenario:
+    """The scenario ``name`` of the SSP: of its generated formation
+    (:func:`~emff_system.archives.formation_of`) or the paper's; a :class:`UsageError` naming
+    those it has otherwise."""
+    formation = formation_of(ssp)
+    cases = scenarios_for(formation)
+    if name not in cases:
+        what = "the paper's formation" if formation is None else formation.label
+        raise UsageError(f"{shown(ssp)} ({what}) has no scenario {name!r}; its scenarios: {', '.join(cases)}")
+    return cases[name]
+
+
+def in_effect(master: Master, case: Scenario) -> Scenario:
+    """``case`` with the targets and wheel count the run's FMUs held (SSP and ``--set`` values):
+    the controller's r_d (the scenario's targets for a controller without one) and the plant's rw_count."""
+    controller = master.components.get("controller")
+    has_targets = controller is not None and bool(controller.find("r_d"))
+    values = master.probe(["plant.rw_count"] + (["controller.r_d"] if has_targets else [])).arrays()
+    targets = values[1].reshape(-1, 3) if has_targets else case.targets
+    return case.in_effect(targets, int(values[0][0]))
 
 
 def _plan(ssp: Path, options: RunOptions) -> _Plan:
     """The run's length, step and name; warns of an AC phase drift, says what it loads."""
-    case = scenarios()[options.scenario]
+    case = scenario_of(ssp, options.scenario)
     step_size = resolve_step(case, options.step_size, options.em_model)
     stop_time = options.stop_time
     if stop_time is None:
@@ -162,11 +188,12 @@ def _simulate(master: Master, plan: _Plan, options: RunOptions, values: dict,
     return recording, None
 
 
-def _complete(ssp: Path, plan: _Plan, options: RunOptions, recording: Recording, wall: float) -> RunResult:
-    """The result of a run that reached its stop time: its figures, and its plot."""
-    run = metrics.from_recording(recording)
+def _complete(ssp: Path, plan: _Plan, options: RunOptions, recording: Recording, wall: float,
+              case: Scenario) -> RunResult:
+    """The result of a run that reached its stop time: its figures against the targets in effect
+    (``case``), and its plot."""
+    run = metrics.from_recording(recording, len(case.targets))
     simulated = float(run["t"][-1])
-    case = plan.case
     summary = {**plan.facts, "complete": True, "stop_time": simulated, "orbits": simulated / Orbit().period,
                "steps": int(round(simulated / plan.step_size)), "wall_time": wall,
                **metrics.summary(run, case.targets, case.rw_count),
@@ -174,7 +201,7 @@ def _complete(ssp: Path, plan: _Plan, options: RunOptions, recording: Recording,
     if options.plot:
         plots.plot_run(run, case.targets, case.rw_count, f"{ssp.stem}: {case.title}{EM_MODEL_TITLES[options.em_model]}",
                        options.folder / f"{plan.stem}.png")
-    return RunResult(summary=summary, stem=plan.stem, run=run, error=None)
+    return RunResult(summary=summary, stem=plan.stem, run=run, error=None, case=case)
 
 
 def _incomplete(recording: Recording, stopped_at: float, reason: str | None = None) -> dict:

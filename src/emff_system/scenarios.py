@@ -15,6 +15,12 @@ Choices the paper leaves open:
 * the conventional run uses ω_f = 8π like the proposed one (the paper says both 4π and 8π);
 * reconfiguration start: seed 2026, positions r_d + U(−RECONFIG_POSITION_SPREAD, +…) per axis
   (centre of mass kept at the origin), attitudes σ0 ~ U(−RECONFIG_MRP_SPREAD, +…) per axis, at rest.
+
+Formations of any size (:class:`FormationSpec`, ``build.py --satellites N --formation …``): the
+maintenance and reconfiguration cases on a generated formation (:mod:`orbit_plant.formation_generators`)
+under the same conditions (ω_f, Earth's field, length, start rules), wheels on satellites 1 … m
+(default all); the unloading case is the paper's alone (its targets are the paper's with two z
+targets swapped, its chief satellite 5).
 """
 from __future__ import annotations
 
@@ -26,7 +32,8 @@ import numpy as np
 from emff_controller.unloading import PAPER_K_DC
 from modelbase.names import indexed_elements
 from orbit_plant.environment import Orbit
-from orbit_plant.formation import PAPER_AC_FREQUENCY, default_positions, paper_targets
+from orbit_plant.formation import PAPER_AC_FREQUENCY, paper_targets
+from orbit_plant.formation_generators import DEFAULT_SPACING, default_generator, formation_positions
 
 from . import metrics
 
@@ -70,15 +77,24 @@ class Scenario:
     formation: dict[str, float] = field(default_factory=dict)
     parameters: dict[str, dict[str, float]] = field(default_factory=dict)
     step_size: float = 0.1                       # communication step (s) in the averaged model
-    acceptance: Callable[[dict[str, dict]], list[Check]] = lambda runs: []
+    acceptance: Callable[[dict[str, dict], int], list[Check]] = lambda runs, m: []
     """Checks of the runs of this scenario, ``{system: {"run": arrays, "summary": figures}}``
     (:mod:`emff_system.metrics`), for the systems present
-    (:func:`emff_system.systems.systems_running`)."""
+    (:func:`emff_system.systems.systems_running`), with wheels on satellites 1 … m (:meth:`checks`)."""
 
     @property
     def rw_count(self) -> int:
         """m, the number of wheel-carrying satellites."""
         return int(self.formation["rw_count"])
+
+    def checks(self, runs: dict[str, dict]) -> list[Check]:
+        """The :attr:`acceptance` checks of ``runs`` with this scenario's wheel count."""
+        return self.acceptance(runs, self.rw_count)
+
+    def in_effect(self, targets: np.ndarray, rw_count: int) -> Scenario:
+        """This scenario with the targets r_d (n, 3) m frame I and wheel count a run used (its
+        parameter values, ``--set`` ones included)."""
+        return replace(self, targets=np.asarray(targets, dtype=float), formation={**self.formation, "rw_count": rw_count})
 
     @property
     def stop_time(self) -> float:
@@ -121,15 +137,15 @@ def reconfiguration_start(targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r0, sigma0
 
 
-def maintenance_acceptance(runs: dict[str, dict]) -> list[Check]:
-    """Proposed law: wheels within 1 % of L/5, positions within 1 mm, |σ| ≤ 1e-4. Conventional law:
-    the h_j spread apart after one orbit and keep spreading, while Σ h_j ≈ the same periodic L."""
+def maintenance_acceptance(runs: dict[str, dict], m: int) -> list[Check]:
+    """Proposed law: wheels within 1 % of L/m, positions within 1 mm, |σ| ≤ 1e-4, for any n. Conventional
+    law: the h_j spread apart after one orbit and keep spreading, while Σ h_j ≈ the same periodic L."""
     checks = []
     p = runs.get("EmffProposed")
     if p:
         s = p["summary"]
         checks += [
-            ("maintenance, proposed: max |h_j - L/5| <= 1% of max |L|", s["wheel_spread_max"] <= 0.01,
+            (f"maintenance, proposed: max |h_j - L/{m}| <= 1% of max |L|", s["wheel_spread_max"] <= 0.01,
              f"{100 * s['wheel_spread_max']:.3g} %"),
             ("maintenance, proposed: position error <= 1 mm", s["position_error_max"] <= 1e-3,
              f"{1e3 * s['position_error_max']:.3g} mm"),
@@ -138,9 +154,9 @@ def maintenance_acceptance(runs: dict[str, dict]) -> list[Check]:
     if conventional:
         run, orbit = conventional["run"], Orbit().period
         if run["t"][-1] >= 2.0 * orbit * (1.0 - 1e-4):   # the last step may end short of it
-            one, two = np.interp([orbit, 2.0 * orbit], run["t"], metrics.wheel_spread(run, 5))
+            one, two = np.interp([orbit, 2.0 * orbit], run["t"], metrics.wheel_spread(run, m))
             checks += [
-                ("maintenance, conventional: max |h_j - L/5| after 1 orbit > the proposed law's 1% bound",
+                (f"maintenance, conventional: max |h_j - L/{m}| after 1 orbit > the proposed law's 1% bound",
                  one > 0.01, f"{100 * one:.3g} %"),
                 ("maintenance, conventional: the spread grows secularly (after 2 orbits >= 1.5x after 1)",
                  two >= 1.5 * one, f"{100 * two:.3g} % vs {100 * one:.3g} %")]
@@ -151,8 +167,8 @@ def maintenance_acceptance(runs: dict[str, dict]) -> list[Check]:
     return [(name, bool(ok), measured) for name, ok, measured in checks]
 
 
-def reconfiguration_acceptance(runs: dict[str, dict]) -> list[Check]:
-    """At the end: positions within 1 mm, |σ| ≤ 1e-4, wheels within 1 % of L/3."""
+def reconfiguration_acceptance(runs: dict[str, dict], m: int) -> list[Check]:
+    """At the end: positions within 1 mm, |σ| ≤ 1e-4, wheels within 1 % of L/m."""
     r = runs.get("EmffProposed")
     if not r:
         return []
@@ -161,11 +177,11 @@ def reconfiguration_acceptance(runs: dict[str, dict]) -> list[Check]:
         ("reconfiguration: final position error <= 1 mm", s["position_error_final"] <= 1e-3,
          f"{1e3 * s['position_error_final']:.3g} mm"),
         ("reconfiguration: final |sigma| <= 1e-4", s["sigma_final"] <= 1e-4, f"{s['sigma_final']:.3g}"),
-        ("reconfiguration: final |h_j - L/3| <= 1% of max |L|", s["wheel_spread_final"] <= 0.01,
+        (f"reconfiguration: final |h_j - L/{m}| <= 1% of max |L|", s["wheel_spread_final"] <= 0.01,
          f"{100 * s['wheel_spread_final']:.3g} %"))]
 
 
-def unloading_acceptance(runs: dict[str, dict]) -> list[Check]:
+def unloading_acceptance(runs: dict[str, dict], m: int) -> list[Check]:
     """The chief's unloading keeps the growth of |L| to a third of the growth without, wheels uniform."""
     u, o = runs.get("EmffUnloading"), runs.get("EmffProposed")
     if not (u and o):
@@ -201,9 +217,54 @@ def scenarios() -> dict[str, Scenario]:
     return {case.name: case for case in cases}
 
 
+@dataclass(frozen=True)
+class FormationSpec:
+    """A formation of n satellites for the scenarios (:func:`scenarios`): its generator, spacing (m,
+    None: the generator's default), seed (cloud only) and wheel count m (wheels on 1 … m)."""
+
+    generator: str
+    satellites: int
+    spacing: float | None = None
+    seed: int | None = None
+    rw_count: int | None = None     # None: every satellite
+
+    @property
+    def m(self) -> int:
+        return self.satellites if self.rw_count is None else self.rw_count
+
+    def targets(self) -> np.ndarray:
+        """r_d (n, 3), m, frame I, centred (:func:`~orbit_plant.formation_generators.formation_positions`)."""
+        return formation_positions(self.generator, self.satellites, self.spacing, self.seed)
+
+    @property
+    def label(self) -> str:
+        """E.g. "8 satellites, lattice, 10 m spacing"."""
+        spacing = "" if self.generator == "paper" else f", {self.spacing or DEFAULT_SPACING:g} m spacing"
+        seed = "" if self.seed is None else f", seed {self.seed}"
+        return f"{self.satellites} satellites, {self.generator}{spacing}{seed}"
+
+
+def formation_scenarios(spec: FormationSpec) -> dict[str, Scenario]:
+    """The maintenance and reconfiguration cases on the formation ``spec``: the paper's conditions,
+    the targets generated, the reconfiguration's seeded start about them, wheels on 1 … m."""
+    paper = scenarios()
+    targets, m = spec.targets(), spec.m
+    r0, sigma0 = reconfiguration_start(targets)
+    maintenance, reconfiguration = paper["maintenance"], paper["reconfiguration"]
+    return {
+        "maintenance": replace(maintenance, title=f"Formation maintenance, {spec.label} (paper Sec. V-A conditions)",
+                               targets=targets, formation={**maintenance.formation, "rw_count": m}),
+        "reconfiguration": replace(reconfiguration, title=f"Formation reconfiguration from a seeded random start, "
+                                                          f"{spec.label} (paper Sec. V-B conditions)",
+                                   targets=targets, r0=r0, sigma0=sigma0,
+                                   formation={**reconfiguration.formation, "rw_count": m}),
+    }
+
+
 def formation_maintenance(n: int) -> Scenario:
-    """The maintenance case for a formation of n satellites: targets and start
-    :func:`~orbit_plant.formation.default_positions` (the paper's for n = 5), wheels on all (the
-    benchmarks' cost against n)."""
+    """The maintenance case for a formation of n satellites on the default generator
+    (:func:`~orbit_plant.formation_generators.default_generator`: the paper's for n = 5, else a
+    ring), wheels on all (the benchmarks' cost against n)."""
     case = scenarios()["maintenance"]
-    return replace(case, targets=default_positions(n), formation={**case.formation, "rw_count": n})
+    return replace(case, targets=formation_positions(default_generator(n), n),
+                   formation={**case.formation, "rw_count": n})

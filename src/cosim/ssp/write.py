@@ -63,11 +63,13 @@ def parameter_set(name: str, md, values: dict) -> bytes:
 
 
 def system_structure(name: str, title: str, tool: str, descriptions: dict, connections: list[tuple[str, str, str, str]],
-                     stop_time: float, master: MasterSettings) -> bytes:
+                     stop_time: float, master: MasterSettings,
+                     notes: tuple[tuple[str, str, dict[str, str]], ...] = ()) -> bytes:
     """The SSD of system ``name``: one component per element of ``descriptions`` (element → FMPy
     model description) running ``resources/<model name>.fmu`` and binding the default scenario's
     parameter set, the ``connections`` (start element, start connector, end element, end
-    connector), a default experiment to ``stop_time`` (s) and the master's annotation."""
+    connector), a default experiment to ``stop_time`` (s), the master's annotation and one more
+    annotation per entry of ``notes``: (annotation type, element tag, the element's attributes)."""
     root = ET.Element(q("ssd:SystemStructureDescription"), version="1.0", name=name,
                       description=title, generationTool=tool)
     sys_el = ET.SubElement(root, q("ssd:System"), name=name, description=title)
@@ -82,13 +84,15 @@ def system_structure(name: str, title: str, tool: str, descriptions: dict, conne
     for a, ac, b, bc in connections:
         ET.SubElement(conns, q("ssd:Connection"), startElement=a, startConnector=ac, endElement=b, endConnector=bc)
     ET.SubElement(root, q("ssd:DefaultExperiment"), startTime="0", stopTime=repr(stop_time))
-    notes = ET.SubElement(root, q("ssd:Annotations"))
-    note = ET.SubElement(notes, q("ssc:Annotation"), type=MASTER_ANNOTATION)
+    annotations = ET.SubElement(root, q("ssd:Annotations"))
+    note = ET.SubElement(annotations, q("ssc:Annotation"), type=MASTER_ANNOTATION)
     attributes = {"stepSize": repr(master.step_size), "order": " ".join(master.order),
                   "defaultScenario": master.default_scenario, "sharedParameters": " ".join(master.shared_parameters)}
     if master.open_inputs:
         attributes["openInputs"] = " ".join(master.open_inputs)
     ET.SubElement(note, "Master", attributes)
+    for kind, tag, values in notes:
+        ET.SubElement(ET.SubElement(annotations, q("ssc:Annotation"), type=kind), tag, values)
     ET.indent(root)
     return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
 

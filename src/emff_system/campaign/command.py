@@ -31,6 +31,7 @@ from ..contract import role_contracts
 from ..errors import EXIT_ERROR, EXIT_USAGE, CommandError
 from ..report import EXIT_OK
 from ..results_folder import SUMMARY, write_atomically
+from ..runs import scenario_of
 from ..scenarios import DEFAULT_SCENARIO, scenarios
 from ..signals import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
 from .progress import CampaignProgress
@@ -164,8 +165,9 @@ def spec_of(args: argparse.Namespace) -> Spec:
     return make(values)
 
 
-OWN = {"em_model": "--em-model", "r_d": "the scenario's targets", "sigma_d": "the scenario's targets",
+OWN = {"em_model": "--em-model", "sigma_d": "the scenario's targets",
        "step_mean_outputs": "run"}   # parameters the campaign sets or measures against itself
+FIXED = ("r_d",)   # parameters the draws are about: a spec may set them, not vary them
 
 
 def _check_parameters(master: Master, spec: Spec) -> None:
@@ -187,6 +189,9 @@ def _check_parameters(master: Master, spec: Spec) -> None:
                                 f"the plant's mass and inertia take --mass-error and --inertia-error")
         if base in OWN:
             raise CampaignError(f"{kind} {name}: the campaign sets {base} itself ({OWN[base]})")
+        if base in FIXED and kind != "set":
+            raise CampaignError(f"{kind} {name}: the draws and the errors are about the targets {base}: set them, "
+                                f"one value for every sample")
         inst = master.components[component]
         try:
             var = inst.parameter_variable(variable, f"{kind} {name}")
@@ -201,22 +206,24 @@ def prepare(spec: Spec, digest: str) -> tuple[Job, Nominal]:
     """Check the spec against the SSP's FMUs: the parameters it names exist and take its values, the
     dispersions fit the satellites; the job (``digest``: the SSP's SHA-256, as in the spec's key) and
     what the draws are about."""
-    case = scenarios()[spec.scenario]
     ssp = Path(spec.ssp)
+    case = scenario_of(ssp, spec.scenario)
     with Master(ssp, scenario=spec.scenario, log_level=2, contracts=role_contracts()) as master:
         _check_parameters(master, spec)
-        n = len(case.targets)
+        n = len(master.components["plant"].names("r0")) // 3
 
         def bound(component: str, base: str, shape=None):
-            """The scenario's value of a parameter (its binding, else its start value)."""
+            """The value of a parameter in every sample: the spec's ``set``, else the scenario's (its
+            binding, else its start value); a shared parameter set on any component counts."""
             inst = master.components[component]
             names = inst.names(base)
-            values = master.parameters.get(component, {})
+            values = {**master.parameters.get(component, {}), **_set_on(spec, component, base, master)}
             found = [values.get(v, float(inst.variables[v].start or 0.0)) for v in names]
             return np.array(found).reshape(shape) if shape else found[0]
 
         controller = "controller" if "controller" in master.components else None
-        targets = bound(controller, "r_d", (n, 3)) if controller else case.targets
+        targets = bound(controller, "r_d", (n, 3)) if controller and master.components[controller].find("r_d") \
+            else case.targets
         sigma_d = (bound(controller, "sigma_d", (n, 3)) if controller and master.components[controller].find("sigma_d")
                    else np.zeros((n, 3)))
         nominal = Nominal(r_d=targets, sigma_d=sigma_d, mass=bound("plant", "mass", (n,)),
@@ -237,6 +244,18 @@ def prepare(spec: Spec, digest: str) -> tuple[Job, Nominal]:
               converged_position=spec.converged_position, converged_attitude=spec.converged_attitude,
               diverged_position=spec.diverged_position, sample_timeout=spec.sample_timeout, record=spec.record)
     return job, nominal
+
+
+def _set_on(spec: Spec, component: str, base: str, master: Master) -> dict[str, float]:
+    """The spec's ``set`` values of ``component``'s elements of ``base`` (of any component's for a
+    shared parameter), by element name."""
+    shared = base in master.shared_parameters
+    out = {}
+    for name, value in spec.set.items():
+        where, _, variable = name.partition(".")
+        if base_name(variable) == base and (where == component or shared):
+            out[variable] = float(value)
+    return out
 
 
 def default_out(key: dict, scenario: str) -> Path:

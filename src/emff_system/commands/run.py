@@ -12,7 +12,7 @@ from ..arguments import (EM_MODEL_HELP, OUTPUT_INTERVAL_HELP, REPLACE_HELP, ROOT
                          variable_argument)
 from ..report import EXIT_STATUS, table, verdict
 from ..results_folder import SUMMARY, Destination, discard, write_summary
-from ..runs import RunOptions, resolve_step, run_case, stem_of, stopped_early
+from ..runs import RunOptions, resolve_step, run_case, scenario_of, stem_of, stopped_early
 from ..scenarios import DEFAULT_SCENARIO, scenarios
 from ..signals import Stop
 from ..swap import replaced
@@ -28,7 +28,8 @@ def add_parser(sub, formatter) -> None:
     run.add_argument("ssp", type=Path, nargs="?", default=ROOT / "ssp" / "EmffProposed.ssp",
                      help="the SSP archive to run (default: ssp/EmffProposed.ssp)")
     run.add_argument("--scenario", choices=names, default=DEFAULT_SCENARIO, metavar="NAME",
-                     help=f"the paper's case to run: {', '.join(names)} (default: {DEFAULT_SCENARIO})")
+                     help=f"the case to run: {', '.join(names)} (default: {DEFAULT_SCENARIO}); an SSP of a "
+                          f"generated formation has maintenance and reconfiguration")
     run.add_argument("--orbits", type=positive, help="simulated length in orbits (default: the scenario's)")
     run.add_argument("--stop-time", type=positive, metavar="S", help="simulated length in s (overrides --orbits)")
     run.add_argument("--step-size", type=step_argument, metavar="S|ac", help=STEP_HELP)
@@ -56,7 +57,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace, ssp: Path) -> int:
     """``run`` of ``ssp`` (the one given, or a temporary copy with the ``--replace`` FMUs)."""
-    case = scenarios()[args.scenario]
+    case = scenario_of(ssp, args.scenario)
     step_size = resolve_step(case, args.step_size, args.em_model)
     stem = stem_of(ssp, case, args.em_model, args.jacobi, step_size, args.step_mean)
     files = [f"{stem}.csv"] + ([] if args.no_plot else [f"{stem}.png"]) + [SUMMARY]
@@ -77,7 +78,7 @@ def _run(args: argparse.Namespace, ssp: Path) -> int:
             write_summary(folder, summary)
             where.finish(folder, [summary["csv"], SUMMARY], "incomplete")
             return stopped_early(folder, result, stop.status)
-        outcome = verdict(case, {ssp.stem: result.as_case()}, summary["stop_time"], step_size)
+        outcome = verdict(result.case, {ssp.stem: result.as_case()}, summary["stop_time"], step_size)
         write_summary(folder, {**summary, **outcome.as_json()})
         print(f"\n{ssp.stem} / {case.name}: {case.title}")
         print(table(summary))
