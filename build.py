@@ -432,8 +432,8 @@ def write_systems(args: argparse.Namespace, formation, config: dict, staged: Pat
     what = "the paper's formation" if formation is None else formation.label
     say(f"writing the SSPs for {what} into {args.ssp_dest}")
     if formation is not None:
-        say(f"scenarios maintenance and reconfiguration; {', '.join(PAPER_ONLY)} and the unloading case are the "
-            f"paper's alone (build without --formation for {PAPER_SATELLITES} satellites)")
+        say(f"scenarios maintenance and reconfiguration; the unloading case ({', '.join(PAPER_ONLY)}, Unloading.fmu, "
+            f"UnloadingOff.fmu) is the paper's alone, built for its {PAPER_SATELLITES} satellites without --formation")
     for path in write_all(args.dest, args.ssp_dest, formation):
         problems = validate_ssp(path)
         print(f"{path}: {'ok' if not problems else problems}")

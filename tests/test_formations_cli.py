@@ -63,16 +63,19 @@ def test_run_flies_both_scenarios_and_refuses_the_papers_alone(three, tmp_path):
 
 
 def test_the_summary_measures_against_the_targets_and_start_set(three, tmp_path):
-    """At t = 0 the satellites sit at the scenario's targets but r_d[2,1] is 1 cm off them: the
-    summary's largest position error is that centimetre; a start r0[1,2] 2 cm off adds to it."""
+    """At t = 0 the satellites sit at the scenario's targets but r_d[2,1] and r_d[3,1] are 1 cm off
+    them (centre of mass kept): the summary's largest position error is that centimetre; a start
+    2 cm off the targets (r0[1,2], r0[2,2]) is that."""
     r_d = formation_positions("ring", 3)
     done = emff("run", three / "ssp" / "EmffProposed.ssp", "--stop-time", "1", "--no-plot", "--quiet",
-                "--set", f"controller.r_d[2,1]={r_d[1, 0] + 0.01!r}", "-o", tmp_path / "moved", cwd=tmp_path)
+                "--set", f"controller.r_d[2,1]={float(r_d[1, 0]) + 0.01!r}",
+                "--set", f"controller.r_d[3,1]={float(r_d[2, 0]) - 0.01!r}", "-o", tmp_path / "moved", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     summary = json.loads((tmp_path / "moved" / "summary.json").read_text())
     assert summary["position_error_max"] == pytest.approx(0.01, rel=1e-6)
     started = emff("run", three / "ssp" / "EmffProposed.ssp", "--stop-time", "1", "--no-plot", "--quiet",
-                   "--set", f"plant.r0[1,2]={r_d[0, 1] + 0.02!r}", "-o", tmp_path / "started", cwd=tmp_path)
+                   "--set", f"plant.r0[1,2]={float(r_d[0, 1]) + 0.02!r}",
+                   "--set", f"plant.r0[2,2]={float(r_d[1, 1]) - 0.02!r}", "-o", tmp_path / "started", cwd=tmp_path)
     assert started.returncode == 0, started.stderr
     assert json.loads((tmp_path / "started" / "summary.json").read_text())["position_error_max"] == \
         pytest.approx(0.02, rel=1e-6)
@@ -83,8 +86,8 @@ def test_a_campaign_on_a_generated_formation_with_targets_set(three, tmp_path):
     out = tmp_path / "c3"
     done = subprocess.run([sys.executable, "-m", "emff_system", "campaign", "--ssp", three / "ssp" / "EmffProposed.ssp",
                            "--samples", "2", "--stop-time", "2", "--position-spread", "0.001", "--workers", "1",
-                           "--set", f"controller.r_d[3,3]={r_d[2, 2] + 0.05!r}",
-                           "--set", f"controller.r_d[2,3]={r_d[1, 2] - 0.05!r}", "--quiet", "--out", out],
+                           "--set", f"controller.r_d[3,3]={float(r_d[2, 2]) + 0.05!r}",
+                           "--set", f"controller.r_d[2,3]={float(r_d[1, 2]) - 0.05!r}", "--quiet", "--out", out],
                           cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT / "src")}, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr
