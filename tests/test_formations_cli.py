@@ -37,6 +37,19 @@ def three(tmp_path_factory) -> Path:
     return dest
 
 
+@pytest.mark.parametrize("words, message", [
+    (["--satellites", "6", "--formation", "paper"], "the paper's formation has 5 satellites, not 6"),
+    (["--spacing", "8"], "--spacing and --seed need --formation ring"),
+    (["--satellites", "4", "--formation", "lattice", "--seed", "2"], "--seed is the cloud's"),
+    (["--satellites", "4", "--formation", "cloud", "--spacing", "0"], "spacing = 0.0 m must be finite and positive"),
+])
+def test_build_refuses_what_no_generator_can_make_before_it_starts(words, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as stopped:
+        build.main(words + ["--dest", str(tmp_path / "never"), "--ssp-dest", str(tmp_path / "never")])
+    assert stopped.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
+
+
 def test_build_writes_the_ssps_and_scenario_fmus_of_a_generated_formation(three):
     assert sorted(p.name for p in (three / "ssp").glob("*.ssp")) == ["EmffConventional.ssp", "EmffProposed.ssp"]
     scenario_fmus = {"Maintenance", "Reconfiguration", "MaintenanceConventional"}

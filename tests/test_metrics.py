@@ -2,7 +2,7 @@
 import numpy as np
 
 from emff_system.metrics import momentum_difference, summary, wheel_spread
-from emff_system.scenarios import scenarios
+from emff_system.scenarios import FormationSpec, formation_scenarios, scenarios
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import paper_targets
 
@@ -73,3 +73,20 @@ def test_conventional_acceptance_needs_a_secular_spread_beyond_one_percent_and_t
     shifted = _maintenance_run(0.04)
     shifted["L"] = shifted["L"] * 1.02
     assert not verdicts(shifted)["L within 1% of max |L| of the proposed law's L"]
+
+
+def test_maintenance_acceptance_applies_at_any_n():
+    """The paper's bounds (position error <= 1 mm, |sigma| <= 1e-4, wheels within 1 % of L/m) on a
+    generated formation of 8 satellites, and with the wheel count a run had in effect."""
+    case = formation_scenarios(FormationSpec("lattice", 8))["maintenance"]
+    good = {"wheel_spread_max": 0.009, "position_error_max": 9e-4, "sigma_max": 9e-5}
+    checks = case.checks({"EmffProposed": {"summary": good}})
+    assert [name for name, _, _ in checks] == ["maintenance, proposed: max |h_j - L/8| <= 1% of max |L|",
+                                               "maintenance, proposed: position error <= 1 mm",
+                                               "maintenance, proposed: |sigma| <= 1e-4"]
+    assert all(ok for _, ok, _ in checks)
+    for key, value in (("wheel_spread_max", 0.011), ("position_error_max", 1.1e-3), ("sigma_max", 1.1e-4)):
+        failed = [name for name, ok, _ in case.checks({"EmffProposed": {"summary": {**good, key: value}}}) if not ok]
+        assert len(failed) == 1, key
+    three = case.in_effect(case.targets, 3).checks({"EmffProposed": {"summary": good}})
+    assert three[0][0] == "maintenance, proposed: max |h_j - L/3| <= 1% of max |L|"

@@ -32,8 +32,8 @@ import numpy as np
 from emff_controller.unloading import PAPER_K_DC
 from modelbase.names import indexed_elements
 from orbit_plant.environment import Orbit
-from orbit_plant.formation import PAPER_AC_FREQUENCY, paper_targets
-from orbit_plant.formation_generators import DEFAULT_SPACING, default_generator, formation_positions
+from orbit_plant.formation import PAPER_AC_FREQUENCY, default_positions, paper_targets
+from orbit_plant.formation_generators import DEFAULT_SPACING, formation_positions
 
 from . import metrics
 
@@ -262,9 +262,8 @@ def formation_scenarios(spec: FormationSpec) -> dict[str, Scenario]:
 
 
 def formation_maintenance(n: int) -> Scenario:
-    """The maintenance case for a formation of n satellites on the default generator
-    (:func:`~orbit_plant.formation_generators.default_generator`: the paper's for n = 5, else a
-    ring), wheels on all (the benchmarks' cost against n)."""
+    """The maintenance case for a formation of n satellites: targets and start
+    :func:`~orbit_plant.formation.default_positions` (the paper's for n = 5), wheels on all (the
+    benchmarks' cost against n)."""
     case = scenarios()["maintenance"]
-    return replace(case, targets=formation_positions(default_generator(n), n),
-                   formation={**case.formation, "rw_count": n})
+    return replace(case, targets=default_positions(n), formation={**case.formation, "rw_count": n})
