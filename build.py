@@ -411,8 +411,9 @@ def formation_of_args(parser: argparse.ArgumentParser, args: argparse.Namespace)
         if n != PAPER_SATELLITES:
             parser.error(f"--formation paper: the paper's formation has {PAPER_SATELLITES} satellites, not {n}")
         if args.spacing is not None or args.seed is not None:
+            generated = " or ".join(g for g in GENERATORS if g != "paper")
             parser.error(f"the paper's formation (the default for {PAPER_SATELLITES} satellites) has its own spacing "
-                         f"and no randomness: --spacing and --seed need --formation {' or '.join(g for g in GENERATORS if g != 'paper')}")
+                         f"and no randomness: --spacing and --seed need --formation {generated}")
         return None
     if args.seed is not None and generator != "cloud":
         parser.error(f"--seed is the cloud's; --formation {generator} has no randomness")

@@ -94,7 +94,8 @@ class Scenario:
     def in_effect(self, targets: np.ndarray, rw_count: int) -> Scenario:
         """This scenario with the targets r_d (n, 3) m frame I and wheel count a run used (its
         parameter values, ``--set`` ones included)."""
-        return replace(self, targets=np.asarray(targets, dtype=float), formation={**self.formation, "rw_count": rw_count})
+        return replace(self, targets=np.asarray(targets, dtype=float),
+                       formation={**self.formation, "rw_count": rw_count})
 
     @property
     def stop_time(self) -> float:
@@ -219,7 +220,7 @@ def scenarios() -> dict[str, Scenario]:
 
 @dataclass(frozen=True)
 class FormationSpec:
-    """A formation of n satellites for the scenarios (:func:`scenarios`): its generator, spacing (m,
+    """A formation of n satellites for :func:`formation_scenarios`: its generator, spacing (m,
     None: the generator's default), seed (cloud only) and wheel count m (wheels on 1 … m)."""
 
     generator: str
