@@ -11,8 +11,9 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src"
 CORE = ["modelbase.compiled", "modelbase.declared", "modelbase.errors", "orbit_plant.attitude",
         "orbit_plant.electromagnetics", "orbit_plant.environment", "orbit_plant.dynamics", "orbit_plant.errors",
-        "orbit_plant.formation", "orbit_plant.formation_generators", "orbit_plant.parameters", "emff_controller.kinematics", "emff_controller.conventional",
-        "emff_controller.unloading", "dipole_allocator.allocation"]
+        "orbit_plant.formation", "orbit_plant.formation_generators", "orbit_plant.parameters",
+        "emff_controller.kinematics", "emff_controller.conventional", "emff_controller.unloading",
+        "dipole_allocator.allocation"]
 
 
 def test_core_imports_no_fmi_package():
