@@ -14,7 +14,7 @@ from dipole_allocator.problem import Problem
 from dipole_allocator.settings import AllocatorSettings
 from emff_controller.kinematics import ControllerParams, control
 from emff_system import limit_loop
-from emff_system.scenarios import formation_maintenance
+from emff_system.scenarios import FormationSpec, formation_scenarios
 from orbit_plant.electromagnetics import PairGeometry, averaged_force_torque
 from orbit_plant.environment import Orbit
 from orbit_plant.formation import PAPER_INERTIA
@@ -134,12 +134,11 @@ def test_retry_point_survives_the_state_round_trip():
 
 
 @pytest.mark.parametrize("n", [12, 20])
-@pytest.mark.parametrize("generator, options", [("ring", {}), ("cloud", {"spacing": 6.0, "seed": 2})],
-                         ids=["ring", "cloud"])
-def test_every_step_of_a_minute_of_maintenance_is_allocated(n, generator, options):
+@pytest.mark.parametrize("spec", [("ring", None, None), ("cloud", 6.0, 2)], ids=["ring", "cloud"])
+def test_every_step_of_a_minute_of_maintenance_is_allocated(n, spec):
     """60 s of maintenance of n satellites, closed loop (the compiled limit loop): every step's
     dipoles realise the command (SOLVED or FEASIBLE), none held."""
-    case = replace(formation_maintenance(n), targets=formation_positions(generator, n, **options))
+    case = formation_scenarios(FormationSpec(spec[0], n, spec[1], spec[2]))["maintenance"]
     run = limit_loop.run(case, "EmffProposed", orbits=60.0 / Orbit().period, record_every=1)
     assert np.isin(run["status"], REALISED).all(), np.unique(run["status"], return_counts=True)
     assert np.abs(run["r"][-1] - case.targets).max() < 1e-3
