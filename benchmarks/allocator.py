@@ -7,6 +7,9 @@
 3. Times scipy SLSQP with finite-difference Jacobians (same scaling, warm-started from its own previous
    solution) on the first ``--baseline`` commands of the same stream, side by side in this run.
 4. Repeats 1–2 for n = 3, 5 and 10 satellites over ``--scaling-time`` seconds.
+5. Failing steps: the same streams of n = 5, 10, 20 with ``mu_max`` half the peak dipole they need,
+   so that every step fails: the first failed step (every start) and the following ones (a retry
+   from one point each), against the target of at most FAILING_TARGET per failing step.
 
     python benchmarks/allocator.py [--orbits 1] [--baseline 600] [--scaling-time 60]
 """
@@ -22,7 +25,7 @@ from scipy.optimize import minimize
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from dipole_allocator.allocation import SOLVED, DipoleAllocator  # noqa: E402
+from dipole_allocator.allocation import REALISED, SOLVED, DipoleAllocator  # noqa: E402
 from dipole_allocator.derivatives import set_force_torque  # noqa: E402
 from dipole_allocator.settings import AllocatorSettings  # noqa: E402
 from emff_system.reference_loop import steps  # noqa: E402
@@ -41,15 +44,20 @@ def record(n: int, duration: float):
             for step in steps(case, SYSTEMS["EmffProposed"], orbits=duration / Orbit().period)]
 
 
-def replay(n, stream):
-    alloc = DipoleAllocator(n)
-    times, ok = [], 0
+FAILING_TARGET = 0.050   # s per failing step after the first
+
+
+def replay(n, stream, settings=AllocatorSettings()):
+    """Solve times (s), the count of solved steps and the largest peak dipole allocated (A·m²)."""
+    alloc = DipoleAllocator(n, settings)
+    times, ok, peak = [], 0, 0.0
     for r, f, tau in stream:
         start = time.perf_counter()
         a = alloc.solve(r, f, tau)
         times.append(time.perf_counter() - start)
-        ok += a.status == SOLVED and a.residual <= AllocatorSettings().tolerance
-    return np.array(times), ok
+        ok += a.status == SOLVED and a.residual <= settings.tolerance
+        peak = max(peak, np.sqrt(a.mu_sin ** 2 + a.mu_cos ** 2).max()) if a.status in REALISED else peak
+    return np.array(times), ok, peak
 
 
 def slsqp_finite_difference(n, stream):
@@ -98,10 +106,10 @@ def main():
     stream = record(5, args.orbits * period)
     print(f"n = 5: recorded {len(stream)} commands ({args.orbits:g} orbit, 0.1 s) in {time.perf_counter() - start:.0f} s")
     print(header)
-    ours, ok = replay(5, stream)
+    ours, ok, _ = replay(5, stream)
     print(summary("allocator (Newton-KKT, warm)", ours, ok))
     head = stream[:args.baseline]
-    ours_head, ok_head = replay(5, head)
+    ours_head, ok_head, _ = replay(5, head)
     base, ok_base = slsqp_finite_difference(5, head)
     print(summary(f"allocator, first {len(head)}", ours_head, ok_head))
     print(summary(f"SLSQP finite differences, first {len(head)}", base, ok_base))
@@ -110,8 +118,17 @@ def main():
     print(f"\ncost against n ({args.scaling_time:g} s of maintenance each):")
     print(header)
     for n in (3, 5, 10):
-        t, ok = replay(n, record(n, args.scaling_time))
+        t, ok, _ = replay(n, record(n, args.scaling_time))
         print(summary(f"n = {n}", t, ok))
+    print(f"\nfailing steps ({args.scaling_time:g} s of maintenance, mu_max half the peak needed):")
+    print(f"{'':<34}{'first s':>9}{'then median ms':>16}{'then max ms':>13}")
+    for n in (5, 10, 20):
+        stream = record(n, args.scaling_time)
+        _, _, peak = replay(n, stream[:1])
+        t, ok, _ = replay(n, stream, AllocatorSettings(mu_max=0.5 * peak))
+        verdict = "PASS" if t[1:].max() <= FAILING_TARGET else "FAIL"
+        print(f"{f'n = {n}':<34}{t[0]:>9.2f}{1e3 * np.median(t[1:]):>16.2f}{1e3 * t[1:].max():>13.2f}  "
+              f"{verdict} (target <= {1e3 * FAILING_TARGET:g} ms; {ok} solved)")
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ from orbit_plant.environment import Orbit  # noqa: E402
 
 PERIOD = Orbit().period
 COMPONENTS = ("OrbitPlant", "EmffController", "DipoleAllocator")
-SHORT = 10.0   # s simulated: the cold start and set-up, timed on their own
+SHORT = 0.1    # s simulated (one step): the cold start and set-up, timed on their own
 TARGETS = ((20, "limit", 120.0), (20, "master", 300.0), (50, "limit", 1800.0))   # (n, path, s per orbit)
 GROWTH_LIMIT = 3.0   # the allocator's per-step cost grows no faster than n^3
 

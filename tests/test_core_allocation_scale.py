@@ -191,3 +191,11 @@ def test_null_basis_refuses_a_rank_deficient_jacobian():
     J = np.random.default_rng(0).normal(size=(66, 72))
     J[5] = J[3]
     assert not null_basis(J)[0]
+
+
+def test_conventional_objective_beyond_ten_satellites():
+    """Objective 1 (minimum torque s.t. the forces) starts cold by its homotopy on the globalised path."""
+    from dipole_allocator.settings import MIN_TORQUE
+    r, f_cmd, tau_cmd = command(formation_positions("cloud", 12, spacing=6.0, seed=2))
+    a = DipoleAllocator(12, AllocatorSettings(objective=MIN_TORQUE)).solve(r, f_cmd, tau_cmd)
+    assert a.status in REALISED and a.residual <= 1e-9, a.message

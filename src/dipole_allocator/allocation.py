@@ -47,6 +47,8 @@ from .settings import AllocatorSettings
 
 SOLVED, HELD, NO_SOLUTION, FEASIBLE = 0, 1, 2, 3
 REALISED = (SOLVED, FEASIBLE)   # the statuses whose dipoles realise the command
+STATUS_DESCRIPTION = "0 solved, 1 held the last solution, 2 no solution yet, 3 feasible (constraints met, minimum " \
+                     "not reached)"
 MAX_RESIDUAL = 1e300    # the residual of a held solution where it cannot be evaluated (never inf or NaN)
 
 

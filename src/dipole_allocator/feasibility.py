@@ -36,6 +36,7 @@ RESTORE_ITERATIONS = 1000     # Levenberg–Marquardt iterations of a feasibilit
 RETRY_RESTORE = 50            # the same, retrying near the last point after a failed step
 PROJECTION_ITERATIONS = 12    # Gauss–Newton iterations of a projection back onto the constraints
 DESCENT_ITERATIONS = 60       # Riemannian steps of one descent
+RETRY_DESCENT = 10            # the same, retrying after a failed step (a failing step stays cheap)
 MU_START, MU_MIN, MU_MAX = 1.0, 1e-6, 1e10   # the descent's shift: start, floor, give-up
 STEP_FLOOR = 1e-12            # a descent step below this (relative to max(1, |x̂|∞)) ends it as stationary
 VALUE_FLOOR = 1e-14           # so does a trial whose objective differs by less than this (relative)

@@ -22,7 +22,7 @@ from orbit_plant.electromagnetics import PairGeometry
 
 from .formulas import command_scale, relative_residual
 from .kkt import HOMOTOPY_ITERATIONS
-from .feasibility import DESCENT_ITERATIONS, RESTORE_ITERATIONS, RETRY_RESTORE
+from .feasibility import DESCENT_ITERATIONS, RESTORE_ITERATIONS, RETRY_DESCENT, RETRY_RESTORE
 from .newton import globalised_kkt, newton_kkt
 from .problem import Attempt, Problem
 from .settings import MIN_NORM, MIN_TORQUE
@@ -36,7 +36,6 @@ MIN_TORQUE_HOMOTOPY = (1.0, 0.3, 0.1, 0.03, 0.01, MIN_TORQUE_REGULARISATION)
 # globalised path existed, so the paper's n = 5 runs are unchanged); a start costs 0.02-2 s, and from
 # n = 12 on it fails (300 iterations)
 SLSQP_MAX_SATELLITES = 10
-RETRY_DESCENT = 10   # descent steps of a step after a failed one (a failing step stays cheap)
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,8 @@ from __future__ import annotations
 import numpy as np
 from pythonfmu.enums import Fmi2Status
 
-from dipole_allocator.allocation import FEASIBLE, NO_SOLUTION, REALISED, SOLVED, DipoleAllocator as Allocator
+from dipole_allocator.allocation import (FEASIBLE, NO_SOLUTION, REALISED, SOLVED, STATUS_DESCRIPTION,
+                                         DipoleAllocator as Allocator)
 from dipole_allocator.phase import cancel_drift
 from dipole_allocator.settings import CANCEL_DRIFT, AllocatorSettings
 from emff_fmus.formation import add_signals
@@ -44,8 +45,7 @@ class DipoleAllocator(EmffSlave):
         add_signals(t, "output", {"mu_sin": self.mu_sin, "mu_cos": self.mu_cos})
         self.residual, self.status, self.iterations = 1.0, NO_SOLUTION, 0
         t.real("residual", "output", "1", "max relative error of the generated forces and torques, all satellites")
-        t.integer("status", "output", "0 solved, 1 held the last solution, 2 no solution yet, 3 feasible (constraints "
-                                      "met, minimum norm not reached)")
+        t.integer("status", "output", STATUS_DESCRIPTION)
         t.integer("iterations", "output", "solver iterations of the last allocation")
         self.failures = 0
         t.integer("failures", "output", "allocations that failed (held or no solution) since initialisation")

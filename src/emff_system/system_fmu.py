@@ -35,6 +35,7 @@ from pythonfmu.enums import Fmi2Status
 
 from cosim.algorithm.master import Master
 from cosim.errors import MasterError
+from dipole_allocator.allocation import NO_SOLUTION, STATUS_DESCRIPTION
 from emff_fmus.formation import SIGNALS
 from emff_system.contract import role_contracts
 from emff_system.scenarios import ac_phase_drift
@@ -79,9 +80,9 @@ class EmffSystemFmu(EmffSlave):
         for component, base in OUTPUTS + (UNLOADER_OUTPUTS if self.config.get("unloader") else ()):
             self.values[(component, base)] = array = np.zeros((3,) if base in ("L", "P") else (n, 3))
             t.array(base, array, "output", *SIGNALS[base])
-        self.residual, self.status = 1.0, 2
+        self.residual, self.status = 1.0, NO_SOLUTION
         t.real("residual", "output", "1", "dipole allocator: max relative error of the generated forces and torques")
-        t.integer("status", "output", "dipole allocator: 0 solved, 1 held the last solution, 2 no solution yet")
+        t.integer("status", "output", f"dipole allocator: {STATUS_DESCRIPTION}")
         self.failures = 0
         t.integer("failures", "output", "dipole allocator: allocations that failed since initialisation")
         self.master = self._outputs = None
