@@ -25,7 +25,7 @@ limit_blas_threads()  # the core tests' solvers too (the FMUs set it when instan
 TIERS = {
     "core": ("test_core_allocation", "test_core_ac_phase", "test_core_attitude", "test_core_controller",
              "test_core_dynamics", "test_core_electromagnetics", "test_core_coils", "test_core_environment",
-             "test_core_igrf", "test_core_kernels", "test_core_purity", "test_names",
+             "test_core_igrf", "test_core_kernels", "test_core_multiplexing", "test_core_purity", "test_names",
              "test_core_swap_ins", "test_metrics", "test_plots", "test_limit_loop", "test_campaign_spec"),
     "adapter": ("test_plant_adapter", "test_control_adapters", "test_robust_values"),
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",

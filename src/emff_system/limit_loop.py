@@ -243,7 +243,8 @@ def run(scenario: str | Scenario, system: str = "EmffProposed", orbits: float | 
     records = Records(np.zeros((samples, n, 3)), np.zeros((samples, n, 3)), np.zeros((samples, n, 3)),
                       np.zeros((samples, 3)), np.zeros((samples, n)), np.zeros(samples, dtype=np.int64))
     u = Actuation(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), False, np.zeros((n, 3)),
-                  np.zeros((n, 3)), np.zeros((0, 3, 3)), np.zeros((0, 0, 2, 3, 3, 3)))
+                  np.zeros((n, 3)), np.zeros((0, 3, 3)), np.zeros((0, 0, 2, 3, 3, 3)), np.zeros((0, n, 3)),
+                  np.zeros((0, n, 3)))
     gains = ConventionalGains()
     lambdas = (gains.lambda_p1, gains.lambda_p2, gains.lambda_a1, gains.lambda_a2)
     chief, k_dc = (int(loop.unloader["chief"]) - 1, float(loop.unloader["k_dc"])) if loop.unloader else (-1, 0.0)

@@ -13,7 +13,9 @@ carry no wheels and keep ``h_j ≡ 0``.
 with τ_j = C^{B_j/I} τ_j,I the EM torque in the body frame. In the near-field model the coils'
 correction to the dipole law (:mod:`orbit_plant.coils`) is tabulated at the state each step starts
 from and held over the step (``Actuation.coil_correction``). Inputs (held over a step): ``mu_sin``,
-``mu_cos``, ``mu_dc`` (n, 3) A·m² frame I; ``hdot_cmd`` (n, 3) N·m body frames.
+``mu_cos``, ``mu_dc`` (n, 3) A·m² frame I; ``hdot_cmd`` (n, 3) N·m body frames; with K AC
+frequencies (:mod:`orbit_plant.multiplexing`) also ``mu_sin_q``, ``mu_cos_q`` (K − 1, n, 3) A·m²
+frame I, the amplitudes of frequencies 2..K.
 
 The compiled loops :func:`rates` and :func:`rk4` (one communication step) take the parameters as
 one record, :class:`~orbit_plant.parameters.PlantConstants` (``PlantParams.constants``), and the
@@ -27,11 +29,11 @@ from typing import NamedTuple
 import numpy as np
 
 from modelbase.compiled import jit, record
-from modelbase.errors import check_finite
+from modelbase.errors import ModelInputError, check_finite
 
 from .attitude import dcm_from_mrp1, mrp_rate1
 from .coils import add_corrections, corrections, overlapping_pair
-from .electromagnetics import AVERAGED, NEAR_FIELD, closest_pair, dipole_sets, pair_force_torque
+from .electromagnetics import AVERAGED, NEAR_FIELD, closest_pair, dipole_sets, extra_frequencies, pair_force_torque
 from .environment import gravity_gradient_torque1, magnetic_torque1, radial_unit1, tidal_acceleration1
 from .errors import SeparationError
 from .parameters import IntegratorSettings, PlantParams, check_coils_apart, substeps
@@ -48,10 +50,15 @@ class PlantInputs:
     mu_cos: np.ndarray    # (n, 3) A·m², frame I
     mu_dc: np.ndarray     # (n, 3) A·m², frame I
     hdot_cmd: np.ndarray  # (n, 3) N·m, body frames
+    mu_sin_q: np.ndarray | None = None   # (K − 1, n, 3) A·m², frame I: frequencies 2..K (None: K = 1)
+    mu_cos_q: np.ndarray | None = None   # (K − 1, n, 3) A·m², frame I
 
     @classmethod
-    def zeros(cls, n: int) -> "PlantInputs":
-        return cls(*(np.zeros((n, 3)) for _ in range(4)))
+    def zeros(cls, n: int, frequencies: int = 1) -> "PlantInputs":
+        """Zero inputs for n satellites and K = ``frequencies`` AC frequencies."""
+        extra = (None, None) if frequencies == 1 else (np.zeros((frequencies - 1, n, 3)),
+                                                       np.zeros((frequencies - 1, n, 3)))
+        return cls(*(np.zeros((n, 3)) for _ in range(4)), *extra)
 
 
 @record
@@ -67,6 +74,8 @@ class Actuation(NamedTuple):
     tau_ideal: np.ndarray  # (n, 3) N·m, frame I
     coil_dcm: np.ndarray   # (n, 3, 3) C^{B/I} of the near-field corrections (NEAR_FIELD), else empty
     coil_correction: np.ndarray   # (n, n, 2, 3, 3, 3) coils.coil_corrections (NEAR_FIELD), else empty
+    mu_sin_q: np.ndarray   # (K − 1, n, 3) A·m², frame I: sine amplitudes of frequencies 2..K
+    mu_cos_q: np.ndarray   # (K − 1, n, 3) A·m², frame I: their cosine amplitudes
 
 
 _last_tables: list = [None, None]   # [key, (C, D)] of the last coil tabulation
@@ -93,12 +102,17 @@ def _actuation(u: PlantInputs, p: PlantParams, ideal, X: np.ndarray) -> Actuatio
         C, D = _coil_tables(X, p.coil_radius)
     else:
         C, D = np.zeros((0, 3, 3)), np.zeros((0, 0, 2, 3, 3, 3))
+    s_q, c_q = (extra_frequencies(a, p.n) for a in (u.mu_sin_q, u.mu_cos_q))
+    expected = (p.multiplexing.frequencies - 1, p.n, 3)
+    if s_q.shape != expected or c_q.shape != expected:
+        raise ModelInputError(f"the amplitudes of frequencies 2..K have shapes {s_q.shape}, {c_q.shape}; the plant "
+                              f"has K = {p.multiplexing.frequencies} frequencies, expected {expected}")
     if ideal is None:
         zeros = np.zeros((p.n, 3))
         return Actuation(array(u.mu_sin), array(u.mu_cos), array(u.mu_dc), array(u.hdot_cmd), False, zeros, zeros,
-                         C, D)
+                         C, D, s_q, c_q)
     return Actuation(array(u.mu_sin), array(u.mu_cos), array(u.mu_dc), array(u.hdot_cmd), True, array(ideal[0]),
-                     array(ideal[1]), C, D)
+                     array(ideal[1]), C, D, s_q, c_q)
 
 
 # -- compiled loops ------------------------------------------------------------------------------
@@ -120,13 +134,15 @@ def rates(t, X, c, u, B_I, dX):
     """
     n = X.shape[1]
     f_I, tau_I = np.empty((n, 3)), np.empty((n, 3))   # EM force (N) and torque (N·m)
-    sets, weights = np.empty((3, n, 3)), np.empty(3)
+    count = 2 * u.mu_sin_q.shape[0] + 3
+    sets, weights = np.empty((count, n, 3)), np.empty(count)
     if u.ideal:
         f_I[:] = u.f_ideal
         tau_I[:] = u.tau_ideal
         mu_I = u.mu_dc
     else:
-        mu_I = dipole_sets(t, c.em_mode, c.omega_f, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
+        mu_I = dipole_sets(t, c.em_mode, c.omega_f, u.mu_sin, u.mu_cos, u.mu_sin_q, u.mu_cos_q, u.mu_dc, sets,
+                           weights)
         pair_force_torque(X[R], sets, sets, weights, f_I, tau_I)
         if c.em_mode == NEAR_FIELD:
             add_corrections(X[R], u.coil_dcm, mu_I, 1.0, u.coil_correction, f_I, tau_I)
@@ -305,12 +321,13 @@ def published_outputs_loop(X, c, u, L_I, P_I, f_I, tau_I):
         for i in range(3):
             P_I[i] += c.mass[j] * X[V, j, i]
     n = X.shape[1]
-    sets = np.empty((3, n, 3))
-    weights = np.empty(3)
-    dipole_sets(0.0, AVERAGED, 0.0, u.mu_sin, u.mu_cos, u.mu_dc, sets, weights)
+    count = 2 * u.mu_sin_q.shape[0] + 3
+    sets = np.empty((count, n, 3))
+    weights = np.empty(count)
+    dipole_sets(0.0, AVERAGED, 0.0, u.mu_sin, u.mu_cos, u.mu_sin_q, u.mu_cos_q, u.mu_dc, sets, weights)
     pair_force_torque(X[R], sets, sets, weights, f_I, tau_I)
     if c.em_mode == NEAR_FIELD:
-        for s in range(3):
+        for s in range(count):
             if weights[s] != 0.0:
                 add_corrections(X[R], u.coil_dcm, sets[s], weights[s], u.coil_correction, f_I, tau_I)
 

@@ -15,8 +15,8 @@ odd in r, Newton's third law holds pairwise: Σ_j f_j = 0. The torques do not ca
 only Σ_j (r_j × f_j + τ_j) = 0.
 
 EM models of the plant: averaged (first-order averaging over the AC cycle, paper eqs. 13–15),
-instantaneous (``μ(t) = μs sin ω_f t + μc cos ω_f t + μdc``), or near-field (instantaneous, finite
-coils: :mod:`orbit_plant.coils`).
+instantaneous (``μ(t) = μs sin ω_f t + μc cos ω_f t + μdc``, with K AC frequencies a sum over them:
+:mod:`orbit_plant.multiplexing`), or near-field (instantaneous, finite coils: :mod:`orbit_plant.coils`).
 
 All vectors are in frame I, SI units (A·m², m, N, N·m, T). The sums over pairs run in compiled
 loops (arrays C-contiguous float64); the functions without a compiled body take numpy arrays.
@@ -211,21 +211,26 @@ def mean_separation(r_I):
 
 
 @jit
-def dipole_sets(t, em_mode, omega_f, mu_sin, mu_cos, mu_dc, sets, weights):
-    """Dipole sets and weights of the EM model at time t.
+def dipole_sets(t, em_mode, omega_f, mu_sin, mu_cos, mu_sin_q, mu_cos_q, mu_dc, sets, weights):
+    """Dipole sets and weights of the EM model at time t, for K AC frequencies ``ω_q = q ω_f``
+    (:mod:`orbit_plant.multiplexing`).
 
-    Averaged: sets (μs, μc, μdc) with weights (½, ½, 1); instantaneous and near-field: the single set
-    ``μ(t) = μs sin ω_f t + μc cos ω_f t + μdc``. All-zero sets get weight 0 (skipped, exactly).
+    Averaged: the 2K + 1 sets (μs_1, μc_1, μs_2, μc_2, …, μs_K, μc_K, μdc) with weights (½, …, ½, 1):
+    cross-frequency and AC × DC products average to zero over the common period 2π/ω_f;
+    instantaneous and near-field: the single set ``μ(t) = Σ_q (μs_q sin ω_q t + μc_q cos ω_q t) + μdc``.
+    All-zero sets get weight 0 (skipped, exactly).
 
     Parameters
     ----------
     t, omega_f : float
-        Time (s) and AC frequency ω_f (rad/s).
+        Time (s) and the AC frequency ω_f of frequency 1 (rad/s).
     em_mode : int
         AVERAGED, INSTANTANEOUS or NEAR_FIELD.
     mu_sin, mu_cos, mu_dc : ndarray (n, 3)
-        The coils' dipoles, A·m², frame I.
-    sets, weights : ndarray (3, n, 3), (3,)
+        The coils' dipoles of frequency 1 and DC, A·m², frame I.
+    mu_sin_q, mu_cos_q : ndarray (K − 1, n, 3)
+        The amplitudes of frequencies 2 … K, A·m², frame I.
+    sets, weights : ndarray (2K + 1, n, 3), (2K + 1,)
         Receive the sets (A·m², frame I) and their weights.
 
     Returns
@@ -233,24 +238,34 @@ def dipole_sets(t, em_mode, omega_f, mu_sin, mu_cos, mu_dc, sets, weights):
     ndarray (n, 3)
         The dipoles acting on B_e (a view of ``sets``), A·m², frame I.
     """
+    extra = mu_sin_q.shape[0]
     if em_mode != AVERAGED:
         st, ct = math.sin(omega_f * t), math.cos(omega_f * t)
+        sq, cq = np.empty(extra), np.empty(extra)
+        for e in range(extra):
+            sq[e], cq[e] = math.sin((e + 2.0) * omega_f * t), math.cos((e + 2.0) * omega_f * t)
         for j in range(mu_sin.shape[0]):
             for i in range(3):
-                sets[0, j, i] = mu_sin[j, i] * st + mu_cos[j, i] * ct + mu_dc[j, i]
-        weights[0], weights[1], weights[2] = 1.0, 0.0, 0.0
+                ac = mu_sin[j, i] * st + mu_cos[j, i] * ct
+                for e in range(extra):
+                    ac += mu_sin_q[e, j, i] * sq[e] + mu_cos_q[e, j, i] * cq[e]
+                sets[0, j, i] = ac + mu_dc[j, i]
+        weights[:] = 0.0
+        weights[0] = 1.0
         return sets[0]
-    weights[0], weights[1], weights[2] = 0.0, 0.0, 0.0
+    dc = 2 * extra + 2
     for j in range(mu_sin.shape[0]):
         for i in range(3):
-            sets[0, j, i], sets[1, j, i], sets[2, j, i] = mu_sin[j, i], mu_cos[j, i], mu_dc[j, i]
-            if mu_sin[j, i] != 0.0:
-                weights[0] = 0.5
-            if mu_cos[j, i] != 0.0:
-                weights[1] = 0.5
-            if mu_dc[j, i] != 0.0:
-                weights[2] = 1.0
-    return sets[2]
+            sets[0, j, i], sets[1, j, i], sets[dc, j, i] = mu_sin[j, i], mu_cos[j, i], mu_dc[j, i]
+            for e in range(extra):
+                sets[2 + 2 * e, j, i], sets[3 + 2 * e, j, i] = mu_sin_q[e, j, i], mu_cos_q[e, j, i]
+    for s in range(dc + 1):
+        weights[s] = 0.0
+        for j in range(mu_sin.shape[0]):
+            for i in range(3):
+                if sets[s, j, i] != 0.0:
+                    weights[s] = 1.0 if s == dc else 0.5
+    return sets[dc]
 
 
 # -- numpy front end -----------------------------------------------------------------------------
@@ -307,19 +322,28 @@ class PairGeometry:
         return f.reshape(shape), tau.reshape(shape)
 
 
-def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np.ndarray,
-                          mu_dc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First-order averaged force and torque (paper eqs. 13–15).
+def extra_frequencies(mu_q, n: int) -> np.ndarray:
+    """The amplitudes of frequencies 2 … K as the compiled loops take them: (K − 1, n, 3) float,
+    C-contiguous; None is K = 1 (an empty (0, n, 3) array)."""
+    return np.zeros((0, n, 3)) if mu_q is None else np.ascontiguousarray(mu_q, dtype=float)
 
-    ``f_j = Σ_k [½ F(μs_k, μs_j) + ½ F(μc_k, μc_j) + F(μdc_k, μdc_j)]``; AC×DC and sin×cos
-    products average to zero over a multiple of π/ω_f. Torque likewise.
+
+def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np.ndarray, mu_dc: np.ndarray,
+                          mu_sin_q: np.ndarray | None = None,
+                          mu_cos_q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """First-order averaged force and torque (paper eqs. 13–15), summed over the K frequencies.
+
+    ``f_j = Σ_k [½ Σ_q (F(μs_qk, μs_qj) + F(μc_qk, μc_qj)) + F(μdc_k, μdc_j)]``; products of different
+    frequencies, sin × cos and AC × DC average to zero over the common period 2π/ω_f. Torque likewise.
 
     Parameters
     ----------
     geometry : PairGeometry
         The positions.
     mu_sin, mu_cos, mu_dc : array_like (n, 3)
-        The coils' dipoles, A·m², frame I.
+        The coils' dipoles of frequency 1 and DC, A·m², frame I.
+    mu_sin_q, mu_cos_q : array_like (K − 1, n, 3), optional
+        Frequencies 2 … K (:mod:`orbit_plant.multiplexing`); omitted: K = 1.
 
     Returns
     -------
@@ -327,33 +351,40 @@ def averaged_force_torque(geometry: PairGeometry, mu_sin: np.ndarray, mu_cos: np
         N and N·m, frame I.
     """
     n = geometry.r_N.shape[0]
-    sets, weights = np.empty((3, n, 3)), np.empty(3)
-    dipole_sets(0.0, AVERAGED, 0.0, *(np.ascontiguousarray(m, dtype=float) for m in (mu_sin, mu_cos, mu_dc)),
-                sets, weights)
+    s_q, c_q = extra_frequencies(mu_sin_q, n), extra_frequencies(mu_cos_q, n)
+    count = 2 * s_q.shape[0] + 3
+    sets, weights = np.empty((count, n, 3)), np.empty(count)
+    s, c, dc = (np.ascontiguousarray(m, dtype=float) for m in (mu_sin, mu_cos, mu_dc))
+    dipole_sets(0.0, AVERAGED, 0.0, s, c, s_q, c_q, dc, sets, weights)
     f, tau = np.empty((n, 3)), np.empty((n, 3))
     pair_force_torque(geometry.r_N, sets, sets, weights, f, tau)
     return f, tau
 
 
-def dipole_at(t: float, ac_frequency: float, mu_sin: np.ndarray, mu_cos: np.ndarray,
-              mu_dc: np.ndarray) -> np.ndarray:
-    """Instantaneous dipoles ``μ_j(t) = μs_j sin(ω_f t) + μc_j cos(ω_f t) + μdc_j``.
+def dipole_at(t: float, ac_frequency: float, mu_sin: np.ndarray, mu_cos: np.ndarray, mu_dc: np.ndarray,
+              mu_sin_q: np.ndarray | None = None, mu_cos_q: np.ndarray | None = None) -> np.ndarray:
+    """Instantaneous dipoles ``μ_j(t) = Σ_q (μs_qj sin(q ω_f t) + μc_qj cos(q ω_f t)) + μdc_j``.
 
     Parameters
     ----------
     t, ac_frequency : float
         Time (s) and ω_f (rad/s).
     mu_sin, mu_cos, mu_dc : array_like (n, 3)
-        A·m², frame I.
+        Frequency 1 and DC, A·m², frame I.
+    mu_sin_q, mu_cos_q : array_like (K − 1, n, 3), optional
+        Frequencies 2 … K; omitted: K = 1.
 
     Returns
     -------
     ndarray (n, 3)
         A·m², frame I.
     """
-    mu = [np.ascontiguousarray(m, dtype=float) for m in (mu_sin, mu_cos, mu_dc)]
-    sets, weights = np.empty((3,) + mu[0].shape), np.empty(3)
-    return dipole_sets(float(t), INSTANTANEOUS, float(ac_frequency), *mu, sets, weights).copy()
+    s, c, dc = (np.ascontiguousarray(m, dtype=float) for m in (mu_sin, mu_cos, mu_dc))
+    n = s.shape[0]
+    s_q, c_q = extra_frequencies(mu_sin_q, n), extra_frequencies(mu_cos_q, n)
+    count = 2 * s_q.shape[0] + 3
+    sets, weights = np.empty((count, n, 3)), np.empty(count)
+    return dipole_sets(float(t), INSTANTANEOUS, float(ac_frequency), s, c, s_q, c_q, dc, sets, weights).copy()
 
 
 def instantaneous_force_torque(geometry: PairGeometry, mu_I: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -6,7 +6,7 @@ values are the named constants of :mod:`orbit_plant.formation`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
 
@@ -23,6 +23,7 @@ from .environment import DIPOLE, IGRF, Orbit
 from .errors import SeparationError
 from .formation import DEFAULT_COIL_RADIUS, PAPER_AC_FREQUENCY, PAPER_INERTIA, PAPER_MASS, default_positions
 from .igrf import check_epoch
+from .multiplexing import Multiplexing
 
 
 def validate_formation(mass: np.ndarray, inertia: np.ndarray, rw_count: int) -> None:
@@ -156,11 +157,16 @@ class PlantParams:
     gravity_gradient: bool = parameter(True, None, "include the gravity-gradient (tidal) force and torque")
     geomagnetic_field: bool = parameter(False, None, "include the torque mu_j x B_e of the Earth's field")
     min_distance: float = parameter(1.0, "m", "smallest separation allowed by the far-field dipole model")
+    multiplexing: Multiplexing | None = field(default=None)
+    """The AC frequencies q·ac_frequency and the satellites on each (:mod:`orbit_plant.multiplexing`):
+    structural like n (the FMU's build option ``--frequencies``), not an FMU parameter; None: one frequency."""
 
     def __post_init__(self):
         if self.coil_radius is None:   # omitted (it acts in em_model 2 only): the declared default
             declaration = next(f for f in declarations(PlantParams) if f.name == "coil_radius")
             object.__setattr__(self, "coil_radius", default_for(declaration, self.n))
+        if self.multiplexing is None:
+            object.__setattr__(self, "multiplexing", Multiplexing.one(self.n))
 
     @property
     def n(self) -> int:
@@ -192,6 +198,7 @@ class PlantParams:
                 raise ModelInputError(f"coil_radius[{j + 1}] = {float(a)!r} m of satellite {j + 1} must be finite "
                                       f"and positive")
         check_ac_frequency(self.ac_frequency)
+        self.multiplexing.validate(self.n)
         if not np.isfinite(self.min_distance) or self.min_distance <= 0.0:
             raise ModelInputError(f"min_distance = {self.min_distance!r} m must be finite and positive")
 
@@ -229,7 +236,7 @@ class IntegratorSettings:
 
 def longest_substep(p: PlantParams, max_step: float, steps_per_ac_period: int) -> float:
     """Longest RK4 substep: ``max_step``, in the instantaneous and near-field models also
-    2π/ω_f/``steps_per_ac_period``.
+    2π/(K ω_f)/``steps_per_ac_period`` (K ω_f the highest AC frequency).
 
     Parameters
     ----------
@@ -246,7 +253,7 @@ def longest_substep(p: PlantParams, max_step: float, steps_per_ac_period: int) -
         s.
     """
     if p.em_model != AVERAGED:
-        return min(max_step, 2.0 * np.pi / p.ac_frequency / steps_per_ac_period)
+        return min(max_step, 2.0 * np.pi / (p.ac_frequency * p.multiplexing.frequencies) / steps_per_ac_period)
     return max_step
 
 
