@@ -30,12 +30,12 @@ from modelbase.names import element_name
 from orbit_plant.attitude import cross
 from orbit_plant.electromagnetics import PairGeometry
 
-from .derivatives import set_force_torque
 from .formulas import ANGULAR, BAD_F, BAD_R, COMMAND_OK, LINEAR, MAX_COMMAND, MAX_POSITION, command_check
 from .kkt import warm_solve
 from .objectives import OBJECTIVES
 from .problem import Problem
 from .settings import AllocatorSettings
+from .unknowns import Unknowns
 
 SOLVED, HELD, NO_SOLUTION = 0, 1, 2
 MAX_RESIDUAL = 1e300    # the residual of a held solution where it cannot be evaluated (never inf or NaN)
@@ -45,8 +45,8 @@ MAX_RESIDUAL = 1e300    # the residual of a held solution where it cannot be eva
 class Allocation:
     """Result of one allocation (frame I)."""
 
-    mu_sin: np.ndarray          # (n, 3) A·m²
-    mu_cos: np.ndarray          # (n, 3) A·m²
+    mu_sin: np.ndarray          # (M, 3) A·m²: one row per satellite and AC frequency it uses (unknowns.Unknowns;
+    mu_cos: np.ndarray          # (M, 3) A·m²   one frequency: (n, 3))
     residual: float             # max relative constraint error over satellites 2..n (see DipoleAllocator.residual)
     iterations: int
     status: int                 # SOLVED, HELD, NO_SOLUTION
@@ -124,6 +124,7 @@ class DipoleAllocator:
         settings.validate()
         self.n, self.settings = n, settings
         self.objective = OBJECTIVES[settings.objective]()
+        self.unknowns = Unknowns.of(n, settings.multiplexing)
         self.warm = WarmStart()
 
     # -- warm-start state (JSON-friendly, for FMU rollback) ----------------------------------
@@ -143,8 +144,8 @@ class DipoleAllocator:
         ----------
         g : PairGeometry
             The positions (frame I).
-        s, c : ndarray (n, 3)
-            Sine and cosine sets, A·m², frame I.
+        s, c : ndarray (M, 3)
+            Sine and cosine rows, A·m², frame I (:mod:`~dipole_allocator.unknowns`).
         f_cmd, tau_cmd : ndarray (n, 3)
             Commanded forces (N) and torques (N·m), frame I.
 
@@ -153,12 +154,11 @@ class DipoleAllocator:
         float
             Dimensionless.
         """
-        f, t = set_force_torque(g, np.stack((s, c)))
-        return self.objective.metric(g, 0.5 * (f[0] + f[1]), 0.5 * (t[0] + t[1]), f_cmd, tau_cmd)
+        f, t = self.unknowns.averaged(g, s, c)
+        return self.objective.metric(g, f, t, f_cmd, tau_cmd)
 
-    @staticmethod
-    def _peak(s, c) -> float:
-        return float(np.sqrt(s ** 2 + c ** 2).max())
+    def _peak(self, s, c) -> float:
+        return self.unknowns.peak(s, c)
 
     # -- public ------------------------------------------------------------------------------
     def solve(self, r: np.ndarray, f_cmd: np.ndarray, tau_cmd: np.ndarray) -> Allocation:
@@ -174,7 +174,7 @@ class DipoleAllocator:
         Returns
         -------
         Allocation
-            mu_sin, mu_cos (n, 3), A·m², frame I, with residual and status.
+            mu_sin, mu_cos (M, 3; one frequency (n, 3)), A·m², frame I, with residual and status.
         """
         r, f_cmd, tau_cmd = (np.ascontiguousarray(a, dtype=float) for a in (r, f_cmd, tau_cmd))
         if self.warm.usable:
@@ -186,7 +186,7 @@ class DipoleAllocator:
         if reason is not None:
             return self._hold(g, f_cmd, tau_cmd, 0, reason)
         if self.objective.command_scale(g, f_cmd, tau_cmd) == 0.0:
-            zeros = np.zeros((self.n, 3))
+            zeros = np.zeros((self.unknowns.count, 3))
             self.warm = WarmStart(Allocation(zeros, zeros.copy(), 0.0, 0, SOLVED), self.warm.previous)
             return self.warm.last
         problem = Problem.of(g, f_cmd, tau_cmd, self.objective, self.settings)
@@ -216,19 +216,20 @@ class DipoleAllocator:
     def _warm_solve(self, r, f_cmd, tau_cmd) -> Allocation | None:
         """The compiled warm path (:func:`~dipole_allocator.kkt.warm_solve`): the solution if it
         succeeds, else None (then :meth:`solve` starts again in Python, with the same result)."""
-        warm, n = self.warm, self.n
+        warm, n, unknowns = self.warm, self.n, self.unknowns
         nu_last = warm.last.multipliers
         if nu_last is None:   # (a restored state without multipliers: Python's least-squares start)
             return None
         x_previous, nu_previous = warm.previous if warm.previous is not None else (None, None)
-        s, c, nu = np.empty((n, 3)), np.empty((n, 3)), np.empty(nu_last.size)
+        sets, nu = np.empty((unknowns.column.shape[0], n, 3)), np.empty(nu_last.size)
         solved, iterations, residual = warm_solve(
             self.objective.code, self.objective.regularisation, self.settings.tolerance, self.settings.mu_max,
             r, f_cmd, tau_cmd, warm.flat_last, nu_last, x_previous is not None,
             warm.flat_last if x_previous is None else x_previous, nu_last if nu_previous is None else nu_previous,
-            nu_previous is not None, s, c, nu)
+            nu_previous is not None, unknowns.column, sets, nu)
         if not solved:
             return None
+        s, c = unknowns.rows_of(sets)
         solution = Allocation(s, c, float(residual), int(iterations), SOLVED, multipliers=nu)
         self.warm = warm.after(solution, True)
         return solution
@@ -259,9 +260,9 @@ class DipoleAllocator:
         rng = np.random.default_rng(self.settings.seed)
         target = np.abs(problem.f_cmd).max()
         for _ in range(self.settings.restarts):
-            sets = rng.normal(size=(2, self.n, 3))
-            f, _ = set_force_torque(problem.g, sets)
-            achieved = np.abs(0.5 * (f[0] + f[1])).max()
+            sets = rng.normal(size=(2, self.unknowns.count, 3))
+            f, _ = self.unknowns.averaged(problem.g, sets[0], sets[1])
+            achieved = np.abs(f).max()
             scale = np.sqrt(target / achieved) if target > 0.0 and achieved > 0.0 else problem.scaling.dipole
             yield scale * sets.ravel(), None
 
@@ -271,5 +272,5 @@ class DipoleAllocator:
             s, c = last.mu_sin, last.mu_cos
             res = self.residual(g, s, c, f_cmd, tau_cmd) if np.all(np.abs(f_cmd) <= MAX_COMMAND) else MAX_RESIDUAL
             return Allocation(s.copy(), c.copy(), float(np.fmin(res, MAX_RESIDUAL)), iterations, HELD, message)
-        zeros = np.zeros((self.n, 3))
+        zeros = np.zeros((self.unknowns.count, 3))
         return Allocation(zeros, zeros.copy(), 1.0, iterations, NO_SOLUTION, message)

@@ -5,9 +5,14 @@ The force and torque of one dipole set ``s`` (n, 3) on satellite j are bilinear 
 :mod:`orbit_plant.electromagnetics` (evaluated by its compiled primitives ``phi_matrix`` and
 ``gamma_times``): the Jacobians are linear in ``s`` and the Hessians constant. The allocation's
 unknowns ``x = [μs; μc]`` (6n, A·m², frame I) enter the averaged force and torque as
-``½ (f(μs) + f(μc))``, ``½ (τ(μs) + τ(μc))``.
+``½ (f(μs) + f(μc))``, ``½ (τ(μs) + τ(μc))``. With K AC frequencies (:mod:`orbit_plant.multiplexing`)
+there are S = 2K sets (the sines of frequencies 1..K, then their cosines), each acting among its
+member satellites only, and x holds the members' 3-vectors set after set (``column``); K = 1 is
+``[μs; μc]``.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -163,39 +168,105 @@ def set_hessian(g: PairGeometry, alpha: np.ndarray, beta: np.ndarray) -> np.ndar
 
 
 @jit
-def averaged_derivatives_loop(r, s, c, f, t, Jf_all, Jt_all):
-    """Averaged force and torque of the sine and cosine sets on all n satellites and their
-    Jacobians with respect to ``x = [s; c]``. Force and torque are homogeneous quadratics of each
-    set, so ``f_set = ½ J_f s`` (Euler).
+def sets_from(x, column, scale, sets):
+    """The dipole sets of the unknowns: ``sets[s, j] = scale · x[column[s, j] : +3]`` for the members
+    (``column[s, j] ≥ 0``), zero for the others.
 
     Parameters
     ----------
-    r, s, c : ndarray (n, 3)
-        Positions (m) and the sine and cosine sets (A·m²), frame I.
+    x : ndarray (columns,)
+        The unknowns (any unit).
+    column : ndarray (S, n) int
+        First column of each member's 3-vector in x, −1 off the assignment.
+    scale : float
+        Unit of x in A·m².
+    sets : ndarray (S, n, 3)
+        Receives the sets, A·m², frame I.
+    """
+    for s in range(column.shape[0]):
+        for j in range(column.shape[1]):
+            q = column[s, j]
+            for i in range(3):
+                sets[s, j, i] = x[q + i] * scale if q >= 0 else 0.0
+
+
+@jit
+def peak_dipole(sets):
+    """Largest peak of a coil axis, ``max_{j,i} Σ_q √(μs_qji² + μc_qji²)`` over the K frequencies.
+
+    Parameters
+    ----------
+    sets : ndarray (2K, n, 3)
+        Sine sets of frequencies 1..K, then their cosine sets, A·m², frame I.
+
+    Returns
+    -------
+    float
+        A·m².
+    """
+    K = sets.shape[0] // 2
+    peak = 0.0
+    for j in range(sets.shape[1]):
+        for i in range(3):
+            total = math.sqrt(sets[0, j, i] * sets[0, j, i] + sets[K, j, i] * sets[K, j, i])
+            for q in range(1, K):
+                total += math.sqrt(sets[q, j, i] * sets[q, j, i] + sets[K + q, j, i] * sets[K + q, j, i])
+            if math.isnan(total):
+                return math.inf
+            peak = max(peak, total)
+    return peak
+
+
+@jit
+def averaged_derivatives_loop(r, sets, column, f, t, Jf_all, Jt_all):
+    """Averaged force and torque of the dipole sets on all n satellites and their Jacobians with
+    respect to the unknowns x (``column``: each set's members). Force and torque are homogeneous
+    quadratics of each set, so ``f_set = ½ J_f x_set`` (Euler); a set acts only among its members.
+
+    Parameters
+    ----------
+    r : ndarray (n, 3)
+        Positions, m, frame I.
+    sets : ndarray (S, n, 3)
+        The sets (A·m², frame I): sine and cosine amplitudes of each frequency, zero off the members.
+    column : ndarray (S, n) int
+        First column of member (s, j) in x, −1 off the assignment.
     f, t : ndarray (n, 3)
         Receive the force (N) and torque (N·m), frame I.
-    Jf_all, Jt_all : ndarray (3n, 6n)
+    Jf_all, Jt_all : ndarray (3n, columns)
         Receive their Jacobians, N/(A·m²) and N·m/(A·m²).
     """
     n = r.shape[0]
     n3 = 3 * n
-    sets = np.empty((2, n, 3))
-    sets[0] = s
-    sets[1] = c
-    Jf, Jt = np.empty((2, n, 3, n, 3)), np.empty((2, n, 3, n, 3))
-    set_jacobians_loop(r, sets, Jf, Jt)
-    Jf2, Jt2, x = Jf.reshape(2, n3, n3), Jt.reshape(2, n3, n3), sets.reshape(2, n3)
+    if column.shape[0] > 2 or column.min() < 0:   # pairs sharing no set contribute nothing
+        Jf_all[:] = 0.0
+        Jt_all[:] = 0.0
     fo, to = f.reshape(n3), t.reshape(n3)
-    for i in range(n3):
-        fs = fc = ts = tc = 0.0
-        for q in range(n3):
-            fs += Jf2[0, i, q] * x[0, q]
-            fc += Jf2[1, i, q] * x[1, q]
-            ts += Jt2[0, i, q] * x[0, q]
-            tc += Jt2[1, i, q] * x[1, q]
-            Jf_all[i, q] = 0.5 * Jf2[0, i, q]
-            Jf_all[i, n3 + q] = 0.5 * Jf2[1, i, q]
-            Jt_all[i, q] = 0.5 * Jt2[0, i, q]
-            Jt_all[i, n3 + q] = 0.5 * Jt2[1, i, q]
-        fo[i] = 0.25 * (fs + fc)
-        to[i] = 0.25 * (ts + tc)
+    started = np.zeros(n3, dtype=np.bool_)
+    for s in range(column.shape[0]):
+        members = np.flatnonzero(column[s] >= 0)
+        m = members.shape[0]
+        sub = np.empty((1, m, 3))
+        for a in range(m):
+            sub[0, a] = sets[s, members[a]]
+        Jf, Jt = np.empty((1, m, 3, m, 3)), np.empty((1, m, 3, m, 3))
+        set_jacobians_loop(r[members], sub, Jf, Jt)
+        for a in range(m):
+            for i in range(3):
+                row = 3 * members[a] + i
+                fs = ts = 0.0
+                for b in range(m):
+                    q0 = column[s, members[b]]
+                    for p in range(3):
+                        fs += Jf[0, a, i, b, p] * sub[0, b, p]
+                        ts += Jt[0, a, i, b, p] * sub[0, b, p]
+                        Jf_all[row, q0 + p] = 0.5 * Jf[0, a, i, b, p]
+                        Jt_all[row, q0 + p] = 0.5 * Jt[0, a, i, b, p]
+                if started[row]:
+                    fo[row] += fs
+                    to[row] += ts
+                else:
+                    fo[row], to[row], started[row] = fs, ts, True
+    for row in range(n3):
+        fo[row] = 0.25 * fo[row] if started[row] else 0.0
+        to[row] = 0.25 * to[row] if started[row] else 0.0

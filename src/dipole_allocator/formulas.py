@@ -115,7 +115,7 @@ def constraint_count(objective, n):
 
 
 @jit
-def constraints(objective, r_I, s, c, f_cmd, tau_cmd, res, J, f, t, Jf_all, Jt_all):
+def constraints(objective, r_I, sets, column, f_cmd, tau_cmd, res, J, f, t, Jf_all, Jt_all):
     """The objective's equality constraints (physical units) and the averaged force and torque of
     the sets, all in place.
 
@@ -123,18 +123,24 @@ def constraints(objective, r_I, s, c, f_cmd, tau_cmd, res, J, f, t, Jf_all, Jt_a
     ----------
     objective : int
         MIN_NORM or MIN_TORQUE.
-    r_I, s, c : ndarray (n, 3)
-        Positions (m) and the sine and cosine dipole sets (A·m²), frame I.
+    r_I : ndarray (n, 3)
+        Positions, m, frame I.
+    sets : ndarray (S, n, 3)
+        The dipole sets, A·m², frame I: the sine sets of the K frequencies, then their cosine sets
+        (K = 1: ``[μs, μc]``), zero off the assignment.
+    column : ndarray (S, n) int
+        First column of member (s, j) in the unknowns x, −1 off the assignment
+        (:func:`~dipole_allocator.derivatives.averaged_derivatives_loop`).
     f_cmd, tau_cmd : ndarray (n, 3)
         Commanded forces (N) and torques (N·m), frame I.
-    res, J : ndarray (rows,), (rows, 6n)
-        Receive the residuals (N, N·m) and their Jacobian with respect to ``x = [s; c]``.
+    res, J : ndarray (rows,), (rows, columns)
+        Receive the residuals (N, N·m) and their Jacobian with respect to x.
     f, t : ndarray (n, 3)
         Receive the averaged force (N) and torque (N·m) on all n satellites, frame I.
-    Jf_all, Jt_all : ndarray (3n, 6n)
+    Jf_all, Jt_all : ndarray (3n, columns)
         Receive their Jacobians.
     """
-    averaged_derivatives_loop(r_I, s, c, f, t, Jf_all, Jt_all)
+    averaged_derivatives_loop(r_I, sets, column, f, t, Jf_all, Jt_all)
     n = r_I.shape[0]
     m3 = 3 * n - 3
     for i in range(m3):

@@ -22,7 +22,7 @@ import numpy as np
 
 from modelbase.compiled import jit, record
 
-from .derivatives import set_hessian_loop
+from .derivatives import peak_dipole, set_hessian_loop, sets_from
 from .formulas import (COMMAND_OK, command_check, command_scale, constraints, relative_residual, row_scales,
                        scales)
 from .null_space import is_local_minimum, lowest_curvature_direction, reduced_min_eigenvalue
@@ -55,14 +55,15 @@ class KktProblem(NamedTuple):
     rows: np.ndarray          # (constraints,) row scales (:func:`row_scales`)
     tolerance: float          # largest accepted relative residual
     mu_max: float             # largest peak dipole of a coil axis, A·m²
+    column: np.ndarray        # (S, n) int: first column of member (set s, satellite j) in x, −1 off the
+                              # assignment (S = 2K sets: the K frequencies' sines, then their cosines)
 
 
 @record
 class KktEnd(NamedTuple):
     """Where a Newton-KKT solve ends (written in place): the last iterate evaluated."""
 
-    mu_sin_I: np.ndarray      # (n, 3) sine set, A·m², frame I
-    mu_cos_I: np.ndarray      # (n, 3) cosine set, A·m², frame I
+    sets_I: np.ndarray        # (S, n, 3) the dipole sets (K = 1: sine, cosine), A·m², frame I
     nu: np.ndarray            # (constraints,) multipliers of the physical constraints
 
 
@@ -71,11 +72,12 @@ class KktWork(NamedTuple):
     """The iteration's arrays, allocated once per solve (scaled units unless said)."""
 
     res: np.ndarray           # (nc,) constraint residuals at x̂, physical units
-    J: np.ndarray             # (nc, 6n) their Jacobian, physical units
+    J: np.ndarray             # (nc, nx) their Jacobian, physical units (nx = 6n for one frequency)
     f: np.ndarray             # (n, 3) averaged force at x̂, N, frame I
     t: np.ndarray             # (n, 3) averaged torque at x̂, N·m, frame I
-    Jf_all: np.ndarray        # (3n, 6n) force Jacobian, all n satellites
-    Jt_all: np.ndarray        # (3n, 6n) torque Jacobian, all n satellites
+    Jf_all: np.ndarray        # (3n, nx) force Jacobian, all n satellites
+    Jt_all: np.ndarray        # (3n, nx) torque Jacobian, all n satellites
+    sets_try: np.ndarray      # (S, n, 3) the sets at a line-search trial point, A·m², frame I
     res_try: np.ndarray       # the same six at a line-search trial point
     J_try: np.ndarray
     f_try: np.ndarray
@@ -86,20 +88,21 @@ class KktWork(NamedTuple):
     beta: np.ndarray          # (n, 3) torque multipliers (objective 1: τ̂/T_s)
     Hq: np.ndarray            # (3n, 3n) one set's constraint Hessian
     tau_hat: np.ndarray       # (3n,) τ̂ (objective 1)
-    Jt_hat: np.ndarray        # (3n, 6n) ∂τ̂/∂x̂ (objective 1)
-    J_hat: np.ndarray         # (nc, 6n) ∂ĉ/∂x̂
-    H: np.ndarray             # (6n, 6n) Lagrangian Hessian
-    K: np.ndarray             # (6n + nc, 6n + nc) KKT matrix
-    rhs: np.ndarray           # (6n + nc,) its right-hand side
-    eye: np.ndarray           # (6n, 6n) identity
+    Jt_hat: np.ndarray        # (3n, nx) ∂τ̂/∂x̂ (objective 1)
+    J_hat: np.ndarray         # (nc, nx) ∂ĉ/∂x̂
+    H: np.ndarray             # (nx, nx) Lagrangian Hessian
+    K: np.ndarray             # (nx + nc, nx + nc) KKT matrix
+    rhs: np.ndarray           # (nx + nc,) its right-hand side
+    eye: np.ndarray           # (nx, nx) identity
 
 
 @jit
-def _work(n, nc):
-    """A :class:`KktWork` for n satellites and nc constraints."""
-    n3, nx = 3 * n, 6 * n
+def _work(n, nx, nc, S):
+    """A :class:`KktWork` for n satellites, nx unknowns, nc constraints and S dipole sets."""
+    n3 = 3 * n
     return KktWork(np.empty(nc), np.empty((nc, nx)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n3, nx)),
-                   np.empty((n3, nx)), np.empty(nc), np.empty((nc, nx)), np.empty((n, 3)), np.empty((n, 3)),
+                   np.empty((n3, nx)), np.empty((S, n, 3)), np.empty(nc), np.empty((nc, nx)), np.empty((n, 3)),
+                   np.empty((n, 3)),
                    np.empty((n3, nx)), np.empty((n3, nx)), np.zeros((n, 3)), np.zeros((n, 3)), np.empty((n3, n3)),
                    np.zeros(n3), np.zeros((n3, nx)), np.empty((nc, nx)), np.empty((nx, nx)),
                    np.zeros((nx + nc, nx + nc)), np.empty(nx + nc), np.eye(nx))
@@ -116,10 +119,9 @@ def _evaluate(p, x, end, w):
     """The sets of x̂ into ``end``, the constraints there into w (and w.J_hat; objective 1 also
     w.tau_hat, w.Jt_hat); returns the scaled residuals ĉ and the objective's gradient."""
     n = p.r_I.shape[0]
-    n3, nx, nc = 3 * n, 6 * n, p.rows.shape[0]
-    end.mu_sin_I[:] = (x[:n3] * p.mu_s).reshape(n, 3)
-    end.mu_cos_I[:] = (x[n3:] * p.mu_s).reshape(n, 3)
-    constraints(p.objective, p.r_I, end.mu_sin_I, end.mu_cos_I, p.f_cmd_I, p.tau_cmd_I, w.res, w.J, w.f, w.t,
+    n3, nx, nc = 3 * n, x.shape[0], p.rows.shape[0]
+    sets_from(x, p.column, p.mu_s, end.sets_I)
+    constraints(p.objective, p.r_I, end.sets_I, p.column, p.f_cmd_I, p.tau_cmd_I, w.res, w.J, w.f, w.t,
                 w.Jf_all, w.Jt_all)
     J, J_hat, rows, mu_s = w.J, w.J_hat, p.rows, p.mu_s   # (locals in loops: no record access per element)
     res_hat = w.res * rows
@@ -138,9 +140,11 @@ def _evaluate(p, x, end, w):
 
 @jit
 def _lagrangian_hessian(p, nu, end, w):
-    """The physical multipliers of ν̂ into end.nu and the Lagrangian Hessian (scaled) into w.H."""
+    """The physical multipliers of ν̂ into end.nu and the Lagrangian Hessian (scaled) into w.H: the
+    constraints' part is block diagonal, each set's block that of one set (it depends only on the
+    multipliers) restricted to the set's members."""
     n = p.r_I.shape[0]
-    n3, m3 = 3 * n, 3 * n - 3
+    m3 = 3 * n - 3
     phys = nu * p.rows
     end.nu[:] = phys
     w.alpha[1:] = phys[:m3].reshape(n - 1, 3)
@@ -156,8 +160,19 @@ def _lagrangian_hessian(p, nu, end, w):
         w.H[:] = w.eye * p.regularisation + w.Jt_hat.T @ w.Jt_hat
     else:
         w.H[:] = w.eye
-    w.H[:n3, :n3] += Hq
-    w.H[n3:, n3:] += Hq
+    H, column = w.H, p.column
+    for s in range(column.shape[0]):
+        for j in range(n):
+            a = column[s, j]
+            if a < 0:
+                continue
+            for k in range(n):
+                b = column[s, k]
+                if b < 0:
+                    continue
+                for e in range(3):
+                    for q in range(3):
+                        H[a + e, b + q] += Hq[3 * j + e, 3 * k + q]
 
 
 @jit
@@ -221,15 +236,15 @@ def _kkt_step(grad, res_hat, w):
 def _backtrack(p, x, dx, shrink, rho, res_hat, objective_grad, w):
     """Objective 1: the fraction of the step dx̂ from ``shrink``, halved (at most 20 times) until the
     ℓ1 merit φ + ρ|ĉ|₁ decreases enough."""
-    n = p.r_I.shape[0]
-    n3 = 3 * n
+    n3 = 3 * p.r_I.shape[0]
     torque_scale = p.force * p.length
     merit = _min_torque_value(w.tau_hat, x, p.regularisation) + rho * np.abs(res_hat).sum()
     slope = objective_grad @ dx - rho * np.abs(res_hat).sum()
     for _ in range(20):
         x_try = x + shrink * dx
-        constraints(p.objective, p.r_I, (x_try[:n3] * p.mu_s).reshape(n, 3), (x_try[n3:] * p.mu_s).reshape(n, 3),
-                    p.f_cmd_I, p.tau_cmd_I, w.res_try, w.J_try, w.f_try, w.t_try, w.Jf_try, w.Jt_try)
+        sets_from(x_try, p.column, p.mu_s, w.sets_try)
+        constraints(p.objective, p.r_I, w.sets_try, p.column, p.f_cmd_I, p.tau_cmd_I, w.res_try, w.J_try, w.f_try,
+                    w.t_try, w.Jf_try, w.Jt_try)
         trial = (_min_torque_value(w.t_try.reshape(n3) / torque_scale, x_try, p.regularisation)
                  + rho * np.abs(w.res_try * p.rows).sum())
         if trial <= merit + 1e-4 * shrink * min(slope, 0.0):
@@ -253,7 +268,7 @@ def _iterate(p, x0, nu0, has_nu, max_iterations, tracking, end, saddle):
     min_torque = p.objective == MIN_TORQUE
     x = x0 / p.mu_s
     nu = nu0 / p.rows if has_nu else np.zeros(nc)
-    w = _work(p.r_I.shape[0], nc)
+    w = _work(p.r_I.shape[0], nx, nc, p.column.shape[0])
     rho = 0.0   # the ℓ1 merit's weight, kept over the solve
     for iteration in range(1, max_iterations + 1):
         res_hat, objective_grad = _evaluate(p, x, end, w)
@@ -296,8 +311,8 @@ def newton(p, x0, nu0, has_nu, max_iterations, escape, tracking, end):
     ----------
     p : KktProblem
         The allocation.
-    x0 : ndarray (6n,)
-        Start ``[μs; μc]``, A·m², frame I.
+    x0 : ndarray (nx,)
+        Start ``[μs; μc]`` (6n; with K frequencies the members' sets, ``p.column``), A·m², frame I.
     nu0 : ndarray (constraints,)
         Start multipliers of the physical constraints, used if ``has_nu``.
     has_nu : bool
@@ -307,7 +322,7 @@ def newton(p, x0, nu0, has_nu, max_iterations, escape, tracking, end):
     escape, tracking : bool
         Escape a saddle of objective 1; continuing a nearby minimum (the smaller inertia margin).
     end : KktEnd
-        Receives the end point: sets (n, 3), A·m², frame I, and multipliers.
+        Receives the end point: sets (S, n, 3), A·m², frame I, and multipliers.
 
     Returns
     -------
@@ -332,7 +347,7 @@ def newton(p, x0, nu0, has_nu, max_iterations, escape, tracking, end):
 
 @jit
 def warm_solve(objective, regularisation, tolerance, mu_max, r_I, f_cmd_I, tau_cmd_I, x_last, nu_last, has_previous,
-               x_previous, nu_previous, has_nu_previous, s_out, c_out, nu_out):
+               x_previous, nu_previous, has_nu_previous, column, sets_out, nu_out):
     """The allocator's warm path: from the last solution and its multipliers, extrapolated linearly
     from the previous point if ``has_previous`` (the multipliers too if ``has_nu_previous``), Newton
     (tracking); objective 1 then, if that failed, a globalised Newton from the same start.
@@ -345,20 +360,23 @@ def warm_solve(objective, regularisation, tolerance, mu_max, r_I, f_cmd_I, tau_c
         As in :class:`KktProblem`.
     r_I, f_cmd_I, tau_cmd_I : ndarray (n, 3)
         Positions (m), commanded forces (N) and torques (N·m), frame I.
-    x_last, x_previous : ndarray (6n,)
-        The last and the previous solution ``[μs; μc]``, A·m², frame I.
+    x_last, x_previous : ndarray (nx,)
+        The last and the previous solution ``[μs; μc]`` (the members' sets), A·m², frame I.
     nu_last, nu_previous : ndarray (constraints,)
         Their multipliers.
     has_previous, has_nu_previous : bool
         Whether x_previous, nu_previous are known.
-    s_out, c_out, nu_out : ndarray (n, 3), (n, 3), (constraints,)
-        Receive the sine and cosine sets (A·m², frame I) and the multipliers.
+    column : ndarray (S, n) int
+        As in :class:`KktProblem` (one frequency: ``[[0, 3, …], [3n, 3n + 3, …]]``).
+    sets_out, nu_out : ndarray (S, n, 3), (constraints,)
+        Receive the dipole sets (one frequency: sine, cosine; A·m², frame I) and the multipliers.
 
     Returns
     -------
     solved, iterations, residual : bool, int, float
         Solved if the command passes :func:`command_check`, is not zero, and the end point is a
-        minimum within ``tolerance`` with every coil's peak dipole ≤ ``mu_max``.
+        minimum within ``tolerance`` with every coil's peak dipole (summed over the frequencies) ≤
+        ``mu_max``.
     """
     if command_check(objective, r_I, f_cmd_I, tau_cmd_I)[0] != COMMAND_OK:
         return False, 0, 0.0
@@ -366,8 +384,9 @@ def warm_solve(objective, regularisation, tolerance, mu_max, r_I, f_cmd_I, tau_c
     if command_scale(objective, length, f_cmd_I, tau_cmd_I) == 0.0:
         return False, 0, 0.0
     rows = row_scales(objective, force, length, r_I.shape[0])
-    p = KktProblem(objective, regularisation, r_I, f_cmd_I, tau_cmd_I, length, force, mu_s, rows, tolerance, mu_max)
-    end = KktEnd(s_out, c_out, nu_out)
+    p = KktProblem(objective, regularisation, r_I, f_cmd_I, tau_cmd_I, length, force, mu_s, rows, tolerance, mu_max,
+                   column)
+    end = KktEnd(sets_out, nu_out)
     x0 = 2.0 * x_last - x_previous if has_previous else x_last
     nu0 = 2.0 * nu_last - nu_previous if has_previous and has_nu_previous else nu_last
     status, iterations, residual = newton(p, x0, nu0, True, NEWTON_ITERATIONS, True, True, end)
@@ -376,5 +395,4 @@ def warm_solve(objective, regularisation, tolerance, mu_max, r_I, f_cmd_I, tau_c
         iterations += more
     if status != MINIMUM:
         return False, iterations, residual
-    peak = np.sqrt(s_out ** 2 + c_out ** 2).max()
-    return residual <= tolerance and peak <= mu_max, iterations, residual
+    return residual <= tolerance and peak_dipole(sets_out) <= mu_max, iterations, residual

@@ -22,8 +22,8 @@ def newton_kkt(problem: Problem, x0: np.ndarray, nu0: np.ndarray | None = None, 
     ----------
     problem : Problem
         The allocation (positions, commands, objective, settings, scales; frame I).
-    x0 : ndarray (6n,)
-        Start ``[μs; μc]``, A·m², frame I.
+    x0 : ndarray (6M,)
+        Start ``[μs; μc]`` (the rows of :mod:`~dipole_allocator.unknowns`), A·m², frame I.
     nu0 : ndarray (constraints,), optional
         Start multipliers of the physical constraints; None: least squares at x0.
     max_iterations : int
@@ -34,19 +34,20 @@ def newton_kkt(problem: Problem, x0: np.ndarray, nu0: np.ndarray | None = None, 
     Returns
     -------
     Attempt
-        The end point's sets (n, 3), A·m², frame I; ``ok`` at a minimum.
+        The end point's rows (M, 3), A·m², frame I; ``ok`` at a minimum.
     """
-    n, scaling, objective = problem.n, problem.scaling, problem.objective
-    end = KktEnd(np.empty((n, 3)), np.empty((n, 3)), np.empty(scaling.rows.size))
+    n, scaling, objective, unknowns = problem.n, problem.scaling, problem.objective, problem.unknowns
+    end = KktEnd(np.empty((unknowns.column.shape[0], n, 3)), np.empty(scaling.rows.size))
     known = nu0 is not None
     x0 = np.ascontiguousarray(x0, dtype=float)
     nu0 = np.ascontiguousarray(nu0, dtype=float) if known else np.zeros(scaling.rows.size)
     p = KktProblem(objective.code, objective.regularisation, problem.g.r_N, problem.f_cmd, problem.tau_cmd,
                    scaling.length, scaling.force, scaling.dipole, scaling.rows, problem.settings.tolerance,
-                   problem.settings.mu_max)
+                   problem.settings.mu_max, unknowns.column)
     status, iterations, residual = newton(p, x0, nu0, known, max_iterations, escape, tracking, end)
     if status == LINALG:
         raise np.linalg.LinAlgError("LAPACK failed on a Newton-KKT iterate")
+    s, c = unknowns.rows_of(end.sets_I)
     if status in (MINIMUM, SADDLE):
-        return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), status == MINIMUM, end.nu, float(residual))
-    return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), False)
+        return Attempt(s, c, int(iterations), status == MINIMUM, end.nu, float(residual))
+    return Attempt(s, c, int(iterations), False)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -11,6 +12,7 @@ from orbit_plant.electromagnetics import PairGeometry
 from .formulas import constraint_count, constraints
 from .scaling import Scaling
 from .settings import AllocatorSettings
+from .unknowns import Unknowns
 
 if TYPE_CHECKING:
     from .objectives import MinNorm
@@ -18,7 +20,8 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class Attempt:
-    """A solver's end point: dipoles (n, 3) A·m², frame I; ``ok`` if it is an accepted local minimum,
+    """A solver's end point: dipoles (M, 3) A·m², frame I, one row per satellite and frequency it uses
+    (:mod:`~dipole_allocator.unknowns`; one frequency: (n, 3)); ``ok`` if it is an accepted local minimum,
     then with the KKT multipliers of the physical constraints and the relative residual
     (:func:`~dipole_allocator.formulas.relative_residual`)."""
 
@@ -55,41 +58,46 @@ class Problem:
     def n(self) -> int:
         return self.f_cmd.shape[0]
 
+    @cached_property
+    def unknowns(self) -> Unknowns:
+        """The unknowns of the settings' frequency assignment."""
+        return Unknowns.of(self.n, self.settings.multiplexing)
+
     def dipoles(self, x_hat: np.ndarray):
-        """Physical sine and cosine sets of the scaled unknowns.
+        """Physical sine and cosine rows of the scaled unknowns.
 
         Parameters
         ----------
-        x_hat : ndarray (6n,)
+        x_hat : ndarray (6M,)
             x̂ = x / μ_s, dimensionless.
 
         Returns
         -------
-        mu_sin, mu_cos : ndarray (n, 3)
-            A·m², frame I.
+        mu_sin, mu_cos : ndarray (M, 3)
+            A·m², frame I (one frequency: M = n).
         """
-        n, mu_s = self.n, self.scaling.dipole
-        return (x_hat[:3 * n] * mu_s).reshape(n, 3), (x_hat[3 * n:] * mu_s).reshape(n, 3)
+        m, mu_s = self.unknowns.count, self.scaling.dipole
+        return (x_hat[:3 * m] * mu_s).reshape(m, 3), (x_hat[3 * m:] * mu_s).reshape(m, 3)
 
     def constraints(self, s: np.ndarray, c: np.ndarray):
         """The objective's equality constraints (:func:`~dipole_allocator.formulas.constraints`).
 
         Parameters
         ----------
-        s, c : array_like (n, 3)
-            Sine and cosine sets, A·m², frame I.
+        s, c : array_like (M, 3)
+            Sine and cosine rows, A·m², frame I.
 
         Returns
         -------
-        res, J, f, t, Jt_all : ndarray (rows,), (rows, 6n), (n, 3), (n, 3), (3n, 6n)
+        res, J, f, t, Jt_all : ndarray (rows,), (rows, 6M), (n, 3), (n, 3), (3n, 6M)
             Residuals (N, N·m) and their Jacobian, the averaged force (N) and torque (N·m) on all n
             satellites (frame I), the torque Jacobian of all n.
         """
-        n, code = self.n, self.objective.code
-        rows = constraint_count(code, n)
-        res, J = np.empty(rows), np.empty((rows, 6 * n))
+        n, code, unknowns = self.n, self.objective.code, self.unknowns
+        rows, nx = constraint_count(code, n), 6 * unknowns.count
+        res, J = np.empty(rows), np.empty((rows, nx))
         f, t = np.empty((n, 3)), np.empty((n, 3))
-        Jf_all, Jt_all = np.empty((3 * n, 6 * n)), np.empty((3 * n, 6 * n))
-        constraints(code, self.g.r_N, np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(c, dtype=float),
-                    self.f_cmd, self.tau_cmd, res, J, f, t, Jf_all, Jt_all)
+        Jf_all, Jt_all = np.empty((3 * n, nx)), np.empty((3 * n, nx))
+        sets = unknowns.sets(np.asarray(s, dtype=float), np.asarray(c, dtype=float))
+        constraints(code, self.g.r_N, sets, unknowns.column, self.f_cmd, self.tau_cmd, res, J, f, t, Jf_all, Jt_all)
         return res, J, f, t, Jt_all

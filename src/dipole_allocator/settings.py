@@ -1,12 +1,13 @@
 """Settings of the dipole allocation: each with its default, unit and description (one home)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from modelbase.declared import declared_as, parameter
 from modelbase.errors import ModelInputError
+from orbit_plant.multiplexing import Multiplexing
 from orbit_plant.parameters import PlantParams, check_ac_frequency
 
 MIN_NORM, MIN_TORQUE = 0, 1
@@ -34,6 +35,9 @@ class AllocatorSettings:
     geomagnetic_field: bool = declared_as(PlantParams, "geomagnetic_field",
                                           "whether the plant applies mu_j x B_e (shared with the plant): "
                                           "ac_phase = 1 rotates the dipoles only then")
+    multiplexing: Multiplexing | None = field(default=None)
+    """The AC frequencies and the satellites on each (:mod:`orbit_plant.multiplexing`), the plant's
+    (``PlantParams.multiplexing``): structural, a build option, not an FMU parameter; None: one frequency."""
 
     def validate(self) -> None:
         """Raise :class:`~modelbase.errors.ModelInputError` for unusable settings."""

@@ -117,18 +117,20 @@ def _command(t, loop, state):
 
 
 @jit
-def _allocate_warm(loop, state, s, c, nu):
-    """The allocator's compiled warm path on the step's commands (s, c (n, 3) and nu scratch). Solved:
-    the dipoles into u, the warm memory moved on, True; else False (nothing changed)."""
+def _allocate_warm(loop, state, column, sets, nu):
+    """The allocator's compiled warm path on the step's commands (one frequency: ``column`` (2, n), sets
+    (2, n, 3) and nu scratch). Solved: the dipoles into u, the warm memory moved on, True; else False
+    (nothing changed)."""
     X, u = state.X, state.u
     x_last, nu_last, x_previous, nu_previous, flags = state.memory
     objective, regularisation, tolerance, mu_max = loop.allocator
     solved, _, _ = warm_solve(objective, regularisation, tolerance, mu_max, X[R], state.commands[0],
                               state.commands[1], x_last, nu_last, flags[1] != 0, x_previous, nu_previous,
-                              flags[2] != 0, s, c, nu)
+                              flags[2] != 0, column, sets, nu)
     if not solved:
         return False
     n = X.shape[1]
+    s, c = sets[0], sets[1]
     x_previous[:] = x_last
     nu_previous[:] = nu_last
     flags[1] = flags[2] = 1
@@ -178,7 +180,10 @@ def _advance(k, given, loop, state, records):
     """
     n = state.X.shape[1]
     flags = state.memory[4]
-    s, c, nu = np.empty((n, 3)), np.empty((n, 3)), np.empty(state.memory[1].shape[0])
+    sets, nu = np.empty((2, n, 3)), np.empty(state.memory[1].shape[0])
+    column = np.empty((2, n), dtype=np.int64)   # one frequency: x = [μs; μc]
+    for j in range(n):
+        column[0, j], column[1, j] = 3 * j, 3 * n + 3 * j
     sub = loop.h / loop.substep_count
     B_stages = np.zeros((loop.substep_count, 3, 3))
     offsets = np.array([0.0, 0.5 * sub, sub])
@@ -187,7 +192,7 @@ def _advance(k, given, loop, state, records):
         t = step * loop.h
         if not (given and step == k):
             _command(t, loop, state)
-            if not flags[0] or not _allocate_warm(loop, state, s, c, nu):
+            if not flags[0] or not _allocate_warm(loop, state, column, sets, nu):
                 return ALLOCATE, step, 0, 0, 0.0
             status = SOLVED
         else:
