@@ -6,6 +6,7 @@ scenario FMUs (fmus/Maintenance.fmu, …) that run them.
 Examples:
     python build.py                          # everything, for the paper's five satellites
     python build.py --satellites 3 --rw-count 1 --dest /tmp/fmus
+    python build.py --frequencies pairs --dest /tmp/fmus_pairs --ssp-dest /tmp/ssp_pairs
     python build.py --only OrbitPlant
 """
 from __future__ import annotations
@@ -34,7 +35,9 @@ ROOT = Path(__file__).resolve().parent
 SRC = ROOT / "src"
 sys.path.insert(0, str(SRC))
 
+from modelbase.errors import ModelInputError  # noqa: E402
 from orbit_plant.formation import PAPER_SATELLITES  # noqa: E402
+from orbit_plant.multiplexing import ONE, Multiplexing  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -354,6 +357,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="build only this component FMU (repeatable; no SSPs, no scenario FMUs)")
     parser.add_argument("--ssp-dest", type=Path, default=ROOT / "ssp", help="SSP output folder (default ssp/)")
     parser.add_argument("--no-scenarios", action="store_true", help="skip the whole-system scenario FMUs")
+    parser.add_argument("--frequencies", default=ONE, metavar="ASSIGNMENT",
+                        help="AC frequency multiplexing of the plant and the allocator: 'one' (default, one "
+                             "frequency), 'pairs' (one per pair of satellites) or 'groups:G' (G groups, one "
+                             "frequency per pair of groups); adds the inputs and outputs mu_sin_<q>, mu_cos_<q> "
+                             "of frequencies q = 2..K (no scenario FMUs)")
     args = parser.parse_args(argv)
     n = args.satellites
     rw_count = n if args.rw_count is None else args.rw_count
@@ -361,7 +369,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--satellites must be at least 2, got {n}")
     if not 1 <= rw_count <= n:
         parser.error(f"--rw-count must lie in 1..{n}, got {rw_count}")
+    try:
+        frequencies = Multiplexing.parse(args.frequencies, n).frequencies
+    except ModelInputError as error:
+        parser.error(f"--frequencies: {error}")
     config = {"satellites": n, "rw_count": rw_count}
+    if args.frequencies != ONE:   # (the default build's configuration, and so its FMUs, stay as they were)
+        config["frequencies"] = args.frequencies
     began = time.perf_counter()
     staged = stage(namespace())
     say("running the compiled kernels once, in two processes, so that no simulation compiles them "
@@ -384,11 +398,13 @@ def main(argv: list[str] | None = None) -> int:
     from emff_system.archives import write_all
 
     say(f"writing the SSPs into {args.ssp_dest}")
-    for path in write_all(args.dest, args.ssp_dest):
+    for path in write_all(args.dest, args.ssp_dest, frequencies):
         problems = validate_ssp(path)
         print(f"{path}: {'ok' if not problems else problems}")
         ok &= not problems
-    if not args.no_scenarios:
+    if frequencies > 1:
+        print(f"no scenario FMUs: they run one AC frequency (this build has {frequencies})")
+    elif not args.no_scenarios:
         scenario_fmus = scenario_components(args.ssp_dest)
         say(f"building {len(scenario_fmus)} scenario FMU(s) into {args.dest}")
         for component in scenario_fmus:

@@ -27,7 +27,7 @@ TIERS = {
              "test_core_dynamics", "test_core_electromagnetics", "test_core_coils", "test_core_environment",
              "test_core_igrf", "test_core_kernels", "test_core_multiplexing", "test_core_purity", "test_names",
              "test_core_swap_ins", "test_metrics", "test_plots", "test_limit_loop", "test_campaign_spec"),
-    "adapter": ("test_plant_adapter", "test_control_adapters", "test_robust_values"),
+    "adapter": ("test_plant_adapter", "test_control_adapters", "test_robust_values", "test_multiplex_adapters"),
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
             "test_fmu_docs", "test_relocation", "test_robust_fmus", "test_fmi_misuse", "test_fuzz", "test_fmi2_states"),
     "system": ("test_system", "test_libcosim", "test_paper_results", "test_contract", "test_cli",

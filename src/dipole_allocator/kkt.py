@@ -10,7 +10,8 @@ a small Levenberg term regularises the flat phase direction of the (μs, μc) fa
 Objective 1's φ is nearly flat: its Newton steps lift the reduced Hessian to ``INERTIA_MARGIN``
 (globalised) or, tracking a nearby minimum, to ``TRACKING_MARGIN·ε``, and backtrack on an ℓ1 merit;
 converged to a saddle (a pitchfork of the path of minima), Newton escapes once along the negative
-curvature. The iteration's phases: :func:`_evaluate` (constraints and gradient at x̂),
+curvature. With K > 1 AC frequencies objective 0's steps go by blocks (:mod:`~dipole_allocator.blocks`).
+The iteration's phases: :func:`_evaluate` (constraints and gradient at x̂),
 :func:`_lagrangian_hessian`, :func:`_second_order` (at a KKT point), :func:`_lift_inertia`,
 :func:`_kkt_step` and :func:`_backtrack`.
 """
@@ -22,6 +23,7 @@ import numpy as np
 
 from modelbase.compiled import jit, record
 
+from .blocks import block_kkt_step, blocks_positive_definite
 from .derivatives import peak_dipole, set_hessian_loop, sets_from
 from .formulas import (COMMAND_OK, command_check, command_scale, constraints, relative_residual, row_scales,
                        scales)
@@ -91,21 +93,22 @@ class KktWork(NamedTuple):
     Jt_hat: np.ndarray        # (3n, nx) ∂τ̂/∂x̂ (objective 1)
     J_hat: np.ndarray         # (nc, nx) ∂ĉ/∂x̂
     H: np.ndarray             # (nx, nx) Lagrangian Hessian
-    K: np.ndarray             # (nx + nc, nx + nc) KKT matrix
+    K: np.ndarray             # (nx + nc, nx + nc) KKT matrix (empty when solved by blocks)
     rhs: np.ndarray           # (nx + nc,) its right-hand side
-    eye: np.ndarray           # (nx, nx) identity
 
 
 @jit
-def _work(n, nx, nc, S):
-    """A :class:`KktWork` for n satellites, nx unknowns, nc constraints and S dipole sets."""
+def _work(n, nx, nc, S, dense):
+    """A :class:`KktWork` for n satellites, nx unknowns, nc constraints and S dipole sets; ``dense``:
+    with the KKT matrix (not solved by blocks)."""
+    nk = nx + nc if dense else 0
     n3 = 3 * n
     return KktWork(np.empty(nc), np.empty((nc, nx)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n3, nx)),
                    np.empty((n3, nx)), np.empty((S, n, 3)), np.empty(nc), np.empty((nc, nx)), np.empty((n, 3)),
                    np.empty((n, 3)),
                    np.empty((n3, nx)), np.empty((n3, nx)), np.zeros((n, 3)), np.zeros((n, 3)), np.empty((n3, n3)),
                    np.zeros(n3), np.zeros((n3, nx)), np.empty((nc, nx)), np.empty((nx, nx)),
-                   np.zeros((nx + nc, nx + nc)), np.empty(nx + nc), np.eye(nx))
+                   np.zeros((nk, nk)), np.empty(nx + nc))
 
 
 @jit
@@ -157,9 +160,11 @@ def _lagrangian_hessian(p, nu, end, w):
     Hq *= 0.5
     Hq *= p.mu_s ** 2
     if p.objective == MIN_TORQUE:
-        w.H[:] = w.eye * p.regularisation + w.Jt_hat.T @ w.Jt_hat
+        w.H[:] = np.eye(w.H.shape[0]) * p.regularisation + w.Jt_hat.T @ w.Jt_hat
     else:
-        w.H[:] = w.eye
+        w.H[:] = 0.0
+        for i in range(w.H.shape[0]):
+            w.H[i, i] = 1.0
     H, column = w.H, p.column
     for s in range(column.shape[0]):
         for j in range(n):
@@ -180,6 +185,8 @@ def _second_order(p, x, w, saddle, iteration):
     """At a KKT point: (MINIMUM or SADDLE, iteration, relative residual), the Hessian tested on
     null(Ĵ); at a SADDLE x̂, the Hessian and Ĵ into ``saddle`` = (x_end, H_end, J_end)."""
     residual = relative_residual(p.objective, p.length, w.f, w.t, p.f_cmd_I, p.tau_cmd_I)
+    if _by_blocks(p) and blocks_positive_definite(w.H, p.column):
+        return MINIMUM, iteration, residual
     try:
         minimum = is_local_minimum(w.H, w.J_hat, SECOND_ORDER_TOLERANCE,
                                    0.01 * p.regularisation if p.objective == MIN_TORQUE else 0.0)
@@ -208,6 +215,13 @@ def _lift_inertia(p, tracking, w):
         for i in range(H.shape[0]):
             H[i, i] += floor - lowest
     return True
+
+
+@jit
+def _by_blocks(p):
+    """Whether the Newton-KKT steps of p go by blocks (:mod:`~dipole_allocator.blocks`): objective 0
+    with more than one frequency."""
+    return p.objective != MIN_TORQUE and p.column.shape[0] > 2
 
 
 @jit
@@ -268,7 +282,8 @@ def _iterate(p, x0, nu0, has_nu, max_iterations, tracking, end, saddle):
     min_torque = p.objective == MIN_TORQUE
     x = x0 / p.mu_s
     nu = nu0 / p.rows if has_nu else np.zeros(nc)
-    w = _work(p.r_I.shape[0], nx, nc, p.column.shape[0])
+    blocks = _by_blocks(p)
+    w = _work(p.r_I.shape[0], nx, nc, p.column.shape[0], not blocks)
     rho = 0.0   # the ℓ1 merit's weight, kept over the solve
     for iteration in range(1, max_iterations + 1):
         res_hat, objective_grad = _evaluate(p, x, end, w)
@@ -286,7 +301,10 @@ def _iterate(p, x0, nu0, has_nu, max_iterations, tracking, end, saddle):
             return _second_order(p, x, w, saddle, iteration)
         if min_torque and not _lift_inertia(p, tracking, w):
             return LINALG, iteration, 0.0
-        finite, step = _kkt_step(grad, res_hat, w)
+        if blocks:
+            finite, step = block_kkt_step(w.H, w.J_hat, grad, res_hat, p.column, LEVENBERG_DAMPING)
+        else:
+            finite, step = _kkt_step(grad, res_hat, w)
         if not finite:
             return FAILED, iteration, 0.0
         dx, dnu = step[:nx], step[nx:]

@@ -55,3 +55,6 @@ class AllocatorSettings:
             raise ModelInputError(f"ac_phase = {self.ac_phase} must be 0 (as solved) or 1 (cancel the geomagnetic "
                                   f"mean-rate drift)")
         check_ac_frequency(self.ac_frequency)
+        if self.ac_phase == CANCEL_DRIFT and self.multiplexing is not None and self.multiplexing.frequencies > 1:
+            raise ModelInputError(f"ac_phase = {self.ac_phase} (cancel the geomagnetic mean-rate drift) needs one AC "
+                                  f"frequency; this build has {self.multiplexing.frequencies}")

@@ -22,7 +22,7 @@ from pythonfmu.enums import Fmi2Status
 from dipole_allocator.allocation import NO_SOLUTION, SOLVED, DipoleAllocator as Allocator
 from dipole_allocator.phase import cancel_drift
 from dipole_allocator.settings import CANCEL_DRIFT, AllocatorSettings
-from emff_fmus.formation import add_signals
+from emff_fmus.formation import add_frequency_signals, add_signals, configured_multiplexing
 from fmi_adapter.fmu_state import state_array, state_fields, state_list, state_number
 from fmi_adapter.slave import EmffSlave
 from modelbase.errors import ModelInputError
@@ -48,11 +48,16 @@ class DipoleAllocator(EmffSlave):
         t.integer("iterations", "output", "solver iterations of the last allocation")
         self.failures = 0
         t.integer("failures", "output", "allocations that failed (held or no solution) since initialisation")
+        self.multiplexing = configured_multiplexing(self)
+        extra = self.multiplexing.frequencies - 1
+        self.mu_sin_q, self.mu_cos_q = np.zeros((extra, n, 3)), np.zeros((extra, n, 3))
+        if extra:
+            add_frequency_signals(t, "output", self.mu_sin_q, self.mu_cos_q)
         self.settings: AllocatorSettings | None = None
         self.allocator = None
 
     def _make_allocator(self):
-        settings = self.settings_parameters.build()
+        settings = self.settings_parameters.build(multiplexing=self.multiplexing)
         settings.validate()
         self.settings = settings
         return Allocator(self.n, settings)
@@ -77,6 +82,10 @@ class DipoleAllocator(EmffSlave):
         mu_sin, mu_cos = result.mu_sin, result.mu_cos
         if self.settings.ac_phase == CANCEL_DRIFT and self.settings.geomagnetic_field:
             mu_sin, mu_cos = cancel_drift(mu_sin, mu_cos, self.B_earth, self.settings.ac_frequency, t)
+        if self.multiplexing.frequencies > 1:   # the rows by frequency (dipole_allocator.unknowns)
+            mu_sin, mu_cos = (self.allocator.unknowns.per_frequency(rows) for rows in (mu_sin, mu_cos))
+            self.mu_sin_q[...], self.mu_cos_q[...] = mu_sin[1:], mu_cos[1:]
+            mu_sin, mu_cos = mu_sin[0], mu_cos[0]
         self.mu_sin[...], self.mu_cos[...] = mu_sin, mu_cos
         self.residual, self.status, self.iterations = result.residual, result.status, result.iterations
         if result.status != SOLVED:
@@ -117,7 +126,8 @@ class DipoleAllocator(EmffSlave):
         """Raise :class:`ModelInputError` unless ``warm`` is the allocator's warm-start memory
         (:meth:`dipole_allocator.allocation.WarmStart.to_json`) for n satellites."""
         state_fields(warm, ("last", "previous"), "allocator memory")
-        shape, size = self.mu_sin.shape, 6 * self.n
+        rows = int(self.multiplexing.members.sum())   # one per satellite and frequency it uses
+        shape, size = (rows, 3), 6 * rows
         if warm["last"] is not None:
             mu_sin, mu_cos, residual, iterations, status, message, nu = state_list(warm["last"], "last solution", 7)
             state_array(mu_sin, "last mu_sin", shape), state_array(mu_cos, "last mu_cos", shape)

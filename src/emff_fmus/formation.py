@@ -12,6 +12,7 @@ import numpy as np
 
 from fmi_adapter.slave import EmffSlave
 from fmi_adapter.variables import VariableTable
+from orbit_plant.multiplexing import COSINE, ONE, SINE, Multiplexing, amplitude_name
 
 SIGNALS = {   # name: (unit, description); arrays (n, 3) per satellite or (3,) for the formation
     "r": ("m", "position of satellite {j}, {axis}, frame I"),
@@ -44,6 +45,23 @@ def add_signals(table: VariableTable, kind: str, arrays: dict[str, np.ndarray]) 
     for name, array in arrays.items():
         unit, description = SIGNALS[name]
         table.array(name, array, kind, unit, description)
+
+
+def add_frequency_signals(table: VariableTable, kind: str, mu_sin_q: np.ndarray, mu_cos_q: np.ndarray) -> None:
+    """Register the amplitudes of AC frequencies 2..K, ``mu_sin_q[q − 2]`` as ``mu_sin_<q>`` (n, 3) and
+    likewise the cosines (:func:`~orbit_plant.multiplexing.amplitude_name`), as inputs or outputs."""
+    for e in range(mu_sin_q.shape[0]):
+        q = e + 2
+        for base, array in ((SINE, mu_sin_q[e]), (COSINE, mu_cos_q[e])):
+            what = "sine" if base == SINE else "cosine"
+            table.array(amplitude_name(base, q), array, kind, "A.m2",
+                        f"{what} amplitude at AC frequency {q} ({q} x ac_frequency) of the dipole of satellite "
+                        f"{{j}}, {{axis}}, frame I (zero if satellite {{j}} does not use it)")
+
+
+def configured_multiplexing(slave: EmffSlave) -> Multiplexing:
+    """The AC frequency assignment of the build (``frequencies`` in its configuration; default one)."""
+    return Multiplexing.parse(slave.config.get("frequencies", ONE), slave.n)
 
 
 def configured_defaults(slave: EmffSlave) -> dict:

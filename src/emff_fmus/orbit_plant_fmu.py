@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from emff_fmus.formation import STATE, add_signals, configured_defaults
+from emff_fmus.formation import STATE, add_frequency_signals, add_signals, configured_defaults, configured_multiplexing
 from fmi_adapter.fmu_state import state_array, state_fields
 from fmi_adapter.slave import EmffSlave
 from modelbase.errors import ModelInputError
@@ -33,7 +33,8 @@ class OrbitPlant(EmffSlave):
         self.plant_parameters = t.parameters(PlantParams, n, defaults=configured_defaults(self))
         self.integrator_parameters = t.parameters(IntegratorSettings, n)
         self.initial_parameters = t.parameters(InitialState, n)
-        self.inputs = PlantInputs.zeros(n)
+        self.multiplexing = configured_multiplexing(self)
+        self.inputs = PlantInputs.zeros(n, self.multiplexing.frequencies)
         self.X = np.zeros((5, n, 3))
         self.state_out = np.zeros((5, n, 3))     # published r, v, sigma, omega, h
         self._mean = np.zeros((5, n, 3))
@@ -45,10 +46,13 @@ class OrbitPlant(EmffSlave):
         add_signals(t, "input", {"mu_sin": u.mu_sin, "mu_cos": u.mu_cos, "mu_dc": u.mu_dc, "hdot_cmd": u.hdot_cmd})
         add_signals(t, "output", {**dict(zip(STATE, self.state_out)), "L": self.L, "P": self.P, "f_em": self.f_em,
                                   "tau_em": self.tau_em, "B_earth": self.B_earth})
+        if self.multiplexing.frequencies > 1:
+            add_frequency_signals(t, "input", u.mu_sin_q, u.mu_cos_q)
 
     # -- lifecycle ---------------------------------------------------------------------------
     def _build_params(self) -> tuple[PlantParams, IntegratorSettings]:
-        params, integrator = self.plant_parameters.build(), self.integrator_parameters.build()
+        params = self.plant_parameters.build(multiplexing=self.multiplexing)
+        integrator = self.integrator_parameters.build()
         params.validate()
         integrator.validate()
         return params, integrator

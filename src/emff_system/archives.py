@@ -16,7 +16,7 @@ from cosim.ssp.write import MasterSettings, parameter_set, system_structure, wri
 from modelbase.names import base_name, split_index
 
 from .scenarios import DEFAULT_SCENARIO, Scenario, scenarios
-from .systems import SYSTEMS, System
+from .systems import SYSTEMS, System, with_frequencies
 
 TOOL = "EMFF-FMI build.py"   # the SSDs' generationTool
 
@@ -83,5 +83,7 @@ def write_ssp(system: System, fmu_dir: Path, dest: Path, cases: dict[str, Scenar
     return write_archive(dest / f"{system.name}.ssp", ssd, fmus, sets)
 
 
-def write_all(fmu_dir: Path, dest: Path) -> list[Path]:
-    return [write_ssp(system, fmu_dir, dest) for system in SYSTEMS.values()]
+def write_all(fmu_dir: Path, dest: Path, frequencies: int = 1) -> list[Path]:
+    """Every system's SSP from the FMUs in ``fmu_dir``, built for ``frequencies`` AC frequencies
+    (:func:`~emff_system.systems.with_frequencies`)."""
+    return [write_ssp(with_frequencies(system, frequencies), fmu_dir, dest) for system in SYSTEMS.values()]

@@ -23,6 +23,7 @@ from fmi_adapter.blas import limit_blas_threads
 from orbit_plant.dynamics import H, R, SIGMA, PlantInputs, propagate, published_outputs
 from orbit_plant.environment import Orbit, magnetic_torque
 from orbit_plant.formation import PAPER_INERTIA, PAPER_MASS
+from orbit_plant.multiplexing import Multiplexing
 from orbit_plant.parameters import PlantParams
 
 from .scenarios import Scenario, scenarios
@@ -71,8 +72,9 @@ class Loop:
     X0: np.ndarray                  # initial state (5, n, 3)
 
 
-def loop_of(case: Scenario, system: System, em_model: int = 0) -> Loop:
-    """The :class:`Loop` of ``system`` on ``case`` with the plant's EM model ``em_model``."""
+def loop_of(case: Scenario, system: System, em_model: int = 0, multiplexing: Multiplexing | None = None) -> Loop:
+    """The :class:`Loop` of ``system`` on ``case`` with the plant's EM model ``em_model`` and the AC
+    frequency assignment ``multiplexing`` (plant and allocator; None: one frequency)."""
     models = system.instances
     if models["controller"] not in CONTROLLERS:
         raise ValueError(f"the reference loop has no in-process model of {models['controller']}")
@@ -80,11 +82,12 @@ def loop_of(case: Scenario, system: System, em_model: int = 0) -> Loop:
     orbit = Orbit()
     plant_values = {**case.formation, **case.parameters.get("plant", {})}
     plant = PlantParams(mass=np.full(n, PAPER_MASS), inertia=np.tile(PAPER_INERTIA, (n, 1, 1)), orbit=orbit,
-                        em_model=em_model, **_core_values(plant_values, PlantParams, "plant"))
+                        em_model=em_model, multiplexing=multiplexing,
+                        **_core_values(plant_values, PlantParams, "plant"))
     ctl = ControllerParams(mass=plant.mass, inertia=plant.inertia, rw_count=m, r_d=case.targets,
                            sigma_d=np.zeros((n, 3)), orbit=orbit)
     settings = AllocatorSettings(ac_frequency=plant.ac_frequency, geomagnetic_field=plant.geomagnetic_field,
-                                 **system.parameters.get("allocator", {}),
+                                 multiplexing=multiplexing, **system.parameters.get("allocator", {}),
                                  **case.parameters.get("allocator", {}))
     if settings.ac_phase != AS_SOLVED:
         raise ValueError(f"the reference loop keeps the dipoles' AC phase as solved: ac_phase = {settings.ac_phase} "
@@ -98,14 +101,16 @@ def loop_of(case: Scenario, system: System, em_model: int = 0) -> Loop:
                 models["controller"] == "ConventionalController", X)
 
 
-def steps(case: Scenario, system: System, orbits: float | None = None, em_model: int = 0) -> Iterator[Step]:
-    """The loop over ``orbits`` (default the scenario's), one :class:`Step` at a time."""
+def steps(case: Scenario, system: System, orbits: float | None = None, em_model: int = 0,
+          multiplexing: Multiplexing | None = None) -> Iterator[Step]:
+    """The loop over ``orbits`` (default the scenario's), one :class:`Step` at a time (``multiplexing``
+    as in :func:`loop_of`)."""
     limit_blas_threads()   # as the FMUs do
-    loop = loop_of(case, system, em_model)
+    loop = loop_of(case, system, em_model, multiplexing)
     plant, ctl, alloc, unloader, X = loop.plant, loop.controller, loop.allocator, loop.unloader, loop.X0
     orbit, n = plant.orbit, plant.n
     h = case.step_size
-    u = PlantInputs.zeros(n)
+    u = PlantInputs.zeros(n, plant.multiplexing.frequencies)
     L, P, f_em, tau_em, B_I = np.zeros(3), np.zeros(3), np.zeros((n, 3)), np.zeros((n, 3)), orbit.earth_field(0.0)
     for k in range(step_count(case, orbits)):
         t = k * h
@@ -117,7 +122,12 @@ def steps(case: Scenario, system: System, orbits: float | None = None, em_model:
         else:
             out = control(t, *X, ctl, magnetic_torque(u.mu_dc, B_I) if unloader else None)
         a = alloc.solve(r, out.f_cmd, out.tau_cmd)
-        u.mu_sin[:], u.mu_cos[:], u.hdot_cmd[:] = a.mu_sin, a.mu_cos, out.hdot_cmd
+        if u.mu_sin_q is None:
+            u.mu_sin[:], u.mu_cos[:] = a.mu_sin, a.mu_cos
+        else:   # the allocation's rows by frequency (dipole_allocator.unknowns)
+            s, c = (alloc.unknowns.per_frequency(m) for m in (a.mu_sin, a.mu_cos))
+            u.mu_sin[:], u.mu_sin_q[:], u.mu_cos[:], u.mu_cos_q[:] = s[0], s[1:], c[0], c[1:]
+        u.hdot_cmd[:] = out.hdot_cmd
         X = propagate(t, X, u, plant, h)
         published_outputs(X, u, plant, L, P, f_em, tau_em)
         B_I = orbit.earth_field(t + h)

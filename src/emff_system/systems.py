@@ -10,7 +10,9 @@ their base name, ``("plant.r", "controller.r")``; the SSP writer expands it per 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+
+from orbit_plant.multiplexing import COSINE, SINE, amplitude_name
 
 # the formation's physical parameters, the coils' AC frequency and whether the Earth's field acts: every
 # instance that declares one must use the same value
@@ -84,6 +86,13 @@ SYSTEMS = {system.name: system for system in (
            order=("unloader", "controller", "allocator", "plant"), parameters={"allocator": {"objective": 0}},
            scenario_fmus={"Unloading": "unloading"}),
 )}
+
+
+def with_frequencies(system: System, frequencies: int) -> System:
+    """``system`` with the allocator's amplitudes of AC frequencies 2..K wired to the plant
+    (``mu_sin_2``, ``mu_cos_2``, …: :func:`~orbit_plant.multiplexing.amplitude_name`); K = 1: itself."""
+    bases = [amplitude_name(kind, q) for q in range(2, frequencies + 1) for kind in (SINE, COSINE)]
+    return replace(system, connections=system.connections + wire("allocator", "plant", *bases)) if bases else system
 
 
 def models() -> tuple[str, ...]:

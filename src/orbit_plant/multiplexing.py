@@ -33,6 +33,13 @@ import numpy as np
 from modelbase.errors import ModelInputError
 
 ONE, PAIRS, GROUPS = "one", "pairs", "groups"
+SINE, COSINE = "mu_sin", "mu_cos"   # the amplitudes' names: frequency 1, then mu_sin_2 … mu_sin_K
+
+
+def amplitude_name(kind: str, q: int) -> str:
+    """The name of frequency q's (1-based) sine or cosine amplitudes (``kind`` SINE or COSINE), an
+    (n, 3) array in frame I: ``mu_sin`` for q = 1 (the single-frequency name), ``mu_sin_<q>`` beyond."""
+    return kind if q == 1 else f"{kind}_{q}"
 
 
 @dataclass(frozen=True, eq=False)
