@@ -3,6 +3,13 @@ frequencies against the instantaneous model averaged over the common period."""
 import numpy as np
 import pytest
 
+from dipole_allocator.allocation import SOLVED, DipoleAllocator
+from dipole_allocator.blocks import block_kkt_step, block_local_minimum, frequency_blocks
+from dipole_allocator.null_space import is_local_minimum
+from dipole_allocator.objectives import MinNorm
+from dipole_allocator.problem import Problem
+from dipole_allocator.settings import AllocatorSettings
+from dipole_allocator.unknowns import Unknowns
 from modelbase.errors import ModelInputError
 from orbit_plant.dynamics import V, PlantInputs, derivative
 from orbit_plant.electromagnetics import (AVERAGED, INSTANTANEOUS, PairGeometry, averaged_force_torque, dipole_at,
@@ -142,3 +149,89 @@ def test_inputs_for_another_number_of_frequencies_are_an_error():
     X[0] = np.diag([3.0, 6.0, 9.0])
     with pytest.raises(ModelInputError, match=r"K = 1 frequencies, expected \(0, 3, 3\)"):
         derivative(0.0, X, PlantInputs.zeros(3, frequencies=2), p)
+
+
+# -- the allocator with K frequencies ---------------------------------------------------------------
+def feasible_command(rng, n):
+    """Positions and a command realised by random one-frequency dipoles (N, N·m, frame I)."""
+    r = positions(rng, n)
+    s, c = rng.normal(scale=1e4, size=(2, n, 3))
+    f, t = averaged_force_torque(PairGeometry(r), s, c, np.zeros((n, 3)))
+    return r, f, t
+
+
+@pytest.mark.parametrize("spec", ["groups:2", "pairs"])
+def test_the_multiplexed_allocation_realises_the_command_under_the_multiplexed_law(rng, spec):
+    n = 4
+    plan = Multiplexing.parse(spec, n)
+    r, f, t = feasible_command(rng, n)
+    allocator = DipoleAllocator(n, AllocatorSettings(multiplexing=plan))
+    a = allocator.solve(r, f, t)
+    assert a.status == SOLVED and a.residual <= 1e-9
+    assert a.mu_sin.shape == (int(plan.members.sum()), 3)
+    s, c = (allocator.unknowns.per_frequency(m) for m in (a.mu_sin, a.mu_cos))
+    assert not s[~plan.members].any() and not c[~plan.members].any()   # nothing off the assignment
+    f_a, t_a = averaged_force_torque(PairGeometry(r), s[0], c[0], np.zeros((n, 3)), s[1:], c[1:])
+    scale = np.abs(f).max()
+    assert np.abs(f_a - f).max() <= 1e-8 * scale
+    assert np.abs(t_a - t).max() <= 1e-8 * scale * 10.0
+    peak = (np.sqrt(s ** 2 + c ** 2)).sum(axis=0).max()   # each coil axis, summed over its frequencies
+    assert allocator.unknowns.peak(a.mu_sin, a.mu_cos) == pytest.approx(peak, rel=1e-14)
+    warm = allocator.solve(r, f * 1.001, t * 1.001)   # the compiled warm path
+    assert warm.status == SOLVED and warm.iterations <= 5 and warm.residual <= 1e-9
+
+
+def test_the_multiplexed_jacobian_is_the_derivative_of_the_averaged_law(rng):
+    n = 4
+    plan = Multiplexing.parse("groups:2", n)
+    r, f, t = feasible_command(rng, n)
+    problem = Problem.of(PairGeometry(r), f, t, MinNorm(), AllocatorSettings(multiplexing=plan))
+    m = problem.unknowns.count
+    x = rng.normal(scale=1e4, size=6 * m)
+    res, J, *_ = problem.constraints(x[:3 * m].reshape(m, 3), x[3 * m:].reshape(m, 3))
+    step = 1.0
+    for i in rng.choice(6 * m, size=8, replace=False):
+        d = np.zeros(6 * m)
+        d[i] = step
+        plus = problem.constraints((x + d)[:3 * m].reshape(m, 3), (x + d)[3 * m:].reshape(m, 3))[0]
+        minus = problem.constraints((x - d)[:3 * m].reshape(m, 3), (x - d)[3 * m:].reshape(m, 3))[0]
+        np.testing.assert_allclose((plus - minus) / (2 * step), J[:, i], rtol=1e-6, atol=1e-9 * np.abs(J).max())
+
+
+def test_the_block_kkt_step_solves_the_whole_kkt_system(rng):
+    plan = Multiplexing.pairs(4)
+    column = Unknowns(plan).column
+    sine, cosine, size = frequency_blocks(column)
+    nx, nc = 6 * int(plan.members.sum()), 18
+    H = np.zeros((nx, nx))
+    for a, b, m in zip(sine, cosine, size):
+        block = rng.normal(size=(m, m))
+        block = block @ block.T + np.eye(m)
+        H[a:a + m, a:a + m] = H[b:b + m, b:b + m] = block
+    J, grad, res = rng.normal(size=(nc, nx)), rng.normal(size=nx), rng.normal(size=nc)
+    finite, step = block_kkt_step(H, J, grad, res, column, 1e-6)
+    K = np.block([[H + 1e-6 * np.eye(nx), J.T], [J, np.zeros((nc, nc))]])
+    assert finite
+    np.testing.assert_allclose(step, np.linalg.solve(K, -np.concatenate((grad, res))), rtol=1e-9, atol=1e-11)
+
+
+
+@pytest.mark.parametrize("constrained", [True, False])
+def test_the_block_second_order_check_agrees_with_the_reduced_hessian(rng, constrained):
+    """Blocks with one negative curvature each: a minimum on null(J) iff J's rows hold those directions."""
+    plan = Multiplexing.pairs(4)
+    column = Unknowns(plan).column
+    sine, cosine, size = frequency_blocks(column)
+    nx, nc = 6 * int(plan.members.sum()), 18
+    H, J = np.zeros((nx, nx)), rng.normal(size=(nc, nx))
+    for q, (a, b, m) in enumerate(zip(sine, cosine, size)):
+        v = rng.normal(size=m)
+        v /= np.linalg.norm(v)
+        block = np.eye(m) - 5.0 * np.outer(v, v) if q < 4 else np.eye(m) + np.diag(rng.uniform(size=m))
+        H[a:a + m, a:a + m] = H[b:b + m, b:b + m] = block
+        if q < 4 and constrained:   # the negative directions are constrained away
+            J[2 * q] = J[2 * q + 1] = 0.0
+            J[2 * q, a:a + m], J[2 * q + 1, b:b + m] = v, v
+    verdict = block_local_minimum(H, J, column, 1e-8)
+    assert verdict == (1 if constrained else 0)
+    assert verdict == is_local_minimum(H, J, 0.0, 1e-8)

@@ -6,8 +6,8 @@ plus the identity, and a frequency's sine and cosine blocks are equal (:mod:`~di
 With ``A = H + δE`` the KKT system ``[A, Ĵᵀ; Ĵ, 0] [dx; dν] = −[g; ĉ]`` is solved through the Schur
 complement ``S = Ĵ A⁻¹ Ĵᵀ`` (constraints × constraints): ``S dν = ĉ − Ĵ A⁻¹ g``, ``dx = −A⁻¹(g + Ĵᵀ dν)``,
 one factorisation per frequency (3m × 3m, m its members: 6 × 6 per pair) instead of one of the
-whole (6M + constraints)² matrix. The same blocks decide the second-order check when they are all
-positive definite (then H is, on null(Ĵ) too).
+whole (6M + constraints)² matrix. The same blocks and S decide the second-order check by inertia
+(:func:`block_local_minimum`) instead of the reduced Hessian on null(Ĵ).
 """
 from __future__ import annotations
 
@@ -86,21 +86,40 @@ def block_kkt_step(H, J_hat, grad, res_hat, column, damping):
 
 
 @jit
-def blocks_positive_definite(H, column):
-    """Whether every frequency's block of the block-diagonal H is positive definite (then H is).
+def block_local_minimum(H, J_hat, column, shift):
+    """Second-order condition by blocks: ``Zᵀ(H + shift·E)Z`` positive definite on null(Ĵ) (Z an
+    orthonormal basis), the test :func:`~dipole_allocator.null_space.is_local_minimum` makes on the
+    reduced Hessian, here by inertia: with ``A = H + shift·E`` nonsingular, it holds iff the KKT
+    matrix ``[A, Ĵᵀ; Ĵ, 0]`` has exactly nc negative eigenvalues, and by Haynsworth's inertia formula
+    those are A's (counted block by block) plus the positive ones of ``S = Ĵ A⁻¹ Ĵᵀ`` (nc × nc).
+
+    Returns 1 (a minimum), 0 (not), or −1 if a block or S is singular to rounding (undecided: the
+    dense test decides).
 
     Parameters
     ----------
-    H : ndarray (nx, nx)
+    H, J_hat, column
         As in :func:`block_kkt_step`.
-    column : ndarray (2K, n) int
-        As in :func:`frequency_blocks`.
+    shift : float
+        The test's tolerance (H's unit).
     """
-    sine, _, size = frequency_blocks(column)
+    nx, nc = H.shape[0], J_hat.shape[0]
+    ainv_jt = np.empty((nx, nc))
+    sine, cosine, size = frequency_blocks(column)
+    negative = 0
     for q in range(sine.shape[0]):
-        a, m = sine[q], size[q]
-        try:
-            np.linalg.cholesky(H[a:a + m, a:a + m].copy())
-        except Exception:
-            return False
-    return True
+        a, b, m = sine[q], cosine[q], size[q]
+        A = H[a:a + m, a:a + m].copy()
+        for i in range(m):
+            A[i, i] += shift
+        values, vectors = np.linalg.eigh(A)
+        if np.abs(values).min() <= 1e-12 * max(1.0, np.abs(values).max()):
+            return -1
+        negative += 2 * int(np.sum(values < 0.0))   # the sine and the cosine block
+        inverse = np.ascontiguousarray((vectors / values) @ vectors.T)
+        ainv_jt[a:a + m] = inverse @ np.ascontiguousarray(J_hat[:, a:a + m].T)
+        ainv_jt[b:b + m] = inverse @ np.ascontiguousarray(J_hat[:, b:b + m].T)
+    values = np.linalg.eigvalsh(J_hat @ ainv_jt)
+    if np.abs(values).min() <= 1e-12 * max(1.0, np.abs(values).max()):
+        return -1
+    return 1 if negative + int(np.sum(values > 0.0)) == nc else 0

@@ -23,7 +23,7 @@ import numpy as np
 
 from modelbase.compiled import jit, record
 
-from .blocks import block_kkt_step, blocks_positive_definite
+from .blocks import block_kkt_step, block_local_minimum
 from .derivatives import peak_dipole, set_hessian_loop, sets_from
 from .formulas import (COMMAND_OK, command_check, command_scale, constraints, relative_residual, row_scales,
                        scales)
@@ -185,11 +185,16 @@ def _second_order(p, x, w, saddle, iteration):
     """At a KKT point: (MINIMUM or SADDLE, iteration, relative residual), the Hessian tested on
     null(Ĵ); at a SADDLE x̂, the Hessian and Ĵ into ``saddle`` = (x_end, H_end, J_end)."""
     residual = relative_residual(p.objective, p.length, w.f, w.t, p.f_cmd_I, p.tau_cmd_I)
-    if _by_blocks(p) and blocks_positive_definite(w.H, p.column):
-        return MINIMUM, iteration, residual
     try:
-        minimum = is_local_minimum(w.H, w.J_hat, SECOND_ORDER_TOLERANCE,
-                                   0.01 * p.regularisation if p.objective == MIN_TORQUE else 0.0)
+        verdict = -1
+        if _by_blocks(p):
+            verdict = block_local_minimum(w.H, w.J_hat, p.column,
+                                          SECOND_ORDER_TOLERANCE * max(1.0, np.abs(w.H).max()))
+        if verdict == -1:
+            minimum = is_local_minimum(w.H, w.J_hat, SECOND_ORDER_TOLERANCE,
+                                       0.01 * p.regularisation if p.objective == MIN_TORQUE else 0.0)
+        else:
+            minimum = verdict == 1
     except Exception:
         return LINALG, iteration, residual
     if minimum:
