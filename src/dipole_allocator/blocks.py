@@ -15,6 +15,8 @@ import numpy as np
 
 from modelbase.compiled import jit
 
+EPSILON = np.finfo(np.float64).eps
+
 
 @jit
 def frequency_blocks(column):
@@ -93,8 +95,10 @@ def block_local_minimum(H, J_hat, column, shift):
     matrix ``[A, Ĵᵀ; Ĵ, 0]`` has exactly nc negative eigenvalues, and by Haynsworth's inertia formula
     those are A's (counted block by block) plus the positive ones of ``S = Ĵ A⁻¹ Ĵᵀ`` (nc × nc).
 
-    Returns 1 (a minimum), 0 (not), or −1 if a block or S is singular to rounding (undecided: the
-    dense test decides).
+    Returns 1 (a minimum), 0 (not), or −1 if a block or S is singular to rounding (an eigenvalue
+    within size·ε of the largest, numpy's rank tolerance: undecided, the dense test decides). (At a
+    minimum each frequency's phase rotation is a null direction of its blocks, lifted to ``shift``:
+    S's largest eigenvalues are then of order 1/shift, and a tolerance relative to them is that one.)
 
     Parameters
     ----------
@@ -113,13 +117,13 @@ def block_local_minimum(H, J_hat, column, shift):
         for i in range(m):
             A[i, i] += shift
         values, vectors = np.linalg.eigh(A)
-        if np.abs(values).min() <= 1e-12 * max(1.0, np.abs(values).max()):
+        if np.abs(values).min() <= m * EPSILON * np.abs(values).max():
             return -1
         negative += 2 * int(np.sum(values < 0.0))   # the sine and the cosine block
         inverse = np.ascontiguousarray((vectors / values) @ vectors.T)
         ainv_jt[a:a + m] = inverse @ np.ascontiguousarray(J_hat[:, a:a + m].T)
         ainv_jt[b:b + m] = inverse @ np.ascontiguousarray(J_hat[:, b:b + m].T)
     values = np.linalg.eigvalsh(J_hat @ ainv_jt)
-    if np.abs(values).min() <= 1e-12 * max(1.0, np.abs(values).max()):
+    if np.abs(values).min() <= nc * EPSILON * np.abs(values).max():
         return -1
     return 1 if negative + int(np.sum(values > 0.0)) == nc else 0
