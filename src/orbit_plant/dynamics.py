@@ -13,9 +13,8 @@ carry no wheels and keep ``h_j ≡ 0``.
 with τ_j = C^{B_j/I} τ_j,I the EM torque in the body frame. In the near-field model the coils'
 correction to the dipole law (:mod:`orbit_plant.coils`) is tabulated at the state each step starts
 from and held over the step (``Actuation.coil_correction``). Inputs (held over a step): ``mu_sin``,
-``mu_cos``, ``mu_dc`` (n, 3) A·m² frame I; ``hdot_cmd`` (n, 3) N·m body frames; with K AC
-frequencies (:mod:`orbit_plant.multiplexing`) also ``mu_sin_q``, ``mu_cos_q`` (K − 1, n, 3) A·m²
-frame I, the amplitudes of frequencies 2..K.
+``mu_cos``, ``mu_dc`` (n, 3) A·m² frame I; ``hdot_cmd`` (n, 3) N·m body frames; ``mu_sin_q``,
+``mu_cos_q`` (K − 1, n, 3) A·m² frame I of frequencies 2..K (:mod:`orbit_plant.multiplexing`).
 
 The compiled loops :func:`rates` and :func:`rk4` (one communication step) take the parameters as
 one record, :class:`~orbit_plant.parameters.PlantConstants` (``PlantParams.constants``), and the
@@ -56,8 +55,7 @@ class PlantInputs:
     @classmethod
     def zeros(cls, n: int, frequencies: int = 1) -> "PlantInputs":
         """Zero inputs for n satellites and K = ``frequencies`` AC frequencies."""
-        extra = (None, None) if frequencies == 1 else (np.zeros((frequencies - 1, n, 3)),
-                                                       np.zeros((frequencies - 1, n, 3)))
+        extra = [None if frequencies == 1 else np.zeros((frequencies - 1, n, 3)) for _ in range(2)]
         return cls(*(np.zeros((n, 3)) for _ in range(4)), *extra)
 
 
@@ -103,10 +101,10 @@ def _actuation(u: PlantInputs, p: PlantParams, ideal, X: np.ndarray) -> Actuatio
     else:
         C, D = np.zeros((0, 3, 3)), np.zeros((0, 0, 2, 3, 3, 3))
     s_q, c_q = (extra_frequencies(a, p.n) for a in (u.mu_sin_q, u.mu_cos_q))
-    expected = (p.multiplexing.frequencies - 1, p.n, 3)
-    if s_q.shape != expected or c_q.shape != expected:
+    K = p.multiplexing.frequencies
+    if s_q.shape != (K - 1, p.n, 3) or c_q.shape != (K - 1, p.n, 3):
         raise ModelInputError(f"the amplitudes of frequencies 2..K have shapes {s_q.shape}, {c_q.shape}; the plant "
-                              f"has K = {p.multiplexing.frequencies} frequencies, expected {expected}")
+                              f"has K = {K} frequencies, expected {(K - 1, p.n, 3)}")
     if ideal is None:
         zeros = np.zeros((p.n, 3))
         return Actuation(array(u.mu_sin), array(u.mu_cos), array(u.mu_dc), array(u.hdot_cmd), False, zeros, zeros,
@@ -322,8 +320,7 @@ def published_outputs_loop(X, c, u, L_I, P_I, f_I, tau_I):
             P_I[i] += c.mass[j] * X[V, j, i]
     n = X.shape[1]
     count = 2 * u.mu_sin_q.shape[0] + 3
-    sets = np.empty((count, n, 3))
-    weights = np.empty(count)
+    sets, weights = np.empty((count, n, 3)), np.empty(count)
     dipole_sets(0.0, AVERAGED, 0.0, u.mu_sin, u.mu_cos, u.mu_sin_q, u.mu_cos_q, u.mu_dc, sets, weights)
     pair_force_torque(X[R], sets, sets, weights, f_I, tau_I)
     if c.em_mode == NEAR_FIELD:

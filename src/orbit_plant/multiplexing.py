@@ -16,8 +16,8 @@ frequencies are zero). Three assignments have names (:meth:`Multiplexing.parse`)
   most one); one frequency for every unordered pair of groups {g, g'}, g ≤ g', its members the
   satellites of both (a group of one satellite has no frequency {g, g} of its own). Two satellites
   of different groups share exactly one frequency, two of one group all G of theirs, so every pair
-  can still exchange forces; each satellite uses G frequencies and K = G(G + 1)/2 (fewer with
-  single-satellite groups);
+  can still exchange forces; each satellite uses G frequencies (G − 1 alone in its group) and
+  K = G(G + 1)/2 (fewer with single-satellite groups);
 * ``pairs``: ``groups:n``, one frequency per pair of satellites, K = n(n − 1)/2 (as the EMFF3AC
   simulator): each pair's force and torques come from its own two dipoles alone.
 
