@@ -31,7 +31,8 @@ TIERS = {
     "fmu": ("test_plant_fmu", "test_control_fmus", "test_c_host", "test_isolation", "test_docs",
             "test_fmu_docs", "test_relocation", "test_robust_fmus", "test_fmi_misuse", "test_fuzz", "test_fmi2_states"),
     "system": ("test_system", "test_libcosim", "test_paper_results", "test_contract", "test_cli",
-               "test_native_controller", "test_template", "test_results_kept", "test_master_checks", "test_campaign"),
+               "test_native_controller", "test_template", "test_results_kept", "test_master_checks", "test_campaign",
+               "test_multiplex_system"),
 }
 TIER_OF = {module: tier for tier, modules in TIERS.items() for module in modules}
 
