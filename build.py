@@ -8,6 +8,7 @@ Examples:
     python build.py                          # everything, for the paper's five satellites
     python build.py --satellites 8 --formation lattice --dest /tmp/f8 --ssp-dest /tmp/s8
     python build.py --satellites 3 --rw-count 1 --dest /tmp/fmus --ssp-dest /tmp/ssp3
+    python build.py --frequencies pairs --dest /tmp/fmus_pairs --ssp-dest /tmp/ssp_pairs
     python build.py --only OrbitPlant
 """
 from __future__ import annotations
@@ -36,8 +37,10 @@ ROOT = Path(__file__).resolve().parent
 SRC = ROOT / "src"
 sys.path.insert(0, str(SRC))
 
+from modelbase.errors import ModelInputError  # noqa: E402
 from orbit_plant.formation import PAPER_SATELLITES  # noqa: E402
 from orbit_plant.formation_generators import DEFAULT_SPACING, GENERATORS, default_generator  # noqa: E402
+from orbit_plant.multiplexing import ONE, Multiplexing  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -372,6 +375,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="build only this component FMU (repeatable; no SSPs, no scenario FMUs)")
     parser.add_argument("--ssp-dest", type=Path, default=ROOT / "ssp", help="SSP output folder (default ssp/)")
     parser.add_argument("--no-scenarios", action="store_true", help="skip the whole-system scenario FMUs")
+    parser.add_argument("--frequencies", default=ONE, metavar="ASSIGNMENT",
+                        help="AC frequency multiplexing of the plant and the allocator: 'one' (default, one "
+                             "frequency), 'pairs' (one per pair of satellites) or 'groups:G' (G groups, one "
+                             "frequency per pair of groups); adds the inputs and outputs mu_sin_<q>, mu_cos_<q> "
+                             "of frequencies q = 2..K (no scenario FMUs)")
     args = parser.parse_args(argv)
     n = args.satellites
     rw_count = n if args.rw_count is None else args.rw_count
@@ -379,8 +387,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--satellites must be at least 2, got {n}")
     if not 1 <= rw_count <= n:
         parser.error(f"--rw-count must lie in 1..{n}, got {rw_count}")
+    try:
+        frequencies = Multiplexing.parse(args.frequencies, n).frequencies
+    except ModelInputError as error:
+        parser.error(f"--frequencies: {error}")
     formation = formation_of_args(parser, args)
     config = {"satellites": n, "rw_count": rw_count}
+    if args.frequencies != ONE:   # (the default build's configuration, and so its FMUs, stay as they were)
+        config["frequencies"] = args.frequencies
     began = time.perf_counter()
     staged = stage(namespace())
     say("running the compiled kernels once, in two processes, so that no simulation compiles them "
@@ -395,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
     for component in chosen:
         ok &= validate(build_component(component, args.dest, config, staged))
     if not args.only:
-        ok &= write_systems(args, formation, config, staged)
+        ok &= write_systems(args, formation, frequencies, config, staged)
     return done(ok, began)
 
 
@@ -403,7 +417,6 @@ def formation_of_args(parser: argparse.ArgumentParser, args: argparse.Namespace)
     """The :class:`~emff_system.scenarios.FormationSpec` of ``--formation`` … (None: the paper's),
     generated once here so that a request it cannot meet stops the build before it starts."""
     from emff_system.scenarios import FormationSpec
-    from modelbase.errors import ModelInputError
 
     n = args.satellites
     generator = args.formation or default_generator(n)
@@ -425,9 +438,10 @@ def formation_of_args(parser: argparse.ArgumentParser, args: argparse.Namespace)
     return formation
 
 
-def write_systems(args: argparse.Namespace, formation, config: dict, staged: Path) -> bool:
-    """Write the SSPs into ``--ssp-dest`` and, unless ``--no-scenarios``, build their scenario FMUs
-    into ``--dest``, for the paper's formation or ``formation``; whether all are valid."""
+def write_systems(args: argparse.Namespace, formation, frequencies: int, config: dict, staged: Path) -> bool:
+    """Write the SSPs into ``--ssp-dest`` and, unless ``--no-scenarios`` or for more than one AC
+    frequency, build their scenario FMUs into ``--dest``, for the paper's formation or ``formation``;
+    whether all are valid."""
     from cosim.ssp.write import validate_ssp
     from emff_system.archives import PAPER_ONLY, write_all
 
@@ -437,14 +451,16 @@ def write_systems(args: argparse.Namespace, formation, config: dict, staged: Pat
     if formation is not None:
         say(f"scenarios maintenance and reconfiguration; the unloading case ({', '.join(PAPER_ONLY)}, Unloading.fmu, "
             f"UnloadingOff.fmu) is the paper's alone, built for its {PAPER_SATELLITES} satellites without --formation")
-    for path in write_all(args.dest, args.ssp_dest, formation):
+    for path in write_all(args.dest, args.ssp_dest, formation, frequencies):
         problems = validate_ssp(path)
         print(f"{path}: {'ok' if not problems else problems}")
         ok &= not problems
     stale = [args.ssp_dest / f"{name}.ssp" for name in PAPER_ONLY if formation is not None]
     for path in filter(Path.is_file, stale):
         print(f"note: {path} is left from another build (the paper's formation)")
-    if not args.no_scenarios:
+    if frequencies > 1:
+        print(f"no scenario FMUs: they run one AC frequency (this build has {frequencies})")
+    elif not args.no_scenarios:
         scenario_fmus = scenario_components(args.ssp_dest, formation)
         say(f"building {len(scenario_fmus)} scenario FMU(s) into {args.dest}")
         for component in scenario_fmus:

@@ -153,9 +153,10 @@ def _kkt_at_a_solution(n):
     assert a.status == SOLVED
     length, force, mu_s = scales(0, r, f_cmd, tau_cmd)
     rows = row_scales(0, force, length, n)
-    p = KktProblem(0, 0.0, r, f_cmd * 1.01, tau_cmd * 1.01, length, force, mu_s, rows, 1e-9, 1e6)   # a step away
-    w = _work(n, rows.size)
-    end = KktEnd(np.empty((n, 3)), np.empty((n, 3)), np.empty(rows.size))
+    column = DipoleAllocator(n).unknowns.column
+    p = KktProblem(0, 0.0, r, f_cmd * 1.01, tau_cmd * 1.01, length, force, mu_s, rows, 1e-9, 1e6, column)   # a step away
+    w = _work(n, 6 * n, rows.size, column.shape[0], True)
+    end = KktEnd(np.empty((column.shape[0], n, 3)), np.empty(rows.size))
     x = np.concatenate((a.mu_sin.ravel(), a.mu_cos.ravel())) / mu_s
     res_hat, objective_grad = _evaluate(p, x, end, w)
     nu = a.multipliers / rows

@@ -26,9 +26,12 @@ import numpy as np
 
 from modelbase.compiled import jit
 
-from .kkt import ESCAPE_STEP, FAILED, LINALG, MINIMUM, NEWTON_ITERATIONS, SECOND_ORDER_TOLERANCE, _evaluate, \
-    _lagrangian_hessian, _min_torque_value, _work, newton
+from .blocks import block_kkt_step
+from .derivatives import sets_from
+from .kkt import ESCAPE_STEP, FAILED, LINALG, MINIMUM, NEWTON_ITERATIONS, SECOND_ORDER_TOLERANCE, _by_blocks, \
+    _evaluate, _lagrangian_hessian, _min_torque_value, _work, newton
 from .null_space import lowest_curvature_direction, reduced_min_eigenvalue
+from .null_space_step import null_space_step, uses_normal_equations
 from .settings import MIN_TORQUE
 
 FEASIBLE = 4                  # globalised's end: constraints met, the objective not at a minimum
@@ -113,6 +116,33 @@ def _value(p, x, w):
 
 
 @jit
+def _shifted_step(p, H, J, grad, mu):
+    """d of ``[H + μE, Ĵᵀ; Ĵ, 0] [d; ·] = [−∇L; 0]`` (NaN where singular), by the Newton-KKT's own
+    method: blocks with several frequencies, the null-space method for large n, else dense LU."""
+    nx, nc = H.shape[0], J.shape[0]
+    zero = np.zeros(nc)
+    if _by_blocks(p):
+        finite, step = block_kkt_step(H, J, grad, zero, p.column, mu)
+    elif uses_normal_equations(nc, nx):
+        finite, step = null_space_step(H, J, grad, zero, mu)
+    else:
+        K = np.zeros((nx + nc, nx + nc))
+        K[:nx, :nx] = H
+        K[:nx, nx:] = J.T
+        K[nx:, :nx] = J
+        for i in range(nx):
+            K[i, i] += mu
+        rhs = np.zeros(nx + nc)
+        rhs[:nx] = -grad
+        try:
+            step = np.linalg.solve(K, rhs)
+            finite = True
+        except Exception:
+            step, finite = np.zeros(nx + nc), False
+    return step[:nx] if finite else np.full(nx, np.nan)
+
+
+@jit
 def descend(p, x, max_iterations, end, w):
     """The objective along the constraints from ``x`` (projected onto them first).
 
@@ -137,7 +167,6 @@ def descend(p, x, max_iterations, end, w):
     feasible, iterations = restore(p, x, 0.0, PROJECTION_ITERATIONS, end, w)
     if not feasible:
         return False, False, iterations
-    K, rhs = np.zeros((nx + nc, nx + nc)), np.zeros(nx + nc)
     mu = MU_START
     for step in range(max_iterations):
         res_hat, objective_grad = _evaluate(p, x, end, w)
@@ -152,18 +181,9 @@ def descend(p, x, max_iterations, end, w):
             _lagrangian_hessian(p, nu, end, w)   # (end.nu: the physical multipliers)
             return True, True, iterations + step
         _lagrangian_hessian(p, nu, end, w)
-        K[:nx, :nx] = w.H
-        K[:nx, nx:] = J.T
-        K[nx:, :nx] = J
-        rhs[:nx] = -grad
         nu_x = end.nu.copy()
         while True:
-            for i in range(nx):
-                K[i, i] = w.H[i, i] + mu
-            try:
-                d = np.linalg.solve(K, rhs)[:nx]
-            except Exception:
-                d = np.full(nx, np.nan)
+            d = _shifted_step(p, w.H, J, grad, mu)
             if np.abs(d).max() <= STEP_FLOOR * max(1.0, np.abs(x).max()):   # stationary to rounding
                 _evaluate(p, x, end, w)
                 end.nu[:] = nu_x
@@ -217,7 +237,7 @@ def globalised(p, x0, max_restore, max_descent, escape, end):
         MINIMUM, FEASIBLE, FAILED or LINALG (of :mod:`~dipole_allocator.kkt`); the relative residual
         at a MINIMUM (FEASIBLE: evaluate it from ``end``).
     """
-    w = _work(p.r_I.shape[0], p.rows.shape[0])
+    w = _work(p.r_I.shape[0], x0.shape[0], p.rows.shape[0], p.column.shape[0], True)
     x = x0 / p.mu_s
     total = 0
     if max_restore > 0:
@@ -229,7 +249,7 @@ def globalised(p, x0, max_restore, max_descent, escape, end):
         total += more
         if not feasible:
             return FAILED, total, 0.0
-        if not stationary or escape_count == ESCAPES:
+        if not stationary or escape_count == ESCAPES or _by_blocks(p):   # (blocks: a large null space)
             break
         try:   # (w.H, w.J_hat: the Lagrangian Hessian and the Jacobian at the stationary x̂)
             lowest = reduced_min_eigenvalue(w.H, w.J_hat)
@@ -244,8 +264,6 @@ def globalised(p, x0, max_restore, max_descent, escape, end):
     total += more
     if status == MINIMUM or status == LINALG:
         return status, total, residual
-    n = p.r_I.shape[0]   # Newton did not confirm a minimum: the descent's feasible end point
-    end.mu_sin_I[:] = x_feasible[:3 * n].reshape(n, 3)
-    end.mu_cos_I[:] = x_feasible[3 * n:].reshape(n, 3)
+    sets_from(x_feasible, p.column, 1.0, end.sets_I)   # Newton did not confirm a minimum: the descent's end point
     end.nu[:] = nu_feasible
     return FEASIBLE, total, 0.0

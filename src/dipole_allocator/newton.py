@@ -13,11 +13,11 @@ from .problem import Attempt, Problem
 
 def _compiled(problem: Problem) -> tuple[KktProblem, KktEnd]:
     """The problem as the compiled solves take it, and an end point for them to write."""
-    n, scaling, objective = problem.n, problem.scaling, problem.objective
-    end = KktEnd(np.empty((n, 3)), np.empty((n, 3)), np.empty(scaling.rows.size))
+    n, scaling, objective, unknowns = problem.n, problem.scaling, problem.objective, problem.unknowns
+    end = KktEnd(np.empty((unknowns.column.shape[0], n, 3)), np.empty(scaling.rows.size))
     p = KktProblem(objective.code, objective.regularisation, problem.g.r_N, problem.f_cmd, problem.tau_cmd,
                    scaling.length, scaling.force, scaling.dipole, scaling.rows, problem.settings.tolerance,
-                   problem.settings.mu_max)
+                   problem.settings.mu_max, unknowns.column)
     return p, end
 
 
@@ -34,8 +34,8 @@ def newton_kkt(problem: Problem, x0: np.ndarray, nu0: np.ndarray | None = None, 
     ----------
     problem : Problem
         The allocation (positions, commands, objective, settings, scales; frame I).
-    x0 : ndarray (6n,)
-        Start ``[μs; μc]``, A·m², frame I.
+    x0 : ndarray (6M,)
+        Start ``[μs; μc]`` (the rows of :mod:`~dipole_allocator.unknowns`), A·m², frame I.
     nu0 : ndarray (constraints,), optional
         Start multipliers of the physical constraints; None: least squares at x0.
     max_iterations : int
@@ -46,7 +46,7 @@ def newton_kkt(problem: Problem, x0: np.ndarray, nu0: np.ndarray | None = None, 
     Returns
     -------
     Attempt
-        The end point's sets (n, 3), A·m², frame I; ``ok`` at a minimum.
+        The end point's rows (M, 3), A·m², frame I; ``ok`` at a minimum.
     """
     p, end = _compiled(problem)
     known = nu0 is not None
@@ -55,9 +55,10 @@ def newton_kkt(problem: Problem, x0: np.ndarray, nu0: np.ndarray | None = None, 
     status, iterations, residual = newton(p, x0, nu0, known, max_iterations, escape, tracking, end)
     if status == LINALG:
         raise np.linalg.LinAlgError("LAPACK failed on a Newton-KKT iterate")
+    s, c = problem.unknowns.rows_of(end.sets_I)
     if status in (MINIMUM, SADDLE):
-        return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), status == MINIMUM, end.nu, float(residual))
-    return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), False)
+        return Attempt(s, c, int(iterations), status == MINIMUM, end.nu, float(residual))
+    return Attempt(s, c, int(iterations), False)
 
 
 def globalised_kkt(problem: Problem, x0: np.ndarray, *, max_restore: int = RESTORE_ITERATIONS,
@@ -68,8 +69,8 @@ def globalised_kkt(problem: Problem, x0: np.ndarray, *, max_restore: int = RESTO
     ----------
     problem : Problem
         The allocation (frame I).
-    x0 : ndarray (6n,)
-        Start ``[μs; μc]``, A·m², frame I.
+    x0 : ndarray (6M,)
+        Start ``[sine rows; cosine rows]``, A·m², frame I.
     max_restore : int
         Levenberg–Marquardt iterations onto the constraints first (0: a Gauss–Newton projection only).
     max_descent : int
@@ -80,7 +81,7 @@ def globalised_kkt(problem: Problem, x0: np.ndarray, *, max_restore: int = RESTO
     Returns
     -------
     Attempt
-        The end point's sets (n, 3), A·m², frame I; ``ok`` at a minimum, or meeting the constraints
+        The end point's rows (M, 3), A·m², frame I; ``ok`` at a minimum, or meeting the constraints
         (``minimum`` False) where the descent did not reach one.
     """
     p, end = _compiled(problem)
@@ -88,10 +89,11 @@ def globalised_kkt(problem: Problem, x0: np.ndarray, *, max_restore: int = RESTO
                                               escape, end)
     if status == LINALG:
         raise np.linalg.LinAlgError("LAPACK failed on a globalised iterate")
+    s, c = problem.unknowns.rows_of(end.sets_I)
     if status == MINIMUM:
-        return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), True, end.nu, float(residual))
+        return Attempt(s, c, int(iterations), True, end.nu, float(residual))
     if status == FEASIBLE:
-        _, _, f, t, _ = problem.constraints(end.mu_sin_I, end.mu_cos_I)
-        return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), True, end.nu,
+        _, _, f, t, _ = problem.constraints(s, c)
+        return Attempt(s, c, int(iterations), True, end.nu,
                        problem.objective.metric(problem.g, f, t, problem.f_cmd, problem.tau_cmd), minimum=False)
-    return Attempt(end.mu_sin_I, end.mu_cos_I, int(iterations), False)
+    return Attempt(s, c, int(iterations), False)

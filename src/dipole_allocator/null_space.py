@@ -7,13 +7,14 @@ import numpy as np
 
 from modelbase.compiled import jit
 
-from .null_space_step import DENSE_UNKNOWNS, null_basis
+from .null_space_step import null_basis, uses_normal_equations
 
 
 @jit
 def null_space_rows(J):
-    """An orthonormal basis of null(J) for a full-row-rank J (beyond DENSE_UNKNOWNS columns from the
-    normal equations, :func:`~dipole_allocator.null_space_step.null_basis`, where J has full rank).
+    """An orthonormal basis of null(J) for a full-row-rank J (from the normal equations where
+    :func:`~dipole_allocator.null_space_step.uses_normal_equations` and J has full rank:
+    :func:`~dipole_allocator.null_space_step.null_basis`).
 
     Householder QR of Jᵀ, worked on J's rows (contiguous): reflector k maps row k's part from k on
     to ``β e_k`` with ``β = −sign(α)|x|`` (LAPACK's convention), and Z = H_1 … H_rows [0; E_m] are
@@ -31,7 +32,7 @@ def null_space_rows(J):
         Zᵀ.
     """
     rows, columns = J.shape
-    if columns > DENSE_UNKNOWNS:
+    if uses_normal_equations(rows, columns):
         ok, Zt, _ = null_basis(J)
         if ok:
             return Zt

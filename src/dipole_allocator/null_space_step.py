@@ -28,6 +28,14 @@ RANK_FLOOR = 1e-6     # a projected generic vector shorter than this (relative) 
 
 
 @jit
+def uses_normal_equations(rows, columns):
+    """Whether a Jacobian of ``rows`` × ``columns`` takes the normal-equations route: beyond
+    DENSE_UNKNOWNS columns with a null space smaller than its row space (objective 0: 6 columns;
+    objective 1's 3n + 3 and the multiplexed ones are cheaper by Householder and dense LU)."""
+    return columns > DENSE_UNKNOWNS and columns - rows < rows
+
+
+@jit
 def _generic(nx, m):
     """m fixed generic vectors (nx, m) in [−½, ½) (Weyl sequences of distinct irrational steps):
     deterministic, and never all near a proper subspace."""

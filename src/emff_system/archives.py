@@ -22,7 +22,7 @@ from cosim.ssp.write import MasterSettings, parameter_set, system_structure, wri
 from modelbase.names import base_name, split_index
 
 from .scenarios import DEFAULT_SCENARIO, FormationSpec, Scenario, formation_scenarios, scenarios
-from .systems import SYSTEMS, System
+from .systems import SYSTEMS, System, with_frequencies
 
 TOOL = "EMFF-FMI build.py"   # the SSDs' generationTool
 # <ssc:Annotation type=FORMATION_ANNOTATION><Formation generator satellites [spacing] [seed] rwCount/>:
@@ -95,11 +95,12 @@ def write_ssp(system: System, fmu_dir: Path, dest: Path, cases: dict[str, Scenar
     return write_archive(dest / f"{system.name}.ssp", ssd, fmus, sets)
 
 
-def write_all(fmu_dir: Path, dest: Path, formation: FormationSpec | None = None) -> list[Path]:
-    """Every system's SSP for the paper's formation, or for ``formation`` every system but
-    :data:`PAPER_ONLY`'s."""
-    return [write_ssp(system, fmu_dir, dest, formation=formation) for system in SYSTEMS.values()
-            if formation is None or system.name not in PAPER_ONLY]
+def write_all(fmu_dir: Path, dest: Path, formation: FormationSpec | None = None, frequencies: int = 1) -> list[Path]:
+    """Every system's SSP from the FMUs in ``fmu_dir``, built for ``frequencies`` AC frequencies
+    (:func:`~emff_system.systems.with_frequencies`): for the paper's formation, or for ``formation``
+    every system but :data:`PAPER_ONLY`'s."""
+    return [write_ssp(with_frequencies(system, frequencies), fmu_dir, dest, formation=formation)
+            for system in SYSTEMS.values() if formation is None or system.name not in PAPER_ONLY]
 
 
 def scenarios_for(formation: FormationSpec | None) -> dict[str, Scenario]:
