@@ -11,7 +11,7 @@
    so that every step fails: the first failed step (every start) and the following ones (a retry
    from one point each), against the target of at most FAILING_TARGET per failing step.
 
-    python benchmarks/allocator.py [--orbits 1] [--baseline 600] [--scaling-time 60]
+    python benchmarks/allocator.py [--orbits 1] [--baseline 600] [--scaling-time 60] [--failing-only]
 """
 from __future__ import annotations
 
@@ -99,7 +99,11 @@ def main():
     parser.add_argument("--orbits", type=float, default=1.0)
     parser.add_argument("--baseline", type=int, default=600, help="commands given to the SLSQP baseline")
     parser.add_argument("--scaling-time", type=float, default=60.0)
+    parser.add_argument("--failing-only", action="store_true", help="only part 5, the failing steps")
     args = parser.parse_args()
+    if args.failing_only:
+        failing(args.scaling_time)
+        return
     period = Orbit().period
     header = f"{'':<34}{'solves':>7}{'median ms':>10}{'p99 ms':>10}{'max ms':>10}{'ok %':>10}"
     start = time.perf_counter()
@@ -120,10 +124,15 @@ def main():
     for n in (3, 5, 10):
         t, ok, _ = replay(n, record(n, args.scaling_time))
         print(summary(f"n = {n}", t, ok))
-    print(f"\nfailing steps ({args.scaling_time:g} s of maintenance, mu_max half the peak needed):")
+    failing(args.scaling_time)
+
+
+def failing(seconds: float) -> None:
+    """Part 5 of the module docstring."""
+    print(f"\nfailing steps ({seconds:g} s of maintenance, mu_max half the peak needed):")
     print(f"{'':<34}{'first s':>9}{'then median ms':>16}{'then max ms':>13}")
     for n in (5, 10, 20):
-        stream = record(n, args.scaling_time)
+        stream = record(n, seconds)
         _, _, peak = replay(n, stream[:1])
         t, ok, _ = replay(n, stream, AllocatorSettings(mu_max=0.5 * peak))
         verdict = "PASS" if t[1:].max() <= FAILING_TARGET else "FAIL"

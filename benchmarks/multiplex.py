@@ -4,9 +4,10 @@ assignment (:mod:`orbit_plant.multiplexing`), side by side.
 
 For each n and assignment: the in-process reference loop (controller → allocator → averaged plant,
 0.1 s steps, :func:`emff_system.scenarios.formation_maintenance`) for ``--seconds``, plant and
-allocator on the same assignment. Per run: the share of steps solved, the allocator's iterations
-(median, largest, first step), its time per step (median, mean, first step), the largest peak dipole
-of a coil axis (summed over the frequencies) and the largest position error at the end.
+allocator on the same assignment. Per run: the share of steps whose dipoles realise the command
+(status 0 or 3), the allocator's iterations (median, largest, first step), its time per step
+(median, mean, first step), the largest peak dipole of a coil axis (summed over the frequencies)
+and the largest position error at the end.
 
     python benchmarks/multiplex.py [--satellites 10] [--seconds 30] [--assignments one groups:2 pairs]
 """
@@ -21,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from dipole_allocator.allocation import SOLVED, DipoleAllocator  # noqa: E402
+from dipole_allocator.allocation import REALISED, DipoleAllocator  # noqa: E402
 from dipole_allocator.unknowns import Unknowns  # noqa: E402
 from emff_system.reference_loop import steps  # noqa: E402
 from emff_system.scenarios import formation_maintenance  # noqa: E402
@@ -60,7 +61,7 @@ def run(n: int, spec: str, seconds: float) -> dict:
         DipoleAllocator.solve = original
     t, it = np.array(times), np.array(iterations)
     return {"n": n, "assignment": spec, "K": plan.frequencies, "unknowns": 6 * int(plan.members.sum()),
-            "steps": len(statuses), "solved": float(np.mean(np.array(statuses) == SOLVED)),
+            "steps": len(statuses), "solved": float(np.isin(statuses, REALISED).mean()),
             "it_median": float(np.median(it[1:])), "it_max": int(it[1:].max()), "it_first": int(it[0]),
             "ms_median": 1e3 * float(np.median(t[1:])), "ms_mean": 1e3 * float(t[1:].mean()),
             "s_first": float(t[0]), "peak": max(peaks), "error_mm": 1e3 * float(error)}

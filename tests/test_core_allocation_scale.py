@@ -133,7 +133,7 @@ def test_retry_point_survives_the_state_round_trip():
     assert a.message == b.message and a.iterations == b.iterations
 
 
-@pytest.mark.parametrize("n", [12, 20])
+@pytest.mark.parametrize("n", [2, 12, 20])
 @pytest.mark.parametrize("spec", [("ring", None, None), ("cloud", 6.0, 2)], ids=["ring", "cloud"])
 def test_every_step_of_a_minute_of_maintenance_is_allocated(n, spec):
     """60 s of maintenance of n satellites, closed loop (the compiled limit loop): every step's
