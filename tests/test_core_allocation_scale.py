@@ -200,3 +200,13 @@ def test_conventional_objective_beyond_ten_satellites():
     r, f_cmd, tau_cmd = command(formation_positions("cloud", 12, spacing=6.0, seed=2))
     a = DipoleAllocator(12, AllocatorSettings(objective=MIN_TORQUE)).solve(r, f_cmd, tau_cmd)
     assert a.status in REALISED and a.residual <= 1e-9, a.message
+
+
+def test_no_restarts_and_no_solution_keeps_failing_without_a_start():
+    """restarts = 0 and nothing to continue from: every step fails at once (no start to retry from)."""
+    r, f_cmd, tau_cmd = command(formation_positions("ring", 4))
+    alloc = DipoleAllocator(4, AllocatorSettings(mu_max=1.0, restarts=0))
+    for _ in range(3):
+        a = alloc.solve(r, f_cmd, tau_cmd)
+        assert a.status == NO_SOLUTION and "after 0 start(s)" in a.message
+    assert alloc.warm.retry is None

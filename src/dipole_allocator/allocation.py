@@ -299,14 +299,15 @@ class DipoleAllocator:
         if first is not None and objective.uses_slsqp(problem, retrying):
             yield _lapack_safe(objective.globalise, problem, first, retrying), warm, False
 
-    def _retry_point(self, problem: Problem) -> np.ndarray:
+    def _retry_point(self, problem: Problem) -> np.ndarray | None:
         """Where a failed step that met the constraints nowhere retries from: the point it retried
-        from, else the warm prediction, else the first random start."""
+        from, else the warm prediction, else the first random start; None with ``restarts`` = 0 and
+        neither (the next step starts as this one did: with no start at all)."""
         if self.warm.retry is not None:
             return self.warm.retry
         if self.warm.usable:
             return self.warm.prediction()[0]
-        return next(self._starts(problem, False))[0]
+        return next((x0 for x0, _ in self._random_starts(problem, min(1, self.settings.restarts))), None)
 
     def _starts(self, problem: Problem, warm: bool):
         """``(x0, multipliers)``: after a failed step its retry point alone; else the warm prediction
@@ -316,9 +317,13 @@ class DipoleAllocator:
             return
         if warm:
             yield self.warm.prediction()
+        yield from self._random_starts(problem, self.settings.restarts)
+
+    def _random_starts(self, problem: Problem, count: int):
+        """``count`` seeded random starts ``(x0, None)`` scaled to the commanded force (lazily)."""
         rng = np.random.default_rng(self.settings.seed)
         target = np.abs(problem.f_cmd).max()
-        for _ in range(self.settings.restarts):
+        for _ in range(count):
             sets = rng.normal(size=(2, self.unknowns.count, 3))
             f, _ = self.unknowns.averaged(problem.g, sets[0], sets[1])
             achieved = np.abs(f).max()
