@@ -11,7 +11,7 @@ side by side per n:
   peak dipole, and where the in-process time goes (the allocator's solve, the controller, the
   plant's step and outputs, the loop's Python) per step, with the allocator's growth exponent
   (least squares of log time on log n, n ≥ 10);
-* the targets (issue 25): n = 20 one orbit ≤ 2 min in the limit loop and ≤ 5 min through the
+* the targets: n = 20 one orbit ≤ 2 min in the limit loop and ≤ 5 min through the
   master, n = 50 ≤ 30 min in the limit loop, the allocator's cost growing no faster than n³;
 * with ``--master-orbit N``, one whole orbit of n = N through the master.
 
